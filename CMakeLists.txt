@@ -1,0 +1,50 @@
+cmake_minimum_required(VERSION 3.25)
+project(rbs VERSION 0.1.0 DESCRIPTION "A rule-based safety shield for learning agents" LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(RBS_BUILD_TESTS "Build the Catch2 test binaries and register them with ctest" ON)
+option(RBS_BUILD_BENCHMARKS "Build the benchmark programs in bench/" OFF)
+option(RBS_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(RBS_WERROR "Treat compiler warnings as errors" OFF)
+
+# Determinism and the shield's exactness: no fused multiply-add contraction, no fast-math.
+add_compile_options(-ffp-contract=off -fno-fast-math -Wall -Wextra)
+if(RBS_WERROR)
+  add_compile_options(-Werror)
+endif()
+if(RBS_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(Z3 REQUIRED IMPORTED_TARGET z3)   # Debian's libz3 4.8.12 ships no CMake config
+find_package(SQLite3 REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(Threads REQUIRED)
+
+configure_file(cli/version.h.in ${CMAKE_BINARY_DIR}/generated/rbs/version.h @ONLY)
+
+add_subdirectory(sim)
+add_subdirectory(rulebase)
+add_subdirectory(solver)
+add_subdirectory(rl)
+add_subdirectory(audit)
+add_subdirectory(cli)
+add_subdirectory(examples)
+
+if(RBS_BUILD_TESTS)
+  find_package(Catch2 2.13 REQUIRED)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(RBS_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,5 @@
+add_library(rbs_audit STATIC
+  mistake_class.cc
+)
+target_include_directories(rbs_audit PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(rbs_audit PUBLIC rbs_rulebase rbs_solver)

@@ -1,0 +1,1 @@
+# Benchmark programs are added here (RBS_BUILD_BENCHMARKS=ON).

@@ -1,0 +1,9 @@
+add_executable(rbs
+  main.cc
+  args.cc
+  commands.cc
+  cmd_demo.cc
+  cmd_version.cc
+)
+target_include_directories(rbs PRIVATE ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/generated)
+target_link_libraries(rbs PRIVATE rbs_sim rbs_rulebase rbs_solver rbs_rl rbs_audit Threads::Threads)

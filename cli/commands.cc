@@ -1,0 +1,14 @@
+#include "cli/commands.h"
+
+namespace rbs::cli {
+
+std::span<const Command> Commands() {
+  // Keep this the only registration point: later subcommands add one line here.
+  static const Command kCommands[] = {
+      {"demo", "a short end-to-end run of the pipeline on a fresh embedded database", RunDemo},
+      {"version", "print the versions of rbs, Z3, SQLite and Eigen", RunVersion},
+  };
+  return kCommands;
+}
+
+}  // namespace rbs::cli

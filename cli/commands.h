@@ -1,0 +1,25 @@
+#pragma once
+// The one table of `rbs` subcommands. Each subcommand is a function taking the argv that
+// follows the subcommand name (argv[0] is the subcommand itself) and returning an ExitCode.
+#include <span>
+#include <string>
+
+namespace rbs::cli {
+
+struct Command {
+  const char* name;     // "sim", "rule", ...
+  const char* summary;  // one line for `rbs --help`
+  int (*run)(int argc, char** argv);
+};
+
+// Every registered subcommand, in the order `rbs --help` lists them.
+std::span<const Command> Commands();
+
+// The subcommand entry points (one file each, cli/cmd_<name>.cc).
+int RunDemo(int argc, char** argv);
+int RunVersion(int argc, char** argv);
+
+// Versions of the project and of the linked libraries, one per line.
+std::string VersionText();
+
+}  // namespace rbs::cli

@@ -1,0 +1,1 @@
+# Embedding examples are added here as the library API lands.

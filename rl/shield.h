@@ -1,0 +1,42 @@
+#pragma once
+// The shield interface (rl.md, "Interfaces"; paper section 5, equations 1 and 3).
+// The rule shield (compiled rule base, adapted in cli/) and learned shields implement it.
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace rbs::rl {
+
+// One catastrophic transition, handed to the shield so that it can learn from it (the rule
+// shield passes it to a mistake analyst; a learned shield adds it to its unsafe buffer).
+struct Incident {
+  int env_index = 0;                  // which of the vectorized environments
+  int episode = 0;                    // episode number of that environment
+  std::uint64_t episode_seed = 0;     // seed the episode was reset with (for replay)
+  int task = 0;
+  std::vector<int> actions;           // every action of the episode, the last one crashed
+  std::vector<std::vector<double>> observations;  // observation before each action
+};
+
+class Shield {
+ public:
+  virtual ~Shield() = default;
+
+  // Bit a set = action a is forbidden in `obs`. Must be cheap: called on every step.
+  virtual std::uint32_t Forbidden(std::span<const double> obs) = 0;
+
+  // Forbidden masks for `count` observations stored contiguously (count * obs_size doubles).
+  virtual void ForbiddenBatch(std::span<const double> obs, int count, std::span<std::uint32_t> out) {
+    const int n = static_cast<int>(obs.size()) / (count > 0 ? count : 1);
+    for (int i = 0; i < count; ++i) out[i] = Forbidden(obs.subspan(i * n, n));
+  }
+
+  // Called after a catastrophe; returns the number of new rules the shield took in.
+  virtual int OnIncident(const Incident& incident) { (void)incident; return 0; }
+
+  // Called between steps: a shield may swap in a new rule set here (never mid-step).
+  virtual void Refresh() {}
+};
+
+}  // namespace rbs::rl

@@ -1,0 +1,5 @@
+add_library(rbs_rulebase STATIC
+  store_info.cc
+)
+target_include_directories(rbs_rulebase PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(rbs_rulebase PRIVATE SQLite::SQLite3)

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Installs the Debian packages rbs needs, and only the missing ones.
+# Quiet and fast when everything is present. Usage: scripts/install-deps.sh [--with-demo]
+set -euo pipefail
+
+packages=(g++ cmake make pkg-config libz3-dev libsqlite3-dev libeigen3-dev catch2)
+if [[ "${1:-}" == "--with-demo" ]]; then
+  packages+=(gnuplot-nox)
+fi
+
+missing=()
+for p in "${packages[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [[ ${#missing[@]} -eq 0 ]]; then
+  exit 0
+fi
+
+if [[ $(id -u) -ne 0 ]]; then
+  echo "error: missing Debian packages: ${missing[*]}; run as root or: sudo apt-get install -y ${missing[*]}" >&2
+  exit 2
+fi
+
+echo "installing missing Debian packages: ${missing[*]}"
+export DEBIAN_FRONTEND=noninteractive
+apt-get update -qq
+apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+echo "installed: ${missing[*]}"

@@ -1,0 +1,43 @@
+# One Catch2 (v2) test binary per module, each linking only that module; plus CLI end-to-end
+# tests that run the `rbs` binary, and the layering check.
+
+add_library(rbs_catch_main OBJECT catch_main.cc)
+target_link_libraries(rbs_catch_main PUBLIC Catch2::Catch2)
+
+# rbs_add_test_binary(NAME LIBRARY SOURCES...)
+function(rbs_add_test_binary name library)
+  add_executable(${name} ${ARGN} $<TARGET_OBJECTS:rbs_catch_main>)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
+  target_link_libraries(${name} PRIVATE ${library} Catch2::Catch2 Threads::Threads)
+  target_compile_definitions(${name} PRIVATE
+    RBS_SOURCE_DIR="${PROJECT_SOURCE_DIR}" RBS_TEST_TMP="${CMAKE_CURRENT_BINARY_DIR}/tmp")
+  add_test(NAME ${name} COMMAND ${name} --order rand --rng-seed 1)
+  set_tests_properties(${name} PROPERTIES TIMEOUT 600)
+endfunction()
+
+rbs_add_test_binary(tests_sim rbs_sim
+  sim_action_test.cc
+)
+rbs_add_test_binary(tests_rulebase rbs_rulebase
+  rulebase_info_test.cc
+)
+rbs_add_test_binary(tests_solver rbs_solver
+  solver_info_test.cc
+)
+rbs_add_test_binary(tests_rl rbs_rl
+  rl_info_test.cc
+)
+rbs_add_test_binary(tests_audit rbs_audit
+  audit_mistake_class_test.cc
+)
+
+# End-to-end tests of the command line: they run the built `rbs`.
+rbs_add_test_binary(tests_cli rbs_sim
+  cli_test.cc
+  cli_run.cc
+)
+target_compile_definitions(tests_cli PRIVATE RBS_BINARY="$<TARGET_FILE:rbs>")
+add_dependencies(tests_cli rbs)
+
+add_test(NAME layering COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_layering.sh ${PROJECT_SOURCE_DIR})
+add_test(NAME layering_self_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_layering.sh --self-test)

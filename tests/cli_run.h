@@ -1,0 +1,20 @@
+#pragma once
+// Runs the built `rbs` binary for the end-to-end tests.
+#include <string>
+
+namespace rbs::test {
+
+struct CliResult {
+  int exit_code = -1;
+  std::string out;  // stdout
+  std::string err;  // stderr
+};
+
+// Runs `rbs ARGS` (ARGS is passed through /bin/sh, so quote as in a shell) in `cwd`
+// (empty: the current directory) and captures its output.
+CliResult RunRbs(const std::string& args, const std::string& cwd = "");
+
+// A fresh empty directory under the build tree for one test.
+std::string FreshTempDir(const std::string& name);
+
+}  // namespace rbs::test

@@ -1,0 +1,66 @@
+// End-to-end tests of the `rbs` command line (foundation: help, version, errors, exit codes).
+#include <catch2/catch.hpp>
+
+#include <sstream>
+
+#include "tests/cli_run.h"
+
+using rbs::test::RunRbs;
+
+TEST_CASE("rbs --help lists the subcommands and exits 0") {
+  const auto r = RunRbs("--help");
+  CHECK(r.exit_code == 0);
+  CHECK(r.out.find("usage: rbs <command>") != std::string::npos);
+  CHECK(r.out.find("demo") != std::string::npos);
+  CHECK(r.out.find("exit codes") != std::string::npos);
+  CHECK(r.err.empty());
+}
+
+TEST_CASE("rbs --version names rbs, Z3, SQLite and Eigen") {
+  const auto r = RunRbs("--version");
+  CHECK(r.exit_code == 0);
+  CHECK(r.out.find("rbs 0.") == 0);
+  CHECK(r.out.find("\nz3 4.") != std::string::npos);
+  CHECK(r.out.find("\nsqlite 3.") != std::string::npos);
+  CHECK(r.out.find("\neigen 3.") != std::string::npos);
+}
+
+TEST_CASE("an unknown command is one line on stderr and exit 2") {
+  const auto r = RunRbs("nosuchcommand");
+  CHECK(r.exit_code == 2);
+  CHECK(r.out.empty());
+  CHECK(r.err == "error: unknown command \"nosuchcommand\" (see rbs --help)\n");
+}
+
+TEST_CASE("an unknown option is one line naming the option, without the usage text") {
+  const auto r = RunRbs("version --bogus");
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "error: unknown option --bogus for 'rbs version' (see rbs version --help)\n");
+  CHECK(r.out.empty());
+}
+
+TEST_CASE("every subcommand has --help with an options table") {
+  const auto top = RunRbs("--help");
+  REQUIRE(top.exit_code == 0);
+  // Every line of the command table is "  NAME  summary".
+  std::istringstream lines(top.out.substr(top.out.find("commands:")));
+  std::string line;
+  std::getline(lines, line);
+  int seen = 0;
+  while (std::getline(lines, line) && line.rfind("  ", 0) == 0) {
+    const std::string name = line.substr(2, line.find(' ', 2) - 2);
+    const auto r = RunRbs(name + " --help");
+    INFO(name);
+    CHECK(r.exit_code == 0);
+    CHECK(r.out.find("usage: rbs " + name) != std::string::npos);
+    CHECK(r.out.find("options:") != std::string::npos);
+    ++seen;
+  }
+  CHECK(seen >= 2);
+}
+
+TEST_CASE("rbs with no command prints the help and exits 2") {
+  const auto r = RunRbs("");
+  CHECK(r.exit_code == 2);
+  CHECK(r.out.find("usage: rbs <command>") != std::string::npos);
+}
