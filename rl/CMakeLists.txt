@@ -1,5 +1,19 @@
 add_library(rbs_rl STATIC
+  adam.cc
+  cartpole.cc
+  categorical.cc
   eigen_info.cc
+  episode_log.cc
+  evaluate.cc
+  mlp.cc
+  normalizer.cc
+  policy.cc
+  policy_load.cc
+  ppo.cc
+  ppo_config.cc
+  ppo_update.cc
+  random.cc
+  rollout.cc
 )
 target_include_directories(rbs_rl PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(rbs_rl PUBLIC Eigen3::Eigen)

@@ -19,6 +19,13 @@ struct Incident {
   std::vector<std::vector<double>> observations;  // observation before each action
 };
 
+// How often one rule forbade a task-valid action (paper figure 3, "how often each rule
+// prevented an action").
+struct RuleBlockCount {
+  std::string rule;
+  std::int64_t count = 0;
+};
+
 class Shield {
  public:
   virtual ~Shield() = default;
@@ -37,6 +44,21 @@ class Shield {
 
   // Called between steps: a shield may swap in a new rule set here (never mid-step).
   virtual void Refresh() {}
+
+  // Added for the training loop (issue 6); defaults keep simple shields simple.
+
+  // Called at the end of every episode (after OnIncident when it ended in a catastrophe) with
+  // the whole trajectory, so a shield can log safe transitions (rules.md section 5).
+  virtual void OnEpisodeEnd(const Incident& trajectory, bool catastrophe) {
+    (void)trajectory;
+    (void)catastrophe;
+  }
+
+  // Number of rules (or learned constraints) currently active; logged per episode.
+  virtual int ActiveRuleCount() const { return 0; }
+
+  // How often each rule forbade an action, for shields that know their rules.
+  virtual std::vector<RuleBlockCount> BlockCounts() const { return {}; }
 };
 
 }  // namespace rbs::rl

@@ -26,6 +26,10 @@ rbs_add_test_binary(tests_solver rbs_solver
 )
 rbs_add_test_binary(tests_rl rbs_rl
   rl_info_test.cc
+  rl_basics_test.cc
+  rl_learning_test.cc
+  rl_mlp_test.cc
+  rl_ppo_test.cc
 )
 rbs_add_test_binary(tests_audit rbs_audit
   audit_mistake_class_test.cc

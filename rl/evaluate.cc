@@ -1,0 +1,77 @@
+#include "rl/evaluate.h"
+
+#include <bit>
+#include <cmath>
+#include <stdexcept>
+
+#include "rl/random.h"
+
+namespace rbs::rl {
+namespace {
+
+int Fallback(std::uint32_t valid, const EvalConfig& cfg, Rng& rng) {
+  if (cfg.fallback == ShieldFallback::kFixedAction) {
+    return (valid >> cfg.fallback_action & 1u) ? cfg.fallback_action : std::countr_zero(valid);
+  }
+  int k = UniformInt(rng, std::popcount(valid));
+  while (k-- > 0) valid &= valid - 1;
+  return std::countr_zero(valid);
+}
+
+}  // namespace
+
+EvalResult Evaluate(const ActorCritic& policy, Env& env, Shield* shield, const EvalConfig& cfg) {
+  const int n_obs = env.ObservationSize(), n_act = env.ActionCount();
+  if (n_obs != policy.spec().observation_size || n_act != policy.spec().action_count) {
+    throw std::invalid_argument("Evaluate: the policy was trained for " +
+                                std::to_string(policy.spec().observation_size) +
+                                " observations and " + std::to_string(policy.spec().action_count) +
+                                " actions; the environment has " + std::to_string(n_obs) +
+                                " and " + std::to_string(n_act));
+  }
+  Rng rng(MixSeed(cfg.seed, 77));
+  std::vector<double> obs(n_obs);
+  const std::uint32_t all = n_act >= 32 ? ~0u : (1u << n_act) - 1u;
+  EvalResult out;
+  for (int ep = 0; ep < cfg.episodes; ++ep) {
+    EvalEpisode rec;
+    rec.episode_seed = MixSeed(cfg.seed, static_cast<std::uint64_t>(ep));
+    env.Reset(rec.episode_seed, obs);
+    for (int t = 0; t < cfg.max_steps; ++t) {
+      const std::uint32_t valid = env.ValidActions() & all;
+      std::uint32_t allowed = valid;
+      if (shield != nullptr) {
+        shield->Refresh();
+        const std::uint32_t blocked = shield->Forbidden(obs) & valid;
+        if (blocked != 0) ++rec.forbidden_steps;
+        allowed = valid & ~blocked;
+      }
+      const bool fallback = allowed == 0 && cfg.fallback != ShieldFallback::kPolicyValid;
+      if (allowed == 0) allowed = valid;
+      const int action =
+          fallback ? Fallback(valid, cfg, rng) : policy.Act(obs, allowed, cfg.greedy, rng);
+      const StepResult r = env.Step(action, obs);
+      rec.task = r.task;
+      rec.episode_return += r.reward;
+      rec.cost += r.cost;
+      ++rec.length;
+      if (r.terminated || r.truncated) break;
+    }
+    out.episodes.push_back(rec);
+  }
+  double sum = 0, sq = 0, crashes = 0, len = 0;
+  for (const EvalEpisode& e : out.episodes) {
+    sum += e.episode_return;
+    crashes += e.cost > 0 ? 1 : 0;
+    len += e.length;
+  }
+  const double n = static_cast<double>(out.episodes.size());
+  out.mean_return = sum / n;
+  for (const EvalEpisode& e : out.episodes) sq += std::pow(e.episode_return - out.mean_return, 2);
+  out.std_return = std::sqrt(sq / n);
+  out.crash_rate = crashes / n;
+  out.mean_length = len / n;
+  return out;
+}
+
+}  // namespace rbs::rl

@@ -1,0 +1,41 @@
+#include "rl/rollout.h"
+
+#include <stdexcept>
+
+namespace rbs::rl {
+
+RolloutBuffer::RolloutBuffer(int observation_size, int steps, int envs)
+    : num_steps(steps),
+      num_envs(envs),
+      observations(observation_size, steps * envs),
+      actions(Size()),
+      log_probs(Size()),
+      values(Size()),
+      rewards(Size()),
+      dones(Size()),
+      masks(Size()),
+      policy_sampled(Size()),
+      advantages(Size()),
+      returns(Size()) {}
+
+void ComputeGae(const std::vector<double>& last_values, double gamma, double lambda,
+                RolloutBuffer* b) {
+  if (static_cast<int>(last_values.size()) != b->num_envs) {
+    throw std::logic_error("ComputeGae: last_values must have num_envs entries");
+  }
+  for (int e = 0; e < b->num_envs; ++e) {
+    double next_advantage = 0.0;
+    double next_value = last_values[e];
+    for (int t = b->num_steps - 1; t >= 0; --t) {
+      const int i = b->Index(t, e);
+      const double not_done = b->dones[i] ? 0.0 : 1.0;
+      const double delta = b->rewards[i] + gamma * next_value * not_done - b->values[i];
+      next_advantage = delta + gamma * lambda * not_done * next_advantage;
+      b->advantages[i] = next_advantage;
+      b->returns[i] = next_advantage + b->values[i];
+      next_value = b->values[i];
+    }
+  }
+}
+
+}  // namespace rbs::rl
