@@ -1,4 +1,11 @@
 add_library(rbs_rulebase STATIC
+  checker.cc
+  exact.cc
+  json.cc
+  parser.cc
+  printer.cc
+  schema.cc
+  schema_json.cc
   store_info.cc
 )
 target_include_directories(rbs_rulebase PUBLIC ${PROJECT_SOURCE_DIR})

@@ -20,9 +20,12 @@ rbs_add_test_binary(tests_sim rbs_sim
 )
 rbs_add_test_binary(tests_rulebase rbs_rulebase
   rulebase_info_test.cc
+  rulebase_lang_test.cc
+  rulebase_schema_test.cc
 )
 rbs_add_test_binary(tests_solver rbs_solver
   solver_info_test.cc
+  solver_checks_test.cc
 )
 rbs_add_test_binary(tests_rl rbs_rl
   rl_info_test.cc

@@ -1,0 +1,302 @@
+// Canonical printing of syntax trees (print -> parse -> print is a fixed point) and a
+// resolved-form printer for checked expressions.
+#include "rulebase/printer.h"
+
+#include <set>
+#include <stdexcept>
+
+#include "rulebase/rules.h"
+
+namespace rbs::rulebase {
+namespace {
+
+// Precedence levels, loosest first (rules.md section 2).
+constexpr int kPrecOr = 1, kPrecAnd = 2, kPrecNot = 3, kPrecCmp = 4, kPrecSum = 5,
+              kPrecTerm = 6, kPrecUnary = 7, kPrecPow = 8, kPrecAtom = 9;
+
+int Precedence(const SynExpr& e) {
+  switch (e.kind) {
+    case SynKind::kOr: return kPrecOr;
+    case SynKind::kAnd: return kPrecAnd;
+    case SynKind::kNot: case SynKind::kQuant: return kPrecNot;
+    case SynKind::kBinary:
+      if (e.text == "+" || e.text == "-") return kPrecSum;
+      if (e.text == "*" || e.text == "/") return kPrecTerm;
+      return kPrecCmp;
+    case SynKind::kNeg: return kPrecUnary;
+    case SynKind::kPow: return kPrecPow;
+    default: return kPrecAtom;
+  }
+}
+
+void Print(const SynExpr& e, int min_prec, bool rightmost, std::string* out);
+
+void PrintChild(const SynExpr& e, int min_prec, bool rightmost, std::string* out) {
+  const bool quant_needs_parens = e.kind == SynKind::kQuant && !rightmost;
+  if (Precedence(e) < min_prec || quant_needs_parens) {
+    out->push_back('(');
+    Print(e, 0, true, out);
+    out->push_back(')');
+  } else {
+    Print(e, min_prec, rightmost, out);
+  }
+}
+
+void PrintList(const SynExpr& e, const char* sep, int arg_prec, bool rightmost,
+               std::string* out) {
+  for (std::size_t i = 0; i < e.args.size(); ++i) {
+    if (i > 0) *out += sep;
+    const SynExpr& a = *e.args[i];
+    // A nested and/or of the same kind keeps its parentheses so the tree shape is preserved.
+    const int prec = a.kind == e.kind ? Precedence(a) + 1 : arg_prec;
+    PrintChild(a, prec, rightmost && i + 1 == e.args.size(), out);
+  }
+}
+
+void Print(const SynExpr& e, int min_prec, bool rightmost, std::string* out) {
+  (void)min_prec;
+  switch (e.kind) {
+    case SynKind::kNumber: case SynKind::kBool: case SynKind::kName:
+      *out += e.text;
+      return;
+    case SynKind::kField:
+      *out += e.text + "." + e.field;
+      return;
+    case SynKind::kCall:
+      *out += e.text + "(";
+      for (std::size_t i = 0; i < e.args.size(); ++i) {
+        if (i > 0) *out += ", ";
+        PrintChild(*e.args[i], 0, true, out);
+      }
+      *out += ")";
+      return;
+    case SynKind::kNeg:
+      *out += "-";
+      PrintChild(*e.args[0], kPrecUnary, rightmost, out);
+      return;
+    case SynKind::kNot:
+      *out += "not ";
+      PrintChild(*e.args[0], kPrecNot, rightmost, out);
+      return;
+    case SynKind::kPow:
+      PrintChild(*e.args[0], kPrecAtom, false, out);
+      out->append("^").append(std::to_string(e.exponent));
+      return;
+    case SynKind::kBinary: {
+      const int p = Precedence(e);
+      if (p == kPrecCmp) {
+        PrintChild(*e.args[0], kPrecSum, false, out);
+        *out += " " + e.text + " ";
+        PrintChild(*e.args[1], kPrecSum, rightmost, out);
+      } else {
+        PrintChild(*e.args[0], p, false, out);
+        *out += " " + e.text + " ";
+        PrintChild(*e.args[1], p + 1, rightmost, out);
+      }
+      return;
+    }
+    case SynKind::kAnd:
+      PrintList(e, " and ", kPrecNot, rightmost, out);
+      return;
+    case SynKind::kOr:
+      PrintList(e, " or ", kPrecAnd, rightmost, out);
+      return;
+    case SynKind::kQuant:
+      *out += e.text + " " + e.var + " in " + e.group + ": ";
+      PrintChild(*e.args[0], 0, true, out);
+      return;
+  }
+}
+
+std::string QuoteDoc(const std::string& doc) {
+  std::string out = "\"";
+  for (const char c : doc) {
+    if (c == '"' || c == '\\') out.push_back('\\');
+    out.push_back(c);
+  }
+  return out + "\"";
+}
+
+void CollectNames(const SynExpr& e, std::set<std::string>* names) {
+  if (e.kind == SynKind::kName || e.kind == SynKind::kCall || e.kind == SynKind::kField) {
+    names->insert(e.text);
+  }
+  for (const SynPtr& a : e.args) CollectNames(*a, names);
+}
+
+}  // namespace
+
+std::string PrintSynExpr(const SynExpr& e) {
+  std::string out;
+  Print(e, 0, true, &out);
+  return out;
+}
+
+std::string PrintConst(const SynConst& c) { return "const " + c.name + " = " +
+                                                   PrintSynExpr(*c.value); }
+
+std::string PrintDef(const SynDef& d) {
+  std::string out = "def " + d.name;
+  if (!d.params.empty()) {
+    out += "(";
+    for (std::size_t i = 0; i < d.params.size(); ++i) out += (i > 0 ? ", " : "") + d.params[i];
+    out += ")";
+  }
+  return out + " = " + PrintSynExpr(*d.body);
+}
+
+std::string PrintRule(const SynRule& r, const std::vector<std::string>& actions) {
+  std::string out = "rule " + r.name;
+  if (!r.doc.empty()) out.append(" ").append(QuoteDoc(r.doc));
+  out += ":\n  forbid ";
+  for (std::size_t i = 0; i < actions.size(); ++i) out += (i > 0 ? ", " : "") + actions[i];
+  out += "\n  when " + PrintSynExpr(*r.when) + "\n";
+  if (!r.mistake_class.empty()) out += "  class " + r.mistake_class + "\n";
+  return out;
+}
+
+std::string PrintRuleStandalone(const SynFile& file, const SynRule& rule,
+                                const std::vector<std::string>& actions) {
+  // The consts and defs the rule uses, transitively, in source order.
+  std::set<std::string> used;
+  CollectNames(*rule.when, &used);
+  for (bool grew = true; grew;) {
+    grew = false;
+    for (const SynDef& d : file.defs) {
+      if (!used.count(d.name)) continue;
+      const std::size_t before = used.size();
+      CollectNames(*d.body, &used);
+      grew = grew || used.size() != before;
+    }
+    for (const SynConst& c : file.consts) {
+      if (!used.count(c.name)) continue;
+      const std::size_t before = used.size();
+      CollectNames(*c.value, &used);
+      grew = grew || used.size() != before;
+    }
+  }
+  std::string out;
+  for (const auto& [kind, index] : file.order) {
+    if (kind == 0 && used.count(file.consts[static_cast<std::size_t>(index)].name)) {
+      out += PrintConst(file.consts[static_cast<std::size_t>(index)]) + "\n";
+    } else if (kind == 1 && used.count(file.defs[static_cast<std::size_t>(index)].name)) {
+      out += PrintDef(file.defs[static_cast<std::size_t>(index)]) + "\n";
+    }
+  }
+  if (!out.empty()) out += "\n";
+  return out + PrintRule(rule, actions);
+}
+
+std::string PrintFileCanonical(const SynFile& file) {
+  std::string out;
+  int last_kind = -1;
+  for (const auto& [kind, index] : file.order) {
+    if (last_kind != -1 && (kind != last_kind || kind == 2)) out += "\n";
+    const auto i = static_cast<std::size_t>(index);
+    if (kind == 0) out += PrintConst(file.consts[i]) + "\n";
+    if (kind == 1) out += PrintDef(file.defs[i]) + "\n";
+    if (kind == 2) {
+      std::vector<std::string> actions;
+      for (const SynAction& a : file.rules[i].actions) actions.push_back(a.name);
+      out += PrintRule(file.rules[i], actions);
+    }
+    last_kind = kind;
+  }
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+namespace {
+
+const char* OpText(Op op) {
+  switch (op) {
+    case Op::kNeg: return "-";
+    case Op::kAdd: return "+";
+    case Op::kSub: return "-";
+    case Op::kMul: return "*";
+    case Op::kDiv: return "/";
+    case Op::kLt: return "<";
+    case Op::kLe: return "<=";
+    case Op::kGt: return ">";
+    case Op::kGe: return ">=";
+    case Op::kEq: return "==";
+    case Op::kNe: return "!=";
+    case Op::kAnd: return "and";
+    case Op::kOr: return "or";
+    case Op::kAbs: return "abs";
+    case Op::kMin: return "min";
+    case Op::kMax: return "max";
+    default: return "?";
+  }
+}
+
+void Resolved(const Expr& e, const Schema& s, std::string* out) {
+  auto slot_field = [&]() {
+    const RowSpec& row = s.rows().at(static_cast<std::size_t>(e.row));
+    out->append("v").append(std::to_string(e.var)).append(".");
+    out->append(row.fields.at(static_cast<std::size_t>(e.field)).name);
+  };
+  switch (e.op) {
+    case Op::kConst:
+      *out += e.value.den == "1" ? e.value.num : e.value.num + "/" + e.value.den;
+      return;
+    case Op::kFeature: case Op::kBoolFeature:
+      *out += s.flat().at(static_cast<std::size_t>(e.offset)).name;
+      return;
+    case Op::kSlotField: case Op::kBoolSlotField:
+      slot_field();
+      return;
+    case Op::kBool:
+      *out += e.bool_value ? "true" : "false";
+      return;
+    case Op::kNeg: case Op::kNot:
+      *out += e.op == Op::kNeg ? "(-" : "(not ";
+      Resolved(*e.args[0], s, out);
+      *out += ")";
+      return;
+    case Op::kPow:
+      *out += "(";
+      Resolved(*e.args[0], s, out);
+      out->append("^").append(std::to_string(e.exponent)).append(")");
+      return;
+    case Op::kAbs: case Op::kMin: case Op::kMax:
+      *out += std::string(OpText(e.op)) + "(";
+      for (std::size_t i = 0; i < e.args.size(); ++i) {
+        if (i > 0) *out += ", ";
+        Resolved(*e.args[i], s, out);
+      }
+      *out += ")";
+      return;
+    case Op::kExists: case Op::kForall:
+      out->append(e.op == Op::kExists ? "(exists v" : "(forall v").append(std::to_string(e.var));
+      out->append(" in ").append(s.rows().at(static_cast<std::size_t>(e.row)).name).append(": ");
+      Resolved(*e.args[0], s, out);
+      *out += ")";
+      return;
+    default:
+      *out += "(";
+      for (std::size_t i = 0; i < e.args.size(); ++i) {
+        if (i > 0) *out += std::string(" ") + OpText(e.op) + " ";
+        Resolved(*e.args[i], s, out);
+      }
+      *out += ")";
+      return;
+  }
+}
+
+}  // namespace
+
+std::string ExprToString(const Expr& e, const Schema& schema) {
+  std::string out;
+  Resolved(e, schema, &out);
+  return out;
+}
+
+std::string RuleKey(const Rule& rule, const Schema& schema) {
+  std::string key = "forbid";
+  for (int a : rule.actions) key += " " + schema.actions().at(static_cast<std::size_t>(a));
+  return key + " when " + ExprToString(*rule.when, schema);
+}
+
+}  // namespace rbs::rulebase
