@@ -1,0 +1,62 @@
+#pragma once
+// Exact Z3 encoding of checked rule conditions (internal to solver/; includes z3++.h).
+//
+// Every feature of the flat observation is one Real constant named "f<offset>"; a world says how
+// many slots of each group a formula ranges over (a prefix of the schema's slots), so the
+// symmetry-reduced and the full encoding share variables. Constants are exact rationals from
+// the rule's decimal strings; abs/min/max are if-then-else; a bool feature is true iff its
+// value > 1/2, and the domain restricts bool features to {0, 1}.
+#include <z3++.h>
+
+#include <span>
+#include <string>
+#include <vector>
+
+#include "rulebase/expr.h"
+#include "rulebase/schema.h"
+
+namespace rbs::solver {
+
+// The exact rational value of a double, as a Z3 numeral string "p/q" or "p".
+std::string ExactDecimal(double v);
+
+class Encoder {
+ public:
+  Encoder(z3::context& ctx, const rulebase::Schema& schema);
+
+  // The variable of flat feature `offset`.
+  z3::expr Var(int offset);
+  // The domain of every feature of the schema (all slots).
+  z3::expr Domain();
+  // The domain of one feature.
+  z3::expr DomainOf(int offset);
+
+  // `condition` over `world` (slots per row; see slot_needs.h).
+  z3::expr Condition(const rulebase::Expr& condition, const std::vector<int>& world);
+
+  // `condition` evaluated on a ground observation (every double exact); true or false.
+  bool EvaluateGround(const rulebase::Expr& condition, std::span<const double> observation);
+  // The same with the observation's exact values already built (one numeral per feature).
+  bool EvaluateGround(const rulebase::Expr& condition, const std::vector<z3::expr>& values);
+
+  // The flat offset of the `present` field of slot `slot` in row `row`.
+  int PresentOffset(int row, int slot) const;
+
+  const rulebase::Schema& schema() const { return schema_; }
+
+ private:
+  z3::expr Cond(const rulebase::Expr& e, std::vector<int>& env);
+  z3::expr Num(const rulebase::Expr& e, std::vector<int>& env);
+  z3::expr Leaf(int offset);
+  z3::expr Rat(const rulebase::Rational& r);
+  z3::expr Cmp(const rulebase::Expr& e, std::vector<int>& env);
+
+  z3::context& ctx_;
+  const rulebase::Schema& schema_;
+  std::vector<z3::expr> vars_;
+  std::vector<int> present_field_;     // per row: index of the `present` field, -1 if none
+  const std::vector<int>* world_ = nullptr;
+  const std::vector<z3::expr>* ground_ = nullptr;  // when set, Leaf() returns these values
+};
+
+}  // namespace rbs::solver

@@ -1,0 +1,299 @@
+// Verifier: base management, solver construction and the solving primitives. The checks
+// themselves are in checks.cc.
+#include <algorithm>
+#include <cstdlib>
+#include <stdexcept>
+
+#include "solver/verifier_impl.h"
+#include "solver/z3_info.h"
+
+namespace rbs::solver {
+
+const char* ResultName(Result result) {
+  switch (result) {
+    case Result::kPass: return "pass";
+    case Result::kFail: return "fail";
+    case Result::kUnknown: return "unknown";
+    case Result::kSkipped: return "skipped";
+  }
+  return "?";
+}
+
+Verifier::Impl::Impl(rulebase::Schema s, VerifierOptions o)
+    : schema(std::move(s)), options(o), enc(ctx, schema) {
+  actions.resize(schema.action_count());
+}
+
+BaseEntry Verifier::Impl::MakeEntry(const rulebase::Rule& rule) const {
+  if (!rule.when) throw std::invalid_argument("rule " + rule.name + " has no condition");
+  BaseEntry e;
+  e.rule = rule;
+  e.pos = NeedsOf(schema, *rule.when, true);
+  e.neg = NeedsOf(schema, *rule.when, false);
+  e.nonlinear = IsNonlinear(*rule.when);
+  e.order_dependent = ReadsSlotByOffset(schema, *rule.when);
+  for (int a : rule.actions) {
+    if (a < 0 || a >= schema.action_count()) {
+      throw std::invalid_argument("rule " + rule.name + " has action index " + std::to_string(a) +
+                                  ", the schema has " + std::to_string(schema.action_count()));
+    }
+  }
+  return e;
+}
+
+void Verifier::Impl::Invalidate() {
+  for (auto& a : actions) a.reset();
+  deadlock.reset();
+}
+
+std::vector<int> Verifier::Impl::Members(int action) const {
+  std::vector<int> out;
+  for (size_t i = 0; i < base.size(); ++i) {
+    const auto& acts = base[i].rule.actions;
+    if (std::find(acts.begin(), acts.end(), action) != acts.end()) out.push_back(int(i));
+  }
+  return out;
+}
+
+std::vector<int> Verifier::Impl::WorldFor(const SlotNeeds& needs, bool order_dependent) const {
+  if (!options.symmetry_reduction || order_dependent) return FullWorld(schema);
+  return needs.World(schema);
+}
+
+bool Verifier::Impl::Covers(const std::vector<int>& have, const std::vector<int>& need) {
+  for (size_t i = 0; i < need.size(); ++i) {
+    if (have[i] < need[i]) return false;
+  }
+  return true;
+}
+
+void Verifier::Impl::Configure(z3::solver& s, std::uint64_t rlimit) const {
+  z3::params p(const_cast<z3::context&>(ctx));
+  p.set("unsat_core", true);
+  // We escalate to a fresh nonlinear solver ourselves; Z3's internal fallback runs unbounded.
+  p.set("solver2_unknown", 0u);
+  if (rlimit > 0) p.set("rlimit", static_cast<unsigned>(std::min<std::uint64_t>(rlimit, ~0u)));
+  if (options.timeout_ms > 0) p.set("timeout", options.timeout_ms);
+  s.set(p);
+}
+
+ActionSolver& Verifier::Impl::ActionFor(int action, const std::vector<int>& need) {
+  std::optional<ActionSolver>& slot = actions.at(action);
+  if (slot && Covers(slot->world, need)) return *slot;
+  std::vector<int> world = need;
+  if (slot) {
+    for (size_t i = 0; i < world.size(); ++i) world[i] = std::max(world[i], slot->world[i]);
+  }
+  ActionSolver as;
+  as.solver = std::make_unique<z3::solver>(ctx);
+  Configure(*as.solver, options.rlimit);
+  as.world = world;
+  as.solver->add(enc.Domain());
+  for (int i : Members(action)) {
+    const z3::expr p = ctx.bool_const(("p!" + std::to_string(i)).c_str());
+    as.solver->add(z3::implies(p, !enc.Condition(*base[i].rule.when, world)));
+    as.members.push_back(i);
+    as.guards.push_back(p);
+  }
+  slot = std::move(as);
+  return *slot;
+}
+
+std::vector<int> Verifier::Impl::DeadlockWorld(const BaseEntry* extra) const {
+  // A deadlock needs one firing rule per action: at most action_count x the largest need.
+  SlotNeeds most = NeedsOf(schema, rulebase::Expr{}, true);
+  bool order_dependent = false;
+  auto take = [&](const BaseEntry& e) {
+    most.Max(e.pos);
+    order_dependent = order_dependent || e.order_dependent;
+  };
+  for (const auto& e : base) take(e);
+  if (extra) take(*extra);
+  for (auto& c : most.count) c *= schema.action_count();
+  return WorldFor(most, order_dependent);
+}
+
+DeadlockSolver& Verifier::Impl::DeadlockFor(const std::vector<int>& need) {
+  if (deadlock && Covers(deadlock->world, need)) return *deadlock;
+  DeadlockSolver d;
+  d.solver = std::make_unique<z3::solver>(ctx);
+  Configure(*d.solver, options.rlimit);
+  d.world = need;
+  d.solver->add(enc.Domain());
+  for (size_t i = 0; i < base.size(); ++i) {
+    const z3::expr lit = ctx.bool_const(("d!" + std::to_string(i)).c_str());
+    d.solver->add(z3::implies(lit, enc.Condition(*base[i].rule.when, need)));
+    d.fire.push_back(lit);
+  }
+  deadlock = std::move(d);
+  return *deadlock;
+}
+
+namespace {
+
+std::uint64_t RlimitCount(const z3::solver& s) {
+  const z3::stats st = s.statistics();
+  for (unsigned k = 0; k < st.size(); ++k) {
+    if (st.key(k) == "rlimit count") {
+      return st.is_uint(k) ? st.uint_value(k) : static_cast<std::uint64_t>(st.double_value(k));
+    }
+  }
+  return 0;
+}
+
+}  // namespace
+
+z3::check_result Verifier::Impl::Run(z3::solver& s, const z3::expr_vector& assumptions,
+                                     CheckResult* out) {
+  const std::uint64_t before = RlimitCount(s);
+  const z3::check_result r = s.check(assumptions);
+  const std::uint64_t after = RlimitCount(s);
+  if (after > before) out->rlimit_used += after - before;
+  if (r == z3::unknown) out->reason = "incremental solver: " + s.reason_unknown();
+  return r;
+}
+
+z3::check_result Verifier::Impl::Fresh(const std::vector<z3::expr>& formulas, bool nonlinear,
+                                       CheckResult* out, std::optional<z3::model>* model) {
+  if (options.fallback_rlimit == 0) return z3::unknown;
+  out->fallback_used = true;
+  z3::solver s = nonlinear ? z3::solver(ctx, "QF_NRA") : z3::solver(ctx);
+  z3::params p(ctx);
+  p.set("rlimit", static_cast<unsigned>(std::min<std::uint64_t>(options.fallback_rlimit, ~0u)));
+  if (options.timeout_ms > 0) p.set("timeout", options.timeout_ms);
+  s.set(p);
+  s.add(enc.Domain());
+  for (const auto& f : formulas) s.add(f);
+  const z3::check_result r = s.check();
+  const std::uint64_t used = RlimitCount(s);
+  out->rlimit_used += used;
+  if (r == z3::unknown) {
+    out->reason += std::string(out->reason.empty() ? "" : "; ") +
+                   (nonlinear ? "fresh nonlinear solver: " : "fresh solver: ") + s.reason_unknown();
+  } else {
+    out->reason.clear();
+    if (r == z3::sat && model) *model = s.get_model();
+  }
+  return r;
+}
+
+int Verifier::Impl::GuardIndex(const z3::expr& literal) const {
+  const std::string name = literal.decl().name().str();
+  return std::atoi(name.c_str() + 2);  // "p!<index>"
+}
+
+std::vector<int> Verifier::Impl::ShrinkCore(z3::solver& s, const ActionSolver& as,
+                                            z3::expr_vector core, CheckResult* out) {
+  (void)as;
+  if (static_cast<int>(core.size()) > options.core_shrink_above) {
+    // Deletion: drop one literal; if still unsat, keep the (possibly smaller) new core.
+    for (unsigned i = 0; i < core.size();) {
+      z3::expr_vector rest(ctx);
+      for (unsigned j = 0; j < core.size(); ++j) {
+        if (j != i) rest.push_back(core[j]);
+      }
+      CheckResult scratch_out;
+      if (Run(s, rest, &scratch_out) == z3::unsat) {
+        core = s.unsat_core();
+        i = 0;
+        if (static_cast<int>(core.size()) <= 1) break;
+      } else {
+        ++i;
+      }
+      out->rlimit_used += scratch_out.rlimit_used;
+    }
+  }
+  std::vector<int> rules;
+  for (unsigned i = 0; i < core.size(); ++i) rules.push_back(GuardIndex(core[i]));
+  std::sort(rules.begin(), rules.end());
+  return rules;
+}
+
+std::vector<z3::expr> Verifier::Impl::GroundValues(std::span<const double> observation) {
+  if (static_cast<int>(observation.size()) != schema.size()) {
+    throw std::invalid_argument("observation has " + std::to_string(observation.size()) +
+                                " features, the schema " + std::to_string(schema.size()));
+  }
+  std::vector<z3::expr> values;
+  values.reserve(observation.size());
+  for (double v : observation) values.push_back(ctx.real_val(ExactDecimal(v).c_str()));
+  return values;
+}
+
+bool Verifier::Impl::FiresExact(const rulebase::Expr& when, const std::vector<z3::expr>& values) {
+  return enc.EvaluateGround(when, values);
+}
+
+// ---- Verifier (public) ----
+
+Verifier::Verifier(rulebase::Schema schema, VerifierOptions options)
+    : impl_(std::make_unique<Impl>(std::move(schema), options)) {}
+
+Verifier::~Verifier() = default;
+
+void Verifier::SetBase(std::vector<rulebase::Rule> rules) {
+  std::vector<BaseEntry> entries;
+  entries.reserve(rules.size());
+  for (const auto& r : rules) entries.push_back(impl_->MakeEntry(r));
+  impl_->base = std::move(entries);
+  impl_->Invalidate();
+}
+
+void Verifier::AddRule(const rulebase::Rule& rule) {
+  Impl& m = *impl_;
+  BaseEntry e = m.MakeEntry(rule);
+  const int index = static_cast<int>(m.base.size());
+  m.base.push_back(std::move(e));
+  const BaseEntry& added = m.base.back();
+  // Extend the built solvers incrementally when their worlds still suffice.
+  for (int a : added.rule.actions) {
+    std::optional<ActionSolver>& as = m.actions[a];
+    if (!as) continue;
+    const std::vector<int> need = m.WorldFor(added.neg, added.order_dependent);
+    if (!Impl::Covers(as->world, need)) {
+      as.reset();
+      continue;
+    }
+    const z3::expr p = m.ctx.bool_const(("p!" + std::to_string(index)).c_str());
+    as->solver->add(z3::implies(p, !m.enc.Condition(*added.rule.when, as->world)));
+    as->members.push_back(index);
+    as->guards.push_back(p);
+  }
+  if (m.deadlock) {
+    if (!Impl::Covers(m.deadlock->world, m.DeadlockWorld(nullptr))) {
+      m.deadlock.reset();
+    } else {
+      const z3::expr lit = m.ctx.bool_const(("d!" + std::to_string(index)).c_str());
+      m.deadlock->solver->add(z3::implies(lit, m.enc.Condition(*added.rule.when,
+                                                                 m.deadlock->world)));
+      m.deadlock->fire.push_back(lit);
+    }
+  }
+}
+
+void Verifier::RetireRule(const std::string& name) {
+  auto& b = impl_->base;
+  const auto it = std::find_if(b.begin(), b.end(),
+                               [&](const BaseEntry& e) { return e.rule.name == name; });
+  if (it == b.end()) return;
+  b.erase(it);
+  impl_->Invalidate();  // literal names are base indices: rebuild lazily
+}
+
+Limits Verifier::limits() const {
+  Limits l;
+  l.z3_version = Z3Version();
+  l.rlimit = impl_->options.rlimit;
+  l.fallback_rlimit = impl_->options.fallback_rlimit;
+  l.timeout_ms = impl_->options.timeout_ms;
+  l.symmetry_reduction = impl_->options.symmetry_reduction;
+  return l;
+}
+
+bool Verifier::Fires(const rulebase::Rule& rule, std::span<const double> observation) {
+  return impl_->FiresExact(*rule.when, impl_->GroundValues(observation));
+}
+
+const rulebase::Schema& Verifier::schema() const { return impl_->schema; }
+
+}  // namespace rbs::solver

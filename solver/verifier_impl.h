@@ -1,0 +1,103 @@
+#pragma once
+// Internals of Verifier (solver/ only; includes z3++.h).
+#include <z3++.h>
+
+#include <chrono>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "solver/encoder.h"
+#include "solver/slot_needs.h"
+#include "solver/verifier.h"
+
+namespace rbs::solver {
+
+// One rule of the base with what the encoding needs to know about it.
+struct BaseEntry {
+  rulebase::Rule rule;
+  SlotNeeds pos;           // witnesses when the condition is asserted
+  SlotNeeds neg;           // witnesses when it is negated
+  bool nonlinear = false;
+  bool order_dependent = false;
+};
+
+// The rules forbidding one action, each negated behind an assumption literal p!<base index>:
+// p -> not C. A query asserts the new condition (inside push/pop) and assumes every literal;
+// an unsat core names the implying rules.
+struct ActionSolver {
+  std::unique_ptr<z3::solver> solver;
+  std::vector<int> world;
+  std::vector<int> members;        // base indices
+  std::vector<z3::expr> guards;    // parallel to members
+};
+
+// The long-lived deadlock solver: d!<i> -> C_i for every base rule i. A new rule's delta is
+// push; C_new; for each other action b: OR_{i in R_b} d!i; check; pop.
+struct DeadlockSolver {
+  std::unique_ptr<z3::solver> solver;
+  std::vector<int> world;
+  std::vector<z3::expr> fire;      // per base index
+};
+
+class Stopwatch {
+ public:
+  Stopwatch() : start_(std::chrono::steady_clock::now()) {}
+  double Ms() const {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_)
+        .count();
+  }
+
+ private:
+  std::chrono::steady_clock::time_point start_;
+};
+
+struct Verifier::Impl {
+  Impl(rulebase::Schema s, VerifierOptions o);
+
+  // Base management.
+  BaseEntry MakeEntry(const rulebase::Rule& rule) const;
+  void Invalidate();
+  std::vector<int> Members(int action) const;
+
+  // Worlds.
+  std::vector<int> WorldFor(const SlotNeeds& needs, bool order_dependent) const;
+  static bool Covers(const std::vector<int>& have, const std::vector<int>& need);
+  ActionSolver& ActionFor(int action, const std::vector<int>& world);
+  DeadlockSolver& DeadlockFor(const std::vector<int>& world);
+  std::vector<int> DeadlockWorld(const BaseEntry* extra) const;
+
+  // Solving.
+  void Configure(z3::solver& s, std::uint64_t rlimit) const;
+  z3::check_result Run(z3::solver& s, const z3::expr_vector& assumptions, CheckResult* out);
+  z3::check_result Fresh(const std::vector<z3::expr>& formulas, bool nonlinear,
+                         CheckResult* out, std::optional<z3::model>* model = nullptr);
+  std::vector<int> ShrinkCore(z3::solver& s, const ActionSolver& as, z3::expr_vector core,
+                              CheckResult* out);
+  int GuardIndex(const z3::expr& literal) const;
+
+  // Witnesses.
+  std::vector<double> ObservationFromModel(const z3::model& m, const std::vector<int>& world);
+  DeadlockWitness MakeWitness(const z3::model& m, const std::vector<int>& world,
+                              const BaseEntry* extra);
+  bool FiresExact(const rulebase::Expr& when, const std::vector<z3::expr>& values);
+  std::vector<z3::expr> GroundValues(std::span<const double> observation);
+
+  // Checks.
+  CheckResult Satisfiable(const BaseEntry& e, bool positive);
+  CheckResult RedundantFor(const BaseEntry& e, int action, std::vector<int>* core_rules);
+  Result RuleSubsumedFor(const BaseEntry& e, int victim, int action, CheckResult* out);
+  DeadlockResult DeadlockQuery(const BaseEntry* extra);
+
+  rulebase::Schema schema;
+  VerifierOptions options;
+  z3::context ctx;
+  Encoder enc;
+  std::vector<BaseEntry> base;
+  std::vector<std::optional<ActionSolver>> actions;
+  std::optional<DeadlockSolver> deadlock;
+  std::unique_ptr<z3::solver> scratch;  // vacuity / tautology
+};
+
+}  // namespace rbs::solver
