@@ -6,6 +6,7 @@ add_library(rbs_solver STATIC
   checks.cc
   wire.cc
   supervised.cc
+  random_rules.cc
 )
 target_include_directories(rbs_solver PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(rbs_solver PUBLIC rbs_rulebase PRIVATE PkgConfig::Z3)

@@ -26,6 +26,8 @@ rbs_add_test_binary(tests_rulebase rbs_rulebase
 rbs_add_test_binary(tests_solver rbs_solver
   solver_info_test.cc
   solver_checks_test.cc
+  solver_worker_test.cc
+  solver_symmetry_test.cc
 )
 rbs_add_test_binary(tests_rl rbs_rl
   rl_info_test.cc
