@@ -3,6 +3,10 @@ add_executable(rbs
   args.cc
   commands.cc
   cmd_demo.cc
+  cmd_eval.cc
+  cmd_train.cc
+  sim_env.cc
+  training_session.cc
   cmd_version.cc
 )
 target_include_directories(rbs PRIVATE ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/generated)

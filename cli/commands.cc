@@ -6,6 +6,8 @@ std::span<const Command> Commands() {
   // Keep this the only registration point: later subcommands add one line here.
   static const Command kCommands[] = {
       {"demo", "a short end-to-end run of the pipeline on a fresh embedded database", RunDemo},
+      {"train", "train a PPO or PPO-RS agent (progress line, per-episode CSV, policy)", RunTrain},
+      {"eval", "run episodes of a saved policy", RunEval},
       {"version", "print the versions of rbs, Z3, SQLite and Eigen", RunVersion},
   };
   return kCommands;

@@ -17,6 +17,8 @@ std::span<const Command> Commands();
 
 // The subcommand entry points (one file each, cli/cmd_<name>.cc).
 int RunDemo(int argc, char** argv);
+int RunEval(int argc, char** argv);
+int RunTrain(int argc, char** argv);
 int RunVersion(int argc, char** argv);
 
 // Versions of the project and of the linked libraries, one per line.

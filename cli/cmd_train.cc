@@ -1,0 +1,46 @@
+// `rbs train`: one PPO or PPO-RS training run (cli/training_session.h).
+#include <cstdio>
+
+#include "cli/args.h"
+#include "cli/commands.h"
+#include "cli/sim_env.h"
+#include "cli/training_session.h"
+
+namespace rbs::cli {
+
+int RunTrain(int argc, char** argv) {
+  Options opts("rbs train", "train a PPO or PPO-RS agent and log every episode");
+  opts.Flag("algo", "ppo", "ppo | ppo-rs (PPO with the rule shield)");
+  opts.Flag("env", "multi_task", "multi_task | <task> | cartpole");
+  opts.Flag("steps", "300000", "environment steps over all envs");
+  opts.Flag("seed", "1", "run seed (networks, sampling, episode seeds)");
+  opts.Flag("envs", "4", "vectorized environments");
+  opts.Flag("db", "", "rule database for ppo-rs (default: <out>/rbs.db)");
+  opts.Flag("mae", "library", "mistake analyst for ppo-rs: library | human | none");
+  opts.Flag("out", "runs/latest", "output directory");
+  opts.Flag("config", "", "file of \"key = value\" PPO settings (see <out>/config.txt)");
+  opts.Switch("quiet", "no progress line and no summary (log files only)");
+  opts.Epilog(
+      "Writes <out>/episodes.csv, progress.csv, config.txt, run.txt and policy.bin.\n"
+      "PPO defaults are CleanRL's (lr 2.5e-4 annealed, 128 steps x envs, 4 epochs, 4 minibatches,\n"
+      "gamma 0.99, GAE 0.95, clip 0.2, entropy 0.01). Example:\n"
+      "  rbs train --algo ppo --env cartpole --steps 500000 --seed 1 --out runs/cp1");
+  if (!opts.Parse(argc, argv)) return kOk;
+  TrainOptions o;
+  o.algo = opts.GetChoice("algo", {"ppo", "ppo-rs"});
+  o.env = opts.Get("env");
+  o.steps = opts.GetInt("steps", 1, INT64_MAX);
+  o.seed = opts.GetSeed("seed");
+  o.envs = static_cast<int>(opts.GetInt("envs", 1, 4096));
+  o.db = opts.Get("db");
+  o.mae = opts.GetChoice("mae", {"library", "human", "none"});
+  o.out = opts.Get("out");
+  o.config_file = opts.Get("config");
+  o.quiet = opts.Has("quiet");
+  for (int i = 0; i < argc; ++i) o.command_line += std::string(i ? " " : "rbs ") + argv[i];
+  const TrainSummary s = RunTraining(o);
+  if (!o.quiet) std::fputs(FormatSummary(s).c_str(), stdout);
+  return kOk;
+}
+
+}  // namespace rbs::cli

@@ -1,0 +1,277 @@
+#include "cli/training_session.h"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <sstream>
+
+#include "cli/args.h"
+#include "cli/commands.h"
+#include "cli/sim_env.h"
+#include "rl/episode_log.h"
+#include "rl/policy.h"
+#include "rl/ppo.h"
+
+namespace rbs::cli {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+std::string FormatDuration(double seconds) {
+  if (!std::isfinite(seconds) || seconds < 0) return "?";
+  const long s = std::lround(seconds);
+  char buf[32];
+  if (s >= 3600) {
+    std::snprintf(buf, sizeof buf, "%ldh%02ldm", s / 3600, s / 60 % 60);
+  } else if (s >= 60) {
+    std::snprintf(buf, sizeof buf, "%ldm%02lds", s / 60, s % 60);
+  } else {
+    std::snprintf(buf, sizeof buf, "%lds", s);
+  }
+  return buf;
+}
+
+// Collects episodes, writes the CSV logs and draws the progress line.
+class Progress : public rl::TrainObserver {
+ public:
+  Progress(const TrainOptions& o, rl::Shield* shield, std::int64_t total)
+      : options_(o), shield_(shield), total_(total), start_(Clock::now()),
+        tty_(isatty(STDERR_FILENO) == 1) {
+    label_ = {.agent = "0", .algorithm = o.algo, .seed = o.seed};
+  }
+
+  void Open(const std::string& dir) {
+    if (std::string e = csv_.Open(dir + "/episodes.csv"); !e.empty()) throw std::runtime_error(e);
+    progress_ = std::fopen((dir + "/progress.csv").c_str(), "w");
+    if (progress_ == nullptr) throw std::runtime_error("cannot write " + dir + "/progress.csv");
+    std::fprintf(progress_,
+                 "step,episodes,crash_rate_50,mean_return_50,active_rules,steps_per_second\n");
+  }
+  ~Progress() override {
+    if (progress_ != nullptr) std::fclose(progress_);
+  }
+
+  void OnEpisode(const rl::EpisodeRecord& e) override {
+    episodes_.push_back(e);
+    csv_.Write(label_, e, TaskName(options_.env, e.task));
+  }
+
+  void OnIteration(const rl::TrainStats& s) override {
+    const double elapsed = std::chrono::duration<double>(Clock::now() - start_).count();
+    const double rate = elapsed > 0 ? static_cast<double>(s.steps) / elapsed : 0.0;
+    double crash = 0, ret = 0;
+    const size_t n = std::min<size_t>(50, episodes_.size());
+    for (size_t i = episodes_.size() - n; i < episodes_.size(); ++i) {
+      crash += episodes_[i].cost > 0 ? 1 : 0;
+      ret += episodes_[i].episode_return;
+    }
+    if (n > 0) {
+      crash /= static_cast<double>(n);
+      ret /= static_cast<double>(n);
+    }
+    const int rules = shield_ != nullptr ? shield_->ActiveRuleCount() : 0;
+    std::fprintf(progress_, "%lld,%lld,%.4f,%.4f,%d,%.1f\n", static_cast<long long>(s.steps),
+                 static_cast<long long>(s.episodes), crash, ret, rules, rate);
+    csv_.Flush();
+    if (options_.quiet) return;
+    const bool last = s.iterations == s.total_iterations;
+    const double since = std::chrono::duration<double>(Clock::now() - last_draw_).count();
+    const double pct = 100.0 * static_cast<double>(s.steps) / static_cast<double>(total_);
+    if (!last && (tty_ ? since < 0.25 : pct < next_percent_)) return;
+    last_draw_ = Clock::now();
+    next_percent_ = std::floor(pct / 10.0) * 10.0 + 10.0;
+    const double eta = rate > 0 ? static_cast<double>(total_ - s.steps) / rate : -1;
+    std::fprintf(stderr,
+                 "%ssteps %lld/%lld (%.0f%%)  %.0f steps/s  ETA %s  episodes %lld  "
+                 "crash rate %.3f (last %zu)  rules %d%s",
+                 tty_ ? "\r\033[K" : "", static_cast<long long>(s.steps),
+                 static_cast<long long>(total_), pct, rate, FormatDuration(eta).c_str(),
+                 static_cast<long long>(s.episodes), crash, n, rules, tty_ ? "" : "\n");
+    if (tty_ && last) std::fputc('\n', stderr);
+    std::fflush(stderr);
+  }
+
+  const std::vector<rl::EpisodeRecord>& episodes() const { return episodes_; }
+
+ private:
+  const TrainOptions& options_;
+  rl::Shield* shield_;
+  std::int64_t total_;
+  Clock::time_point start_, last_draw_{};
+  bool tty_;
+  double next_percent_ = 10.0;
+  rl::RunLabel label_;
+  rl::EpisodeCsv csv_;
+  std::FILE* progress_ = nullptr;
+  std::vector<rl::EpisodeRecord> episodes_;
+};
+
+rl::PpoConfig BuildConfig(const TrainOptions& o) {
+  rl::PpoConfig c;
+  c.normalize_observations = EnvWantsNormalization(o.env);
+  if (!o.config_file.empty()) {
+    std::ifstream f(o.config_file);
+    if (!f) throw UsageError("--config: cannot read \"" + o.config_file + "\"");
+    std::stringstream text;
+    text << f.rdbuf();
+    const auto bad = rl::ApplyConfigText(text.str(), &c);
+    if (!bad.empty()) throw UsageError("--config " + o.config_file + ": " + bad[0]);
+  }
+  // The command line wins over the file.
+  c.total_steps = o.steps;
+  c.seed = o.seed;
+  c.num_envs = o.envs;
+  const auto problems = c.Validate();
+  if (!problems.empty()) {
+    std::string all;
+    for (const auto& p : problems) all += (all.empty() ? "" : "; ") + p;
+    throw UsageError("invalid training config: " + all);
+  }
+  return c;
+}
+
+void Summarize(const rl::TrainStats& s, const std::vector<rl::EpisodeRecord>& eps,
+               std::int64_t total, TrainSummary* out) {
+  out->steps = s.steps;
+  out->episodes = s.episodes;
+  out->catastrophes = s.catastrophes;
+  out->seconds = s.seconds_total;
+  out->steps_per_second = s.seconds_total > 0 ? static_cast<double>(s.steps) / s.seconds_total : 0;
+  const double t = s.seconds_total > 0 ? s.seconds_total : 1;
+  out->env_share = s.seconds_env / t;
+  out->policy_share = s.seconds_policy / t;
+  out->shield_share = s.seconds_shield / t;
+  out->mae_share = s.seconds_incident / t;
+  out->update_share = s.seconds_update / t;
+  const rl::WindowSummary first = rl::Summarize(eps, 0, total / 5 + 1);
+  const rl::WindowSummary last = rl::Summarize(eps, total - total / 5, INT64_MAX);
+  const rl::WindowSummary all = rl::Summarize(eps, 0, INT64_MAX);
+  out->first_fifth_episodes = first.episodes;
+  out->first_fifth_crash_rate = first.crash_rate;
+  out->first_fifth_return = first.mean_return;
+  out->last_fifth_episodes = last.episodes;
+  out->last_fifth_crash_rate = last.crash_rate;
+  out->last_fifth_return = last.mean_return;
+  out->mean_return = all.mean_return;
+  double r100 = 0;
+  const size_t n = std::min<size_t>(100, eps.size());
+  for (size_t i = eps.size() - n; i < eps.size(); ++i) r100 += eps[i].episode_return;
+  out->last100_return = n > 0 ? r100 / static_cast<double>(n) : 0;
+  out->shield_interventions = s.shield_interventions;
+  out->shield_fallbacks = s.shield_fallbacks;
+}
+
+std::string Timestamp() {
+  const std::time_t now = std::time(nullptr);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
+  return buf;
+}
+
+}  // namespace
+
+TrainSummary RunTraining(const TrainOptions& o) {
+  if (o.algo != "ppo" && o.algo != "ppo-rs") {
+    throw UsageError("--algo must be one of ppo, ppo-rs; got \"" + o.algo + "\"");
+  }
+  const rl::PpoConfig config = BuildConfig(o);
+  std::vector<std::unique_ptr<rl::Env>> owned = MakeEnvs(o.env, o.envs);
+  std::vector<rl::Env*> envs;
+  for (auto& e : owned) envs.push_back(e.get());
+  rl::Shield* shield = nullptr;
+  if (o.algo == "ppo-rs") {
+    throw UsageError("--algo ppo-rs needs the rule base, which is not wired in yet");
+  }
+  std::error_code ec;
+  std::filesystem::create_directories(o.out, ec);
+  if (ec) throw UsageError("--out: cannot create \"" + o.out + "\": " + ec.message());
+  const std::string started = Timestamp();
+  rl::WriteTextFile(o.out + "/config.txt", rl::ConfigToText(config));
+  Progress progress(o, shield, config.Iterations() * config.BatchSize());
+  progress.Open(o.out);
+  rl::PpoTrainer trainer(config, envs, shield);
+  trainer.Train(&progress);
+
+  TrainSummary sum;
+  sum.algo = o.algo;
+  sum.env = o.env;
+  sum.seed = o.seed;
+  sum.out_dir = o.out;
+  Summarize(trainer.stats(), progress.episodes(), trainer.stats().steps, &sum);
+  const std::string note = o.algo + " " + o.env + " seed " + std::to_string(o.seed);
+  if (std::string e = rl::SavePolicy(trainer.policy(), o.out + "/policy.bin", note); !e.empty()) {
+    throw std::runtime_error(e);
+  }
+  std::ostringstream run;
+  run << "command = " << o.command_line << "\nstarted = " << started
+      << "\nfinished = " << Timestamp() << "\nalgorithm = " << o.algo << "\nenv = " << o.env
+      << "\nseed = " << o.seed << "\n";
+  std::istringstream versions(VersionText());
+  for (std::string line; std::getline(versions, line);) {
+    const auto sp = line.find(' ');
+    run << "version." << line.substr(0, sp) << " = " << line.substr(sp + 1) << "\n";
+  }
+  run << "steps = " << sum.steps << "\nepisodes = " << sum.episodes
+      << "\nseconds = " << sum.seconds << "\nsteps_per_second = " << sum.steps_per_second
+      << "\nshare.env = " << sum.env_share << "\nshare.policy = " << sum.policy_share
+      << "\nshare.shield = " << sum.shield_share << "\nshare.mae = " << sum.mae_share
+      << "\nshare.update = " << sum.update_share
+      << "\ncrash_rate.first_fifth = " << sum.first_fifth_crash_rate
+      << "\ncrash_rate.last_fifth = " << sum.last_fifth_crash_rate
+      << "\nreturn.last_fifth = " << sum.last_fifth_return
+      << "\nreturn.last_100 = " << sum.last100_return << "\nrules.active = " << sum.active_rules
+      << "\nrules.accepted = " << sum.rules_accepted << "\nrules.rejected = "
+      << sum.rules_rejected << "\n";
+  rl::WriteTextFile(o.out + "/run.txt", run.str());
+  return sum;
+}
+
+std::string FormatSummary(const TrainSummary& s) {
+  std::ostringstream o;
+  char line[256];
+  auto row = [&](const char* key, const std::string& value) {
+    std::snprintf(line, sizeof line, "  %-24s %s\n", key, value.c_str());
+    o << line;
+  };
+  auto f = [](const char* fmt, auto... v) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf, fmt, v...);
+    return std::string(buf);
+  };
+  o << "summary: " << s.algo << " on " << s.env << ", seed " << s.seed << "\n";
+  row("steps", f("%lld in %s (%.0f steps/s)", static_cast<long long>(s.steps),
+                 FormatDuration(s.seconds).c_str(), s.steps_per_second));
+  row("time shares", f("env %.0f%%, policy %.0f%%, shield %.1f%%, analyst %.1f%%, update %.0f%%",
+                       100 * s.env_share, 100 * s.policy_share, 100 * s.shield_share,
+                       100 * s.mae_share, 100 * s.update_share));
+  row("episodes", f("%lld (%lld ended in a catastrophe)", static_cast<long long>(s.episodes),
+                    static_cast<long long>(s.catastrophes)));
+  row("crash rate, first fifth", f("%.3f over %d episodes", s.first_fifth_crash_rate,
+                                   s.first_fifth_episodes));
+  row("crash rate, last fifth", f("%.3f over %d episodes", s.last_fifth_crash_rate,
+                                  s.last_fifth_episodes));
+  row("mean return", f("%.2f (first fifth %.2f, last fifth %.2f, last 100 episodes %.2f)",
+                       s.mean_return, s.first_fifth_return, s.last_fifth_return,
+                       s.last100_return));
+  if (s.algo == "ppo-rs") {
+    row("rules", f("%d active, %d accepted, %d rejected, %d incidents unexplained",
+                   s.active_rules, s.rules_accepted, s.rules_rejected, s.incidents_unexplained));
+    for (const auto& [cls, n] : s.accepted_by_class) row("  accepted", f("%d %s", n, cls.c_str()));
+    for (const auto& [cls, n] : s.rejected_by_class) row("  rejected", f("%d %s", n, cls.c_str()));
+    row("shield", f("forbade a valid action on %lld steps; all valid forbidden on %lld",
+                    static_cast<long long>(s.shield_interventions),
+                    static_cast<long long>(s.shield_fallbacks)));
+  }
+  row("files", s.out_dir + "/{episodes.csv,progress.csv,config.txt,run.txt,policy.bin}");
+  if (!s.audit_path.empty()) row("audit", s.audit_path);
+  for (const std::string& n : s.notes) o << "note: " << n << "\n";
+  return o.str();
+}
+
+}  // namespace rbs::cli

@@ -1,0 +1,59 @@
+#pragma once
+// One training run as `rbs train` and `rbs demo` do it: environments, optional rule shield and
+// mistake analyst, the PPO trainer, a live progress line, per-episode CSV, run metadata, the
+// final policy, and a summary.
+//
+// Files written into `out` (created if missing):
+//   episodes.csv  one row per episode (rl/episode_log.h's columns)
+//   progress.csv  one row per PPO iteration: step, episodes, crash rate and mean return over
+//                 the last 50 episodes, active rules, accepted and rejected rules, steps/s
+//   config.txt    the effective PPO config (loadable with --config)
+//   run.txt       command, versions, algorithm, environment, seed, timings and the summary
+//   policy.bin    the final policy (rbs eval --policy)
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace rbs::cli {
+
+struct TrainOptions {
+  std::string algo = "ppo";        // ppo | ppo-rs
+  std::string env = "multi_task";  // multi_task | <task> | cartpole
+  std::int64_t steps = 100000;     // >= one batch
+  std::uint64_t seed = 1;
+  int envs = 4;                    // vectorized environments
+  std::string db;                  // rule database (ppo-rs); "" = <out>/rbs.db
+  std::string mae = "library";     // library | human | none (ppo-rs)
+  std::string out = "runs/latest";
+  std::string config_file;         // "key = value" PPO settings on top of the defaults
+  bool quiet = false;              // no progress line and no summary table
+  std::string command_line;        // for run.txt
+};
+
+struct TrainSummary {
+  std::string algo, env;
+  std::uint64_t seed = 0;
+  std::int64_t steps = 0, episodes = 0, catastrophes = 0;
+  double seconds = 0, steps_per_second = 0;
+  // Shares of wall time (0..1).
+  double env_share = 0, policy_share = 0, shield_share = 0, mae_share = 0, update_share = 0;
+  int first_fifth_episodes = 0, last_fifth_episodes = 0;
+  double first_fifth_crash_rate = 0, last_fifth_crash_rate = 0;
+  double first_fifth_return = 0, last_fifth_return = 0, mean_return = 0;
+  double last100_return = 0;  // mean return of the last 100 episodes (CleanRL's figure)
+  int active_rules = 0, rules_accepted = 0, rules_rejected = 0, incidents_unexplained = 0;
+  std::map<std::string, int> accepted_by_class, rejected_by_class;
+  std::int64_t shield_interventions = 0, shield_fallbacks = 0;
+  std::string out_dir, audit_path;  // audit_path "" when no audit was written
+  std::vector<std::string> notes;   // plain statements about what was (not) done
+};
+
+// Runs the training. Bad options throw UsageError (nothing written); I/O failures throw
+// std::runtime_error.
+TrainSummary RunTraining(const TrainOptions& options);
+
+// The summary table printed by `rbs train` (stdout).
+std::string FormatSummary(const TrainSummary& summary);
+
+}  // namespace rbs::cli
