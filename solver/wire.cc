@@ -209,8 +209,9 @@ bool ReceiveFrame(int fd, int timeout_ms, std::string* payload, bool* timed_out)
     }
     int wait = -1;
     if (timeout_ms >= 0) {
-      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
-          deadline - std::chrono::steady_clock::now()).count();
+      const auto left =
+          std::chrono::ceil<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now())
+              .count();
       if (left <= 0) { *timed_out = true; return false; }
       wait = static_cast<int>(left);
     }
