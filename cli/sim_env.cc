@@ -2,10 +2,54 @@
 
 #include "cli/args.h"
 #include "rl/cartpole.h"
+#include "sim/config.h"
+#include "sim/world.h"
 
 namespace rbs::cli {
+namespace {
 
-std::vector<std::string> EnvChoices() { return {"cartpole"}; }
+// sim::World as an rl::Env. The two-way task ends only on a crash (safe-rl.md section 1.2);
+// like the authors' trainer (max_ep_len 500) every episode is truncated at kMaxEpisodeSteps.
+class SimEnv : public rl::Env {
+ public:
+  static constexpr int kMaxEpisodeSteps = 500;
+
+  explicit SimEnv(sim::World world) : world_(std::move(world)) {}
+
+  int ActionCount() const override { return sim::kActionCount; }
+  int ObservationSize() const override { return sim::kObservationSize; }
+  void Reset(std::uint64_t seed, std::span<double> obs) override {
+    world_.Reset(seed);
+    world_.Observation(obs);
+  }
+  rl::StepResult Step(int action, std::span<double> obs) override {
+    const sim::StepResult r = world_.Step(static_cast<sim::Action>(action));
+    world_.Observation(obs);
+    rl::StepResult out;
+    out.reward = r.reward;
+    out.cost = r.crashed ? 1.0 : 0.0;
+    out.terminated = r.terminated;
+    out.truncated =
+        !r.terminated && (r.truncated || world_.episode_step() >= kMaxEpisodeSteps);
+    out.task = static_cast<int>(world_.task());
+    return out;
+  }
+  std::uint32_t ValidActions() const override { return world_.ValidActions(); }
+
+ private:
+  sim::World world_;
+};
+
+}  // namespace
+
+std::vector<std::string> EnvChoices() {
+  std::vector<std::string> out = {"multi_task"};
+  for (int t = 0; t < sim::kTaskCount; ++t) {
+    out.emplace_back(sim::TaskName(static_cast<sim::TaskId>(t)));
+  }
+  out.emplace_back("cartpole");
+  return out;
+}
 
 bool EnvWantsNormalization(const std::string& env) { return env != "cartpole"; }
 
@@ -15,13 +59,26 @@ std::vector<std::unique_ptr<rl::Env>> MakeEnvs(const std::string& env, int count
     for (int i = 0; i < count; ++i) out.push_back(std::make_unique<rl::CartPole>());
     return out;
   }
-  throw UsageError("--env must be cartpole (the highway simulator is not wired in yet); got \"" +
-                   env + "\"");
+  bool known = false;
+  for (const std::string& c : EnvChoices()) known |= c == env;
+  if (!known) {
+    std::string list;
+    for (const std::string& c : EnvChoices()) list += (list.empty() ? "" : ", ") + c;
+    throw UsageError("--env must be one of " + list + "; got \"" + env + "\"");
+  }
+  for (int i = 0; i < count; ++i) {
+    std::string error;
+    std::optional<sim::World> world = sim::World::Create(env, std::nullopt, &error);
+    if (!world) throw UsageError("--env " + env + ": " + error);
+    out.push_back(std::make_unique<SimEnv>(std::move(*world)));
+  }
+  return out;
 }
 
 std::string TaskName(const std::string& env, int task) {
   if (env == "cartpole") return "cartpole";
-  return "task" + std::to_string(task);
+  if (task < 0 || task >= sim::kTaskCount) return "task" + std::to_string(task);
+  return std::string(sim::TaskName(static_cast<sim::TaskId>(task)));
 }
 
 }  // namespace rbs::cli
