@@ -17,6 +17,10 @@ endfunction()
 
 rbs_add_test_binary(tests_sim rbs_sim
   sim_action_test.cc
+  sim_dynamics_test.cc
+  sim_merge_trace_test.cc
+  sim_neighbour_test.cc
+  sim_world_test.cc
 )
 rbs_add_test_binary(tests_rulebase rbs_rulebase
   rulebase_info_test.cc

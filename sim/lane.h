@@ -1,0 +1,84 @@
+#pragma once
+// Lanes with highway-env's lane coordinates (highway_env/road/lane.py, v1.5): straight, sine and
+// circular lanes. s is the longitudinal coordinate along the lane (m), r the lateral offset (m,
+// positive to the right of the lane's direction, i.e. +y for a lane along +x).
+#include "sim/geometry.h"
+
+namespace rbs::sim {
+
+enum class LaneKind : int { kStraight = 0, kSine = 1, kCircular = 2 };
+
+struct LaneCoordinates {
+  double s = 0.0;  // longitudinal (m)
+  double r = 0.0;  // lateral (m)
+};
+
+class Lane {
+ public:
+  static constexpr double kDefaultWidth = 4.0;
+  static constexpr double kVehicleLength = 5.0;
+
+  // StraightLane(start, end, width=4, forbidden, speed_limit=20, priority=0).
+  static Lane Straight(Vec2 start, Vec2 end, double width = kDefaultWidth, bool forbidden = false,
+                       double speed_limit = 20.0, int priority = 0);
+  // SineLane: a straight lane whose lateral offset is amplitude * sin(pulsation * s + phase).
+  static Lane Sine(Vec2 start, Vec2 end, double amplitude, double pulsation, double phase,
+                   double width = kDefaultWidth, bool forbidden = false, double speed_limit = 20.0,
+                   int priority = 0);
+  // CircularLane(center, radius, start_phase, end_phase, clockwise); phases in radians.
+  static Lane Circular(Vec2 center, double radius, double start_phase, double end_phase,
+                       bool clockwise, double width = kDefaultWidth, bool forbidden = false,
+                       double speed_limit = 20.0, int priority = 0);
+
+  Vec2 Position(double s, double r) const;
+  double HeadingAt(double s) const;
+  LaneCoordinates LocalCoordinates(Vec2 p) const;
+  double WidthAt(double /*s*/) const { return width_; }
+
+  // on_lane: |r| <= width/2 + margin and -5 <= s < length + 5.
+  bool OnLane(LaneCoordinates c, double margin = 0.0) const {
+    return std::fabs(c.r) <= width_ / 2.0 + margin && -kVehicleLength <= c.s &&
+           c.s < length_ + kVehicleLength;
+  }
+  bool OnLane(Vec2 p, double margin = 0.0) const { return OnLane(LocalCoordinates(p), margin); }
+  // is_reachable_from: not forbidden, |r| <= 2 width, 0 <= s < length + 5.
+  bool IsReachableFrom(Vec2 p) const;
+  // after_end: s > length - 2.5.
+  bool AfterEnd(Vec2 p) const { return LocalCoordinates(p).s > length_ - kVehicleLength / 2.0; }
+  // distance: |r| + max(s - length, 0) + max(-s, 0).
+  double Distance(Vec2 p) const;
+  // distance_with_heading: distance + |wrap_to_pi(heading - heading_at(s))| (weight 1).
+  double DistanceWithHeading(Vec2 p, double heading) const;
+
+  LaneKind kind() const { return kind_; }
+  double length() const { return length_; }
+  double width() const { return width_; }
+  bool forbidden() const { return forbidden_; }
+  double speed_limit() const { return speed_limit_; }
+  int priority() const { return priority_; }
+  Vec2 start() const { return start_; }
+  Vec2 end() const { return end_; }
+  Vec2 center() const { return start_; }  // circular lanes: the centre is kept in start_
+  double radius() const { return radius_; }
+  double start_phase() const { return start_phase_; }
+  double end_phase() const { return end_phase_; }
+  int circle_direction() const { return circle_dir_; }
+  // True for a straight lane along +x (direction exactly (1, 0)): s is monotone in x.
+  bool along_plus_x() const { return kind_ == LaneKind::kStraight && dir_.x == 1.0 && dir_.y == 0.0; }
+
+ private:
+  LaneKind kind_ = LaneKind::kStraight;
+  Vec2 start_, end_;  // straight/sine: endpoints; circular: start_ = centre
+  Vec2 dir_, dir_lat_;
+  double heading_ = 0.0;  // straight/sine base heading
+  double length_ = 0.0;
+  double width_ = kDefaultWidth;
+  bool forbidden_ = false;
+  double speed_limit_ = 20.0;
+  int priority_ = 0;
+  double amplitude_ = 0.0, pulsation_ = 0.0, phase_ = 0.0;  // sine
+  double radius_ = 0.0, start_phase_ = 0.0, end_phase_ = 0.0;
+  int circle_dir_ = 1;  // +1 clockwise, -1 counter-clockwise
+};
+
+}  // namespace rbs::sim

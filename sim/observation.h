@@ -1,0 +1,39 @@
+#pragma once
+// The observation layout and its feature schema (sim.md "Observation"; the contract file
+// examples/schemas/highway.json). 88 doubles, SI units, unnormalized:
+//   [0, 7)    ego: present, x, y, vx, vy, cos_h, sin_h (absolute, world frame)
+//   [7, 77)   10 vehicle rows, same features, x, y, vx, vy relative to the ego in world axes,
+//             cos_h, sin_h absolute; the vehicles within 200 m (Euclidean), sorted (stably) by
+//             |longitudinal distance along the ego's lane|, vehicles behind included, rows of
+//             zeros after the last vehicle
+//   [77, 80)  nearest road obstacle within 200 m: present, x, y relative to the ego
+//   80, 81    lane_left_exists, lane_right_exists (lane id - 1 / id + 1 on the ego's road)
+//   [82, 88)  one-hot task: highway, merge, ego_merge, intersection, two_way, u_turn
+#include <span>
+#include <string>
+#include <vector>
+
+namespace rbs::sim {
+
+class Road;
+struct Vehicle;
+
+struct Feature {
+  std::string name;   // "ego.vx", "vehicles.3.x", "obstacles.0.present", "task_merge", ...
+  std::string group;  // "ego", "vehicles", "obstacles", "lane", "task"
+  bool is_bool = false;
+  double lo = 0.0;    // declared range (the observation stays inside it)
+  double hi = 0.0;
+  std::string unit;   // "m", "m/s" or ""
+  std::string doc;
+};
+
+// The 88 features in observation order (identical to examples/schemas/highway.json).
+const std::vector<Feature>& FeatureSchema();
+// The schema as JSON in the format of examples/schemas/highway.json.
+std::string FeatureSchemaJson();
+
+// Writes the observation of vehicle `ego` on `road` for task index `task` (0..5).
+void WriteObservation(const Road& road, int ego, int task, std::span<double> out);
+
+}  // namespace rbs::sim

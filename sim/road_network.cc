@@ -1,0 +1,133 @@
+#include "sim/road_network.h"
+
+#include <cstdlib>
+#include <deque>
+
+namespace rbs::sim {
+
+int RoadNetwork::Node(std::string_view name) const {
+  for (int i = 0; i < NodeCount(); ++i) {
+    if (node_names_[i] == name) return i;
+  }
+  return -1;
+}
+
+int RoadNetwork::EnsureNode(std::string_view name) {
+  const int n = Node(name);
+  if (n >= 0) return n;
+  if (NodeCount() >= kMaxNodes) std::abort();  // programmer error: network too large
+  node_names_.emplace_back(name);
+  next_nodes_.emplace_back();
+  for (auto& row : edge_first_) row[NodeCount() - 1] = -1;
+  for (int j = 0; j < kMaxNodes; ++j) edge_first_[NodeCount() - 1][j] = -1;
+  return NodeCount() - 1;
+}
+
+void RoadNetwork::AddLane(std::string_view from, std::string_view to, const Lane& lane) {
+  const int f = EnsureNode(from);
+  const int t = EnsureNode(to);
+  bool known_from = false;
+  for (int x : from_order_) known_from |= (x == f);
+  if (!known_from) from_order_.push_back(f);
+  bool known_edge = false;
+  for (int x : next_nodes_[f]) known_edge |= (x == t);
+  if (!known_edge) next_nodes_[f].push_back(t);
+  lanes_.push_back(lane);
+  lane_index_.push_back({f, t, edge_count_[f][t]});
+  ++edge_count_[f][t];
+  Reorder();
+}
+
+// Keeps lanes_ in highway-env's dict iteration order (from-nodes by first insertion, then their
+// to-nodes by insertion, then lane id), which decides ties in ClosestLane.
+void RoadNetwork::Reorder() {
+  std::vector<Lane> lanes;
+  std::vector<LaneIndex> index;
+  lanes.reserve(lanes_.size());
+  for (int f : from_order_) {
+    for (int t : next_nodes_[f]) {
+      edge_first_[f][t] = static_cast<int>(lanes.size());
+      for (int id = 0; id < edge_count_[f][t]; ++id) {
+        for (size_t k = 0; k < lanes_.size(); ++k) {
+          if (lane_index_[k] == LaneIndex{f, t, id}) {
+            lanes.push_back(lanes_[k]);
+            index.push_back(lane_index_[k]);
+          }
+        }
+      }
+    }
+  }
+  lanes_ = std::move(lanes);
+  lane_index_ = std::move(index);
+}
+
+int RoadNetwork::EdgeLaneCount(int from, int to) const {
+  if (from < 0 || to < 0 || from >= NodeCount() || to >= NodeCount()) return 0;
+  return edge_count_[from][to];
+}
+
+int RoadNetwork::Flat(LaneIndex index) const {
+  const int n = EdgeLaneCount(index.from, index.to);
+  if (n == 0) return -1;
+  int id = index.id;
+  if (id < 0 && n == 1) id = 0;
+  if (id < 0 || id >= n) return -1;
+  return edge_first_[index.from][index.to] + id;
+}
+
+const Lane& RoadNetwork::GetLane(LaneIndex index) const {
+  const int flat = Flat(index);
+  if (flat < 0) std::abort();  // programmer error: lane does not exist
+  return lanes_[flat];
+}
+
+int RoadNetwork::ClosestLane(Vec2 position, double heading, bool use_heading) const {
+  int best = 0;
+  double best_d = 0.0;
+  for (int i = 0; i < LaneCount(); ++i) {
+    const double d = use_heading ? lanes_[i].DistanceWithHeading(position, heading)
+                                 : lanes_[i].Distance(position);
+    if (i == 0 || d < best_d) {
+      best = i;
+      best_d = d;
+    }
+  }
+  return best;
+}
+
+std::vector<int> RoadNetwork::ShortestPath(int start, int goal) const {
+  // bfs_paths: queue of paths; the first path reaching the goal is returned.
+  std::deque<std::vector<int>> queue;
+  queue.push_back({start});
+  while (!queue.empty()) {
+    std::vector<int> path = std::move(queue.front());
+    queue.pop_front();
+    const int node = path.back();
+    if (node < 0 || node >= NodeCount()) continue;
+    for (int next : next_nodes_[node]) {
+      bool seen = false;
+      for (int p : path) seen |= (p == next);
+      if (seen) continue;
+      std::vector<int> extended = path;
+      extended.push_back(next);
+      if (next == goal) return extended;
+      queue.push_back(std::move(extended));
+    }
+  }
+  return {};
+}
+
+int RoadNetwork::SideLanes(LaneIndex index, std::array<LaneIndex, 2>* out) const {
+  int n = 0;
+  const int count = EdgeLaneCount(index.from, index.to);
+  if (index.id > 0) (*out)[n++] = {index.from, index.to, index.id - 1};
+  if (index.id < count - 1) (*out)[n++] = {index.from, index.to, index.id + 1};
+  return n;
+}
+
+std::string RoadNetwork::Describe(LaneIndex index) const {
+  auto name = [&](int n) { return n >= 0 && n < NodeCount() ? node_names_[n] : std::string("?"); };
+  return name(index.from) + "," + name(index.to) + "," + std::to_string(index.id);
+}
+
+}  // namespace rbs::sim
