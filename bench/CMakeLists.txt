@@ -3,3 +3,12 @@
 # rl: the PPO / PPO-RS training loop (steps/s, shield share).
 add_executable(rl_train_bench rl_train_bench.cc)
 target_link_libraries(rl_train_bench PRIVATE rbs_rl)
+
+# solver: the submission checks against bases of 30, 100, 1,000 rules.
+add_executable(solver_bench solver_bench.cc)
+target_link_libraries(solver_bench PRIVATE rbs_solver rbs_rulebase)
+target_compile_definitions(solver_bench PRIVATE RBS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# sim: policy steps/s per task, random policy, one thread (rbs sim bench adds threads).
+add_executable(sim_bench sim_bench.cc)
+target_link_libraries(sim_bench PRIVATE rbs_sim)
