@@ -153,7 +153,7 @@ DeadlockWitness Verifier::Impl::MakeWitness(const z3::model& m, const std::vecto
       w.exact = false;
       if (deadlock) {
         for (int i : Members(a)) {
-          if (m.eval(deadlock->fire[i], true).is_true()) fired = base[i].rule.name;
+          if (m.eval(deadlock->fire[i][a], true).is_true()) fired = base[i].rule.name;
         }
       }
       if (fired.empty() && extra && HasAction(extra->rule, a)) fired = extra->rule.name;
@@ -177,15 +177,16 @@ DeadlockResult Verifier::Impl::DeadlockQuery(const BaseEntry* extra) {
       return res;
     }
   }
-  DeadlockSolver& d = DeadlockFor(DeadlockWorld(extra));
+  DeadlockSolver& d = DeadlockFor(LayoutFor(extra));
+  const int extra_block = schema.action_count();
   std::vector<z3::expr> fs;
   bool nonlinear = extra && extra->nonlinear;
-  if (extra) fs.push_back(enc.Condition(*extra->rule.when, d.world));
+  if (extra) fs.push_back(DeadlockCondition(*extra, d.layout, extra_block));
   for (int a = 0; a < schema.action_count(); ++a) {
     if (extra && HasAction(extra->rule, a)) continue;
     z3::expr_vector any(ctx);
     for (int i : members[a]) {
-      any.push_back(d.fire[i]);
+      any.push_back(d.fire[i][a]);
       nonlinear = nonlinear || base[i].nonlinear;
     }
     fs.push_back(z3::mk_or(any));
@@ -199,18 +200,18 @@ DeadlockResult Verifier::Impl::DeadlockQuery(const BaseEntry* extra) {
   if (r == z3::unknown) {
     // The fresh solver sees the rule bodies themselves instead of the fire literals.
     std::vector<z3::expr> direct;
-    if (extra) direct.push_back(enc.Condition(*extra->rule.when, d.world));
+    if (extra) direct.push_back(DeadlockCondition(*extra, d.layout, extra_block));
     for (int a = 0; a < schema.action_count(); ++a) {
       if (extra && HasAction(extra->rule, a)) continue;
       z3::expr_vector any(ctx);
-      for (int i : members[a]) any.push_back(enc.Condition(*base[i].rule.when, d.world));
+      for (int i : members[a]) any.push_back(DeadlockCondition(base[i], d.layout, a));
       direct.push_back(z3::mk_or(any));
     }
     r = Fresh(direct, nonlinear, &out, &model);
   }
   if (r == z3::sat) {
     out.result = Result::kFail;
-    res.witness = MakeWitness(*model, d.world, extra);
+    res.witness = MakeWitness(*model, d.layout.world, extra);
     out.reason = "there is a state where every action is forbidden";
   } else {
     out.result = r == z3::unsat ? Result::kPass : Result::kUnknown;

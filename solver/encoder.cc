@@ -75,9 +75,21 @@ int Encoder::PresentOffset(int row, int slot) const {
 
 z3::expr Encoder::Condition(const Expr& condition, const std::vector<int>& world) {
   world_ = &world;
+  begin_ = nullptr;
   ground_ = nullptr;
   std::vector<int> env;
   return Cond(condition, env);
+}
+
+z3::expr Encoder::Condition(const Expr& condition, const std::vector<int>& world,
+                            const std::vector<int>& begin) {
+  world_ = &world;
+  begin_ = &begin;
+  ground_ = nullptr;
+  std::vector<int> env;
+  z3::expr e = Cond(condition, env);
+  begin_ = nullptr;
+  return e;
 }
 
 bool Encoder::EvaluateGround(const Expr& condition, std::span<const double> observation) {
@@ -95,6 +107,7 @@ bool Encoder::EvaluateGround(const Expr& condition, const std::vector<z3::expr>&
   std::vector<int> full;
   for (const auto& row : schema_.rows()) full.push_back(row.slots);
   world_ = &full;
+  begin_ = nullptr;
   ground_ = &values;
   std::vector<int> env;
   const z3::expr e = Cond(condition, env).simplify();
@@ -143,8 +156,9 @@ z3::expr Encoder::Cond(const Expr& e, std::vector<int>& env) {
     case Op::kExists: case Op::kForall: {
       if (static_cast<int>(env.size()) <= e.var) env.resize(e.var + 1, -1);
       z3::expr_vector parts(ctx_);
+      const int first = begin_ ? begin_->at(e.row) : 0;
       const int slots = world_->at(e.row);
-      for (int j = 0; j < slots; ++j) {
+      for (int j = first; j < first + slots; ++j) {
         env[e.var] = j;
         const z3::expr present = Leaf(PresentOffset(e.row, j)) > half;
         const z3::expr body = Cond(*e.args[0], env);

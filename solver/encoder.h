@@ -33,6 +33,9 @@ class Encoder {
 
   // `condition` over `world` (slots per row; see slot_needs.h).
   z3::expr Condition(const rulebase::Expr& condition, const std::vector<int>& world);
+  // The same over the slots [begin[r], begin[r] + world[r]) of each row r.
+  z3::expr Condition(const rulebase::Expr& condition, const std::vector<int>& world,
+                     const std::vector<int>& begin);
 
   // `condition` evaluated on a ground observation (every double exact); true or false.
   bool EvaluateGround(const rulebase::Expr& condition, std::span<const double> observation);
@@ -56,6 +59,7 @@ class Encoder {
   std::vector<z3::expr> vars_;
   std::vector<int> present_field_;     // per row: index of the `present` field, -1 if none
   const std::vector<int>* world_ = nullptr;
+  const std::vector<int>* begin_ = nullptr;  // first slot per row; nullptr = slot 0
   const std::vector<z3::expr>* ground_ = nullptr;  // when set, Leaf() returns these values
 };
 

@@ -13,6 +13,7 @@ SlotNeeds Empty(const rulebase::Schema& schema) {
   SlotNeeds n;
   n.count.assign(schema.rows().size(), 0);
   n.unbounded.assign(schema.rows().size(), false);
+  n.universal.assign(schema.rows().size(), false);
   return n;
 }
 
@@ -46,6 +47,7 @@ void Walk(const rulebase::Schema& schema, const Expr& e, bool positive, bool und
         }
         Walk(schema, *e.args[0], positive, under_universal, out);
       } else {
+        out->universal[e.row] = true;
         Walk(schema, *e.args[0], positive, true, out);
       }
       return;
@@ -67,6 +69,7 @@ void SlotNeeds::Add(const SlotNeeds& other) {
   for (size_t i = 0; i < count.size(); ++i) {
     count[i] += other.count[i];
     unbounded[i] = unbounded[i] || other.unbounded[i];
+    universal[i] = universal[i] || other.universal[i];
   }
 }
 
@@ -74,6 +77,7 @@ void SlotNeeds::Max(const SlotNeeds& other) {
   for (size_t i = 0; i < count.size(); ++i) {
     count[i] = std::max(count[i], other.count[i]);
     unbounded[i] = unbounded[i] || other.unbounded[i];
+    universal[i] = universal[i] || other.universal[i];
   }
 }
 

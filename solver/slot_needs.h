@@ -19,6 +19,9 @@ namespace rbs::solver {
 struct SlotNeeds {
   std::vector<int> count;
   std::vector<bool> unbounded;
+  // An effective universal over the row occurs (the condition is then not monotone in the
+  // set of present slots: adding a present slot can make it false).
+  std::vector<bool> universal;
 
   // Component-wise sum (both conditions asserted together).
   void Add(const SlotNeeds& other);

@@ -99,7 +99,7 @@ ActionSolver& Verifier::Impl::ActionFor(int action, const std::vector<int>& need
   return *slot;
 }
 
-std::vector<int> Verifier::Impl::DeadlockWorld(const BaseEntry* extra) const {
+DeadlockLayout Verifier::Impl::LayoutFor(const BaseEntry* extra) const {
   // A deadlock needs one firing rule per action: at most action_count x the largest need.
   SlotNeeds most = NeedsOf(schema, rulebase::Expr{}, true);
   bool order_dependent = false;
@@ -109,23 +109,68 @@ std::vector<int> Verifier::Impl::DeadlockWorld(const BaseEntry* extra) const {
   };
   for (const auto& e : base) take(e);
   if (extra) take(*extra);
+  const int blocks = schema.action_count() + 1;
+  DeadlockLayout layout;
+  layout.pinned = options.symmetry_reduction && !order_dependent;
+  for (size_t r = 0; r < schema.rows().size(); ++r) {
+    const auto& row = schema.rows()[r];
+    if (!row.quantifiable) continue;
+    if (most.universal[r] || most.unbounded[r] || most.count[r] * blocks > row.slots) {
+      layout.pinned = false;
+    }
+  }
+  if (layout.pinned) {
+    layout.block = most.World(schema);
+    layout.world = layout.block;
+    for (size_t r = 0; r < schema.rows().size(); ++r) {
+      if (schema.rows()[r].quantifiable) layout.world[r] *= blocks;
+    }
+    return layout;
+  }
   for (auto& c : most.count) c *= schema.action_count();
-  return WorldFor(most, order_dependent);
+  layout.world = WorldFor(most, order_dependent);
+  return layout;
 }
 
-DeadlockSolver& Verifier::Impl::DeadlockFor(const std::vector<int>& need) {
-  if (deadlock && Covers(deadlock->world, need)) return *deadlock;
+z3::expr Verifier::Impl::DeadlockCondition(const BaseEntry& e, const DeadlockLayout& layout,
+                                           int block) {
+  if (!layout.pinned) return enc.Condition(*e.rule.when, layout.world);
+  std::vector<int> begin(schema.rows().size(), 0);
+  for (size_t r = 0; r < schema.rows().size(); ++r) {
+    if (schema.rows()[r].quantifiable) begin[r] = block * layout.block[r];
+  }
+  return enc.Condition(*e.rule.when, layout.block, begin);
+}
+
+void Verifier::Impl::AddToDeadlock(DeadlockSolver& d, int index) {
+  const BaseEntry& e = base[index];
+  std::vector<z3::expr> lits(schema.action_count(), ctx.bool_val(false));
+  std::optional<z3::expr> shared;
+  for (int a : e.rule.actions) {
+    if (!d.layout.pinned && shared) {
+      lits[a] = *shared;
+      continue;
+    }
+    std::string name = "d!";
+    name += std::to_string(index) + "!" + std::to_string(a);
+    const z3::expr lit = ctx.bool_const(name.c_str());
+    d.solver->add(z3::implies(lit, DeadlockCondition(e, d.layout, a)));
+    lits[a] = lit;
+    shared = lit;
+  }
+  d.fire.push_back(std::move(lits));
+}
+
+DeadlockSolver& Verifier::Impl::DeadlockFor(const DeadlockLayout& layout) {
+  if (deadlock && deadlock->layout == layout) return *deadlock;
+  deadlock.reset();
   DeadlockSolver d;
   d.solver = std::make_unique<z3::solver>(ctx);
   Configure(*d.solver, options.rlimit);
-  d.world = need;
+  d.layout = layout;
   d.solver->add(enc.Domain());
-  for (size_t i = 0; i < base.size(); ++i) {
-    const z3::expr lit = ctx.bool_const(("d!" + std::to_string(i)).c_str());
-    d.solver->add(z3::implies(lit, enc.Condition(*base[i].rule.when, need)));
-    d.fire.push_back(lit);
-  }
   deadlock = std::move(d);
+  for (size_t i = 0; i < base.size(); ++i) AddToDeadlock(*deadlock, static_cast<int>(i));
   return *deadlock;
 }
 
@@ -260,13 +305,10 @@ void Verifier::AddRule(const rulebase::Rule& rule) {
     as->guards.push_back(p);
   }
   if (m.deadlock) {
-    if (!Impl::Covers(m.deadlock->world, m.DeadlockWorld(nullptr))) {
+    if (!(m.deadlock->layout == m.LayoutFor(nullptr))) {
       m.deadlock.reset();
     } else {
-      const z3::expr lit = m.ctx.bool_const(("d!" + std::to_string(index)).c_str());
-      m.deadlock->solver->add(z3::implies(lit, m.enc.Condition(*added.rule.when,
-                                                                 m.deadlock->world)));
-      m.deadlock->fire.push_back(lit);
+      m.AddToDeadlock(*m.deadlock, index);
     }
   }
 }

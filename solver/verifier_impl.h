@@ -33,12 +33,24 @@ struct ActionSolver {
   std::vector<z3::expr> guards;    // parallel to members
 };
 
-// The long-lived deadlock solver: d!<i> -> C_i for every base rule i. A new rule's delta is
-// push; C_new; for each other action b: OR_{i in R_b} d!i; check; pop.
+// How the deadlock solver lays out slots. Pinned: action b's rules have their witnesses in
+// their own block of slots [b*K, (b+1)*K) and a new rule in block A (= action count); exact
+// when every rule is monotone in the present slots (no effective universal) since a deadlock
+// needs one firing rule per action. Otherwise every rule ranges over the whole world.
+struct DeadlockLayout {
+  bool pinned = false;
+  std::vector<int> block;   // slots per block, per row (pinned)
+  std::vector<int> world;   // slots encoded per row
+  bool operator==(const DeadlockLayout&) const = default;
+};
+
+// The long-lived deadlock solver: d!<i>!<b> -> C_i (on b's block) for every base rule i and
+// action b it forbids. A new rule's delta is push; C_new; for each other action b:
+// OR_{i in R_b} d!i!b; check; pop.
 struct DeadlockSolver {
   std::unique_ptr<z3::solver> solver;
-  std::vector<int> world;
-  std::vector<z3::expr> fire;      // per base index
+  DeadlockLayout layout;
+  std::vector<std::vector<z3::expr>> fire;  // [base index][action]; false where not forbidden
 };
 
 class Stopwatch {
@@ -65,8 +77,11 @@ struct Verifier::Impl {
   std::vector<int> WorldFor(const SlotNeeds& needs, bool order_dependent) const;
   static bool Covers(const std::vector<int>& have, const std::vector<int>& need);
   ActionSolver& ActionFor(int action, const std::vector<int>& world);
-  DeadlockSolver& DeadlockFor(const std::vector<int>& world);
-  std::vector<int> DeadlockWorld(const BaseEntry* extra) const;
+  DeadlockSolver& DeadlockFor(const DeadlockLayout& layout);
+  DeadlockLayout LayoutFor(const BaseEntry* extra) const;
+  // C of `e` for action `block` (the action index, or action_count for a new rule).
+  z3::expr DeadlockCondition(const BaseEntry& e, const DeadlockLayout& layout, int block);
+  void AddToDeadlock(DeadlockSolver& d, int index);
 
   // Solving.
   void Configure(z3::solver& s, std::uint64_t rlimit) const;
