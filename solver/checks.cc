@@ -97,7 +97,7 @@ CheckResult Verifier::Impl::RedundantFor(const BaseEntry& e, int action,
 // Whether base rule `victim` is redundant for `action` once `e` is added: SAT(C_victim and not
 // C_e and not C_q for every other q forbidding `action`), with p!victim not assumed.
 Result Verifier::Impl::RuleSubsumedFor(const BaseEntry& e, int victim, int action,
-                                       CheckResult* out) {
+                                       CheckResult* out, std::vector<int>* core_rules) {
   const bool with_new = HasAction(e.rule, action);
   SlotNeeds need = base[victim].pos;
   bool order_dependent = base[victim].order_dependent || e.order_dependent;
@@ -116,6 +116,9 @@ Result Verifier::Impl::RuleSubsumedFor(const BaseEntry& e, int victim, int actio
   as.solver->add(enc.Condition(*base[victim].rule.when, as.world));
   if (with_new) as.solver->add(!enc.Condition(*e.rule.when, as.world));
   const z3::check_result r = Run(*as.solver, assumptions, out);
+  if (r == z3::unsat && core_rules) {
+    *core_rules = ShrinkCore(*as.solver, as, as.solver->unsat_core(), out);
+  }
   as.solver->pop();
   return r == z3::sat ? Result::kPass : r == z3::unsat ? Result::kFail : Result::kUnknown;
 }
@@ -315,6 +318,42 @@ DeadlockResult Verifier::Deadlock(const rulebase::Rule& rule) {
 }
 
 DeadlockResult Verifier::BaseDeadlock() { return impl_->DeadlockQuery(nullptr); }
+
+CheckResult Verifier::RedundantInBase(const std::string& name) {
+  Impl& m = *impl_;
+  Stopwatch sw;
+  CheckResult out;
+  int victim = -1;
+  for (size_t i = 0; i < m.base.size(); ++i) {
+    if (m.base[i].rule.name == name) victim = static_cast<int>(i);
+  }
+  if (victim < 0) {
+    out.reason = "no active rule " + name;
+    return out;
+  }
+  BaseEntry none;  // forbids nothing: the query is the other rules alone
+  none.pos = none.neg = NeedsOf(m.schema, rulebase::Expr{}, true);
+  out.result = Result::kFail;
+  std::set<int> implying;
+  for (int a : m.base[victim].rule.actions) {
+    std::vector<int> core;
+    const Result r = m.RuleSubsumedFor(none, victim, a, &out, &core);
+    if (r == Result::kPass) {
+      out.result = Result::kPass;
+      out.reason.clear();
+      break;
+    }
+    if (r == Result::kUnknown) out.result = Result::kUnknown;
+    implying.insert(core.begin(), core.end());
+  }
+  if (out.result == Result::kFail) {
+    for (int i : implying) out.rules.push_back(m.base[i].rule.name);
+    std::sort(out.rules.begin(), out.rules.end());
+    out.reason = "the other active rules already forbid its actions wherever it fires";
+  }
+  out.ms = sw.Ms();
+  return out;
+}
 
 CheckResult Verifier::Incident(const rulebase::Rule& rule, std::span<const double> observation,
                                int action) {

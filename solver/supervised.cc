@@ -21,7 +21,7 @@ namespace {
 
 enum class Kind : std::uint64_t {
   kSetBase = 1, kAddRule, kRetire, kVacuous, kTautology, kRedundant, kSubsumes, kDeadlock,
-  kBaseDeadlock, kIncident,
+  kBaseDeadlock, kIncident, kRedundantInBase,
 };
 
 std::string Dispatch(Verifier& v, const std::string& request) {
@@ -48,6 +48,7 @@ std::string Dispatch(Verifier& v, const std::string& request) {
       case Kind::kSubsumes: wire::WriteCheck(w, v.Subsumes(wire::ReadRule(r))); break;
       case Kind::kDeadlock: wire::WriteDeadlock(w, v.Deadlock(wire::ReadRule(r))); break;
       case Kind::kBaseDeadlock: wire::WriteDeadlock(w, v.BaseDeadlock()); break;
+      case Kind::kRedundantInBase: wire::WriteCheck(w, v.RedundantInBase(r.Str())); break;
       case Kind::kIncident: {
         const rulebase::Rule rule = wire::ReadRule(r);
         const std::vector<double> obs = wire::ReadDoubles(r);
@@ -273,6 +274,12 @@ DeadlockResult SupervisedVerifier::Deadlock(const rulebase::Rule& rule) {
 
 DeadlockResult SupervisedVerifier::BaseDeadlock() {
   return impl_->CheckDeadlock(Kind::kBaseDeadlock, "");
+}
+
+CheckResult SupervisedVerifier::RedundantInBase(const std::string& name) {
+  wire::Writer w;
+  w.Str(name);
+  return impl_->Check(Kind::kRedundantInBase, w.bytes());
 }
 
 CheckResult SupervisedVerifier::Incident(const rulebase::Rule& rule,

@@ -43,6 +43,7 @@ class SupervisedVerifier final : public Checker {
   CheckResult Subsumes(const rulebase::Rule& rule) override;
   DeadlockResult Deadlock(const rulebase::Rule& rule) override;
   DeadlockResult BaseDeadlock() override;
+  CheckResult RedundantInBase(const std::string& name) override;
   CheckResult Incident(const rulebase::Rule& rule, std::span<const double> observation,
                        int action) override;
   Limits limits() const override;

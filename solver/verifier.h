@@ -104,6 +104,9 @@ class Checker {
   virtual DeadlockResult Deadlock(const rulebase::Rule& rule) = 0;
   // Whether the whole active base leaves some state with every action forbidden.
   virtual DeadlockResult BaseDeadlock() = 0;
+  // Whether active rule `name` is redundant given the other active rules (fail = redundant,
+  // `rules` = the implying rules); kSkipped for an unknown name. For the audit.
+  virtual CheckResult RedundantInBase(const std::string& name) = 0;
   // pass = `rule` forbids `action` on `observation` (exact arithmetic on the double values).
   virtual CheckResult Incident(const rulebase::Rule& rule, std::span<const double> observation,
                                int action) = 0;
@@ -131,6 +134,7 @@ class Verifier final : public Checker {
   CheckResult Subsumes(const rulebase::Rule& rule) override;
   DeadlockResult Deadlock(const rulebase::Rule& rule) override;
   DeadlockResult BaseDeadlock() override;
+  CheckResult RedundantInBase(const std::string& name) override;
   CheckResult Incident(const rulebase::Rule& rule, std::span<const double> observation,
                        int action) override;
   Limits limits() const override;

@@ -102,7 +102,9 @@ struct Verifier::Impl {
   // Checks.
   CheckResult Satisfiable(const BaseEntry& e, bool positive);
   CheckResult RedundantFor(const BaseEntry& e, int action, std::vector<int>* core_rules);
-  Result RuleSubsumedFor(const BaseEntry& e, int victim, int action, CheckResult* out);
+  // `core_rules`, when given, receives the implying base indices on kFail.
+  Result RuleSubsumedFor(const BaseEntry& e, int victim, int action, CheckResult* out,
+                         std::vector<int>* core_rules = nullptr);
   DeadlockResult DeadlockQuery(const BaseEntry* extra);
 
   rulebase::Schema schema;

@@ -183,3 +183,24 @@ TEST_CASE("the incident check evaluates the rule exactly on the observation") {
 
 }  // namespace
 }  // namespace rbs::solver
+
+namespace rbs::solver {
+namespace {
+
+TEST_CASE("redundancy among active rules names the implying rules") {
+  Verifier v(testing::ToySchema());
+  v.SetBase(testing::Parse(R"(
+rule origin: forbid faster when exists v in vehicles: v.x > 0 and v.x < 30 and abs(v.y) < 2
+rule tight: forbid faster when exists v in vehicles: v.x > 5 and v.x < 20 and abs(v.y) < 1
+rule alone: forbid idle when ego.vx > 30
+)"));
+  const CheckResult t = v.RedundantInBase("tight");
+  CHECK(t.result == Result::kFail);
+  CHECK(t.rules == std::vector<std::string>{"origin"});
+  CHECK(v.RedundantInBase("origin").result == Result::kPass);
+  CHECK(v.RedundantInBase("alone").result == Result::kPass);
+  CHECK(v.RedundantInBase("missing").result == Result::kSkipped);
+}
+
+}  // namespace
+}  // namespace rbs::solver
