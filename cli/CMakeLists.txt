@@ -5,6 +5,7 @@ add_executable(rbs
   cmd_demo.cc
   cmd_eval.cc
   cmd_train.cc
+  rule_shield.cc
   sim_env.cc
   training_session.cc
   cmd_version.cc

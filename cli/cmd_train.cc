@@ -17,6 +17,7 @@ int RunTrain(int argc, char** argv) {
   opts.Flag("envs", "4", "vectorized environments");
   opts.Flag("db", "", "rule database for ppo-rs (default: <out>/rbs.db)");
   opts.Flag("mae", "library", "mistake analyst for ppo-rs: library | human | none");
+  opts.Flag("rules", "", "ppo-rs: a .rules file added to the base before training");
   opts.Flag("out", "runs/latest", "output directory");
   opts.Flag("config", "", "file of \"key = value\" PPO settings (see <out>/config.txt)");
   opts.Switch("quiet", "no progress line and no summary (log files only)");
@@ -36,6 +37,7 @@ int RunTrain(int argc, char** argv) {
   o.mae = opts.GetChoice("mae", {"library", "human", "none"});
   o.out = opts.Get("out");
   o.config_file = opts.Get("config");
+  o.rules_file = opts.Get("rules");
   o.quiet = opts.Has("quiet");
   for (int i = 0; i < argc; ++i) o.command_line += std::string(i ? " " : "rbs ") + argv[i];
   const TrainSummary s = RunTraining(o);

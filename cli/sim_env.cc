@@ -3,6 +3,7 @@
 #include "cli/args.h"
 #include "rl/cartpole.h"
 #include "sim/config.h"
+#include "sim/observation.h"
 #include "sim/world.h"
 
 namespace rbs::cli {
@@ -73,6 +74,28 @@ std::vector<std::unique_ptr<rl::Env>> MakeEnvs(const std::string& env, int count
     out.push_back(std::make_unique<SimEnv>(std::move(*world)));
   }
   return out;
+}
+
+const rulebase::Schema& HighwaySchema() {
+  static const rulebase::Schema kSchema = [] {
+    std::vector<std::string> actions;
+    for (int a = 0; a < sim::kActionCount; ++a) {
+      actions.emplace_back(sim::ActionRuleName(static_cast<sim::Action>(a)));
+    }
+    std::vector<rulebase::FlatFeature> flat;
+    for (const sim::Feature& f : sim::FeatureSchema()) {
+      flat.push_back({.name = f.name, .group = f.group,
+                      .type = f.is_bool ? rulebase::FeatureType::kBool
+                                        : rulebase::FeatureType::kReal,
+                      .lo = f.lo, .hi = f.hi, .unit = f.unit, .doc = f.doc});
+    }
+    std::string error;
+    std::optional<rulebase::Schema> s =
+        rulebase::Schema::FromFlat("highway", actions, flat, &error);
+    if (!s) throw std::logic_error("the simulator's feature schema is malformed: " + error);
+    return *s;
+  }();
+  return kSchema;
 }
 
 std::string TaskName(const std::string& env, int task) {

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "rl/env.h"
+#include "rulebase/schema.h"
 
 namespace rbs::cli {
 
@@ -22,5 +23,9 @@ std::vector<std::unique_ptr<rl::Env>> MakeEnvs(const std::string& env, int count
 
 // The task name for a task id of `env` ("cartpole", "highway", ...), used in the CSV logs.
 std::string TaskName(const std::string& env, int task);
+
+// The rule schema of the highway observation, built from sim::FeatureSchema() and the
+// simulator's action names (identical to examples/schemas/highway.json). Built once.
+const rulebase::Schema& HighwaySchema();
 
 }  // namespace rbs::cli

@@ -13,10 +13,13 @@
 
 #include "cli/args.h"
 #include "cli/commands.h"
+#include "cli/rule_shield.h"
 #include "cli/sim_env.h"
 #include "rl/episode_log.h"
 #include "rl/policy.h"
 #include "rl/ppo.h"
+#include "rulebase/rules.h"
+#include "rulebase/schema_json.h"
 
 namespace rbs::cli {
 namespace {
@@ -167,6 +170,39 @@ void Summarize(const rl::TrainStats& s, const std::vector<rl::EpisodeRecord>& ep
   out->shield_fallbacks = s.shield_fallbacks;
 }
 
+// The PPO-RS pieces: rule base, analyst, safe-transition log, shield.
+struct ShieldParts {
+  std::unique_ptr<SafeTransitionLog> safe_log;
+  std::unique_ptr<MistakeAnalyst> analyst;
+  std::unique_ptr<RuleShield> shield;
+};
+
+ShieldParts MakeRuleShield(const TrainOptions& o) {
+  if (o.env == "cartpole") {
+    throw UsageError("--algo ppo-rs needs a highway environment (rules are written over the "
+                     "highway schema); got --env cartpole");
+  }
+  const rulebase::Schema& schema = HighwaySchema();
+  std::vector<rulebase::Rule> rules;
+  if (!o.rules_file.empty()) {
+    std::string error;
+    const std::optional<std::string> text = rulebase::ReadTextFile(o.rules_file, &error);
+    if (!text) throw UsageError("--rules: " + error);
+    rulebase::RuleParseResult parsed = rulebase::ParseRules(*text, o.rules_file, schema);
+    if (!parsed.ok()) throw UsageError(parsed.diagnostics.front().ToString());
+    rules = std::move(parsed.rules);
+  }
+  ShieldParts p;
+  if (o.mae == "library" || o.mae == "human") {
+    throw UsageError("--mae " + o.mae + ": this analyst is not wired into training yet; use "
+                     "--mae none (a fixed rule base, optionally from --rules FILE)");
+  }
+  p.safe_log = std::make_unique<SafeTransitionLog>(5, 20000, rl::MixSeed(o.seed, 55));
+  p.shield = std::make_unique<RuleShield>(schema, RuleShield::MakeHolder(schema, std::move(rules)),
+                                          p.analyst.get(), p.safe_log.get());
+  return p;
+}
+
 std::string Timestamp() {
   const std::time_t now = std::time(nullptr);
   char buf[32];
@@ -184,10 +220,9 @@ TrainSummary RunTraining(const TrainOptions& o) {
   std::vector<std::unique_ptr<rl::Env>> owned = MakeEnvs(o.env, o.envs);
   std::vector<rl::Env*> envs;
   for (auto& e : owned) envs.push_back(e.get());
-  rl::Shield* shield = nullptr;
-  if (o.algo == "ppo-rs") {
-    throw UsageError("--algo ppo-rs needs the rule base, which is not wired in yet");
-  }
+  ShieldParts parts;
+  if (o.algo == "ppo-rs") parts = MakeRuleShield(o);
+  rl::Shield* shield = parts.shield.get();
   std::error_code ec;
   std::filesystem::create_directories(o.out, ec);
   if (ec) throw UsageError("--out: cannot create \"" + o.out + "\": " + ec.message());
@@ -204,6 +239,18 @@ TrainSummary RunTraining(const TrainOptions& o) {
   sum.seed = o.seed;
   sum.out_dir = o.out;
   Summarize(trainer.stats(), progress.episodes(), trainer.stats().steps, &sum);
+  if (parts.shield != nullptr) {
+    const RuleShieldStats& rs = parts.shield->stats();
+    sum.active_rules = parts.shield->ActiveRuleCount();
+    sum.rules_accepted = rs.accepted;
+    sum.rules_rejected = rs.rejected;
+    sum.incidents_unexplained = rs.unexplained;
+    sum.accepted_by_class = rs.accepted_by_class;
+    sum.rejected_by_class = rs.rejected_by_class;
+    for (const rl::RuleBlockCount& b : parts.shield->BlockCounts()) {
+      sum.block_counts.emplace_back(b.rule, b.count);
+    }
+  }
   const std::string note = o.algo + " " + o.env + " seed " + std::to_string(o.seed);
   if (std::string e = rl::SavePolicy(trainer.policy(), o.out + "/policy.bin", note); !e.empty()) {
     throw std::runtime_error(e);
@@ -267,6 +314,9 @@ std::string FormatSummary(const TrainSummary& s) {
     row("shield", f("forbade a valid action on %lld steps; all valid forbidden on %lld",
                     static_cast<long long>(s.shield_interventions),
                     static_cast<long long>(s.shield_fallbacks)));
+    for (const auto& [rule, n] : s.block_counts) {
+      row("  fired", f("%lld %s", static_cast<long long>(n), rule.c_str()));
+    }
   }
   row("files", s.out_dir + "/{episodes.csv,progress.csv,config.txt,run.txt,policy.bin}");
   if (!s.audit_path.empty()) row("audit", s.audit_path);

@@ -27,6 +27,7 @@ struct TrainOptions {
   std::string mae = "library";     // library | human | none (ppo-rs)
   std::string out = "runs/latest";
   std::string config_file;         // "key = value" PPO settings on top of the defaults
+  std::string rules_file;          // ppo-rs: a .rules file loaded into the base before training
   bool quiet = false;              // no progress line and no summary table
   std::string command_line;        // for run.txt
 };
@@ -45,6 +46,7 @@ struct TrainSummary {
   int active_rules = 0, rules_accepted = 0, rules_rejected = 0, incidents_unexplained = 0;
   std::map<std::string, int> accepted_by_class, rejected_by_class;
   std::int64_t shield_interventions = 0, shield_fallbacks = 0;
+  std::vector<std::pair<std::string, std::int64_t>> block_counts;  // rule -> times it fired
   std::string out_dir, audit_path;  // audit_path "" when no audit was written
   std::vector<std::string> notes;   // plain statements about what was (not) done
 };

@@ -1,0 +1,149 @@
+#include "cli/rule_shield.h"
+
+#include <mutex>
+#include <set>
+
+namespace rbs::cli {
+namespace {
+
+// Serializes read-modify-publish of holders shared by agents in threads.
+std::mutex& AddMutex() {
+  static std::mutex m;
+  return m;
+}
+
+std::uint64_t NextRandom(std::uint64_t* state) {  // SplitMix64 step
+  std::uint64_t z = (*state += 0x9E3779B97F4A7C15ull);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+
+}  // namespace
+
+SafeTransitionLog::SafeTransitionLog(int horizon, int cap_per_task, std::uint64_t seed)
+    : horizon_(horizon), cap_(cap_per_task), rng_state_(seed) {}
+
+void SafeTransitionLog::AddEpisode(const rl::Incident& t, bool catastrophe) {
+  const int n = static_cast<int>(t.actions.size());
+  // The last action of a catastrophic episode crashed; a step is safe when the crash is more
+  // than `horizon` steps later (rules.md section 5).
+  const int safe_end = catastrophe ? n - horizon_ : n;
+  for (int k = 0; k < safe_end; ++k) {
+    SafeTransition s;
+    s.observation.assign(t.observations[k].begin(), t.observations[k].end());
+    s.action = t.actions[k];
+    s.task = t.task;
+    s.episode_seed = t.episode_seed;
+    s.step = k;
+    Add(std::move(s));
+  }
+}
+
+void SafeTransitionLog::Add(SafeTransition t) {
+  ++seen_;
+  const std::int64_t seen = ++seen_by_task_[t.task];
+  std::vector<int>& rows = by_task_[t.task];
+  if (static_cast<int>(rows.size()) < cap_) {
+    rows.push_back(static_cast<int>(rows_.size()));
+    rows_.push_back(std::move(t));
+    return;
+  }
+  // Reservoir sampling (Algorithm R): keep the new row with probability cap / seen.
+  const std::uint64_t j = NextRandom(&rng_state_) % static_cast<std::uint64_t>(seen);
+  if (j < static_cast<std::uint64_t>(cap_)) rows_[rows[j]] = std::move(t);
+}
+
+RuleShield::RuleShield(const rulebase::Schema& schema,
+                       std::shared_ptr<rulebase::ShieldHolder> holder, MistakeAnalyst* analyst,
+                       SafeTransitionLog* safe_log)
+    : schema_(schema),
+      holder_(std::move(holder)),
+      evaluator_(holder_->Current()),
+      generation_(holder_->generation()),
+      analyst_(analyst),
+      safe_log_(safe_log) {}
+
+std::shared_ptr<rulebase::ShieldHolder> RuleShield::MakeHolder(
+    const rulebase::Schema& schema, std::vector<rulebase::Rule> rules) {
+  return std::make_shared<rulebase::ShieldHolder>(
+      rulebase::CompiledShield::Compile(schema, std::move(rules)));
+}
+
+void RuleShield::Count(std::span<const double> obs, std::uint32_t forbidden) {
+  if (forbidden == 0) return;
+  // Only observations where something is forbidden pay for the detailed evaluation.
+  const rulebase::ShieldResult r = evaluator_.Evaluate(obs, false);
+  const auto& rules = evaluator_.shield()->rules();
+  for (int i : r.fired) ++blocks_[rules[i].name];
+}
+
+std::uint32_t RuleShield::Forbidden(std::span<const double> obs) {
+  const std::uint32_t m = evaluator_.Forbidden(obs);
+  Count(obs, m);
+  return m;
+}
+
+void RuleShield::ForbiddenBatch(std::span<const double> obs, int count,
+                                std::span<std::uint32_t> out) {
+  evaluator_.ForbiddenBatch(obs, count, out);
+  const int n = schema_.size();
+  for (int i = 0; i < count; ++i) Count(obs.subspan(static_cast<size_t>(i) * n, n), out[i]);
+}
+
+int RuleShield::OnIncident(const rl::Incident& incident) {
+  ++stats_.incidents;
+  if (analyst_ == nullptr) return 0;
+  static const SafeTransitionLog kEmpty(5, 0);
+  AnalysisOutcome outcome =
+      analyst_->Analyze(incident, rules(), safe_log_ != nullptr ? *safe_log_ : kEmpty);
+  if (!outcome.explained) ++stats_.unexplained;
+  for (const RuleVerdict& v : outcome.verdicts) {
+    stats_.verdicts.push_back(v);
+    if (v.verdict == "accept") {
+      ++stats_.accepted;
+      ++stats_.accepted_by_class[v.mistake_class];
+    } else if (v.verdict != "skip") {
+      ++stats_.rejected;
+      ++stats_.rejected_by_class[v.mistake_class];
+    }
+  }
+  const int added = AddRules(std::move(outcome.accepted));
+  Refresh();  // this agent uses its new rules from the next step on
+  return added;
+}
+
+void RuleShield::OnEpisodeEnd(const rl::Incident& trajectory, bool catastrophe) {
+  if (safe_log_ != nullptr) safe_log_->AddEpisode(trajectory, catastrophe);
+}
+
+void RuleShield::Refresh() { holder_->Refresh(&evaluator_, &generation_); }
+
+int RuleShield::ActiveRuleCount() const {
+  return static_cast<int>(evaluator_.shield()->rules().size());
+}
+
+std::vector<rl::RuleBlockCount> RuleShield::BlockCounts() const {
+  std::vector<rl::RuleBlockCount> out;
+  for (const auto& [name, n] : blocks_) out.push_back({name, n});
+  return out;
+}
+
+int RuleShield::AddRules(std::vector<rulebase::Rule> rules) {
+  if (rules.empty()) return 0;
+  std::lock_guard<std::mutex> lock(AddMutex());
+  const auto current = holder_->Current();
+  std::vector<rulebase::Rule> next = current->rules();
+  std::set<std::string> names;
+  for (const auto& r : next) names.insert(r.name);
+  int added = 0;
+  for (auto& r : rules) {
+    if (!names.insert(r.name).second) continue;
+    next.push_back(std::move(r));
+    ++added;
+  }
+  if (added > 0) holder_->Publish(rulebase::CompiledShield::Compile(schema_, std::move(next)));
+  return added;
+}
+
+}  // namespace rbs::cli

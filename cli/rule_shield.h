@@ -1,0 +1,125 @@
+#pragma once
+// The compiled rule base as an rl::Shield (PPO-RS; paper eq. 3): an action is forbidden when
+// an active rule for it fires on the observation. The rule set is compiled once per change
+// and published through a rulebase::ShieldHolder, so every agent that shares the holder picks
+// a new set up between steps (Refresh). Incidents go to a mistake analyst; accepted rules are
+// compiled and hot-swapped. Safe transitions (rules.md section 5) are kept in a bounded log.
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "rl/shield.h"
+#include "rulebase/compiled.h"
+#include "rulebase/expr.h"
+#include "rulebase/schema.h"
+
+namespace rbs::cli {
+
+// One logged safe transition: the observation (as float, like the store's blobs), the action,
+// and where it came from.
+struct SafeTransition {
+  std::vector<float> observation;
+  int action = 0;
+  int task = 0;
+  std::uint64_t episode_seed = 0;
+  int step = 0;
+};
+
+// Transitions logged as safe: no collision within `horizon` policy steps after them, or an
+// episode that ended without one. Bounded: at most `cap_per_task` per task, reservoir sampling
+// (seeded) beyond that.
+class SafeTransitionLog {
+ public:
+  SafeTransitionLog(int horizon = 5, int cap_per_task = 20000, std::uint64_t seed = 1);
+  // Logs the safe steps of one finished episode.
+  void AddEpisode(const rl::Incident& trajectory, bool catastrophe);
+  const std::vector<SafeTransition>& transitions() const { return rows_; }
+  std::int64_t seen() const { return seen_; }
+  int horizon() const { return horizon_; }
+
+ private:
+  void Add(SafeTransition t);
+  int horizon_, cap_;
+  std::uint64_t rng_state_;
+  std::vector<SafeTransition> rows_;
+  std::map<int, std::vector<int>> by_task_;  // task -> row indices
+  std::map<int, std::int64_t> seen_by_task_;
+  std::int64_t seen_ = 0;
+};
+
+// What a mistake analyst decided about one incident.
+struct RuleVerdict {
+  std::string rule;            // rule name
+  std::string mistake_class;   // the rule's class
+  std::string verdict;         // "accept", "review", "reject", "skip"
+  std::string reason;          // one line
+};
+
+struct AnalysisOutcome {
+  bool explained = false;                  // some rule explains the incident
+  std::string mistake_class;               // of the root cause, "" when unexplained
+  int root_cause_step = -1;                // index into the incident's actions
+  std::vector<rulebase::Rule> accepted;    // rules to add to the base now
+  std::vector<RuleVerdict> verdicts;       // every submitted rule
+};
+
+// The analyst interface the rule shield calls on an incident (the `library` analyst of audit/
+// and the `human` one are adapted to it in cli/).
+class MistakeAnalyst {
+ public:
+  virtual ~MistakeAnalyst() = default;
+  // `active`: the rules in force when the incident happened; `safe`: the safe-transition log
+  // (false-positive evidence).
+  virtual AnalysisOutcome Analyze(const rl::Incident& incident,
+                                  const std::vector<rulebase::Rule>& active,
+                                  const SafeTransitionLog& safe) = 0;
+};
+
+struct RuleShieldStats {
+  int incidents = 0, unexplained = 0, accepted = 0, rejected = 0;  // rejected: not accepted
+  std::map<std::string, int> accepted_by_class, rejected_by_class;
+  std::vector<RuleVerdict> verdicts;  // in order
+};
+
+class RuleShield : public rl::Shield {
+ public:
+  // `holder` may be shared with other agents (threads); `analyst` may be null (--mae none).
+  RuleShield(const rulebase::Schema& schema, std::shared_ptr<rulebase::ShieldHolder> holder,
+             MistakeAnalyst* analyst, SafeTransitionLog* safe_log);
+
+  // A fresh holder compiled from `rules`.
+  static std::shared_ptr<rulebase::ShieldHolder> MakeHolder(const rulebase::Schema& schema,
+                                                            std::vector<rulebase::Rule> rules);
+
+  std::uint32_t Forbidden(std::span<const double> obs) override;
+  void ForbiddenBatch(std::span<const double> obs, int count,
+                      std::span<std::uint32_t> out) override;
+  int OnIncident(const rl::Incident& incident) override;
+  void OnEpisodeEnd(const rl::Incident& trajectory, bool catastrophe) override;
+  void Refresh() override;
+  int ActiveRuleCount() const override;
+  std::vector<rl::RuleBlockCount> BlockCounts() const override;
+
+  // Adds rules to the shared base (recompiles and publishes). Names already active are skipped.
+  // Returns the number added.
+  int AddRules(std::vector<rulebase::Rule> rules);
+
+  const RuleShieldStats& stats() const { return stats_; }
+  const std::vector<rulebase::Rule>& rules() const { return evaluator_.shield()->rules(); }
+
+ private:
+  void Count(std::span<const double> obs, std::uint32_t forbidden);
+
+  const rulebase::Schema& schema_;
+  std::shared_ptr<rulebase::ShieldHolder> holder_;
+  rulebase::ShieldEvaluator evaluator_;
+  std::uint64_t generation_ = 0;
+  MistakeAnalyst* analyst_;
+  SafeTransitionLog* safe_log_;
+  RuleShieldStats stats_;
+  std::map<std::string, std::int64_t> blocks_;  // rule name -> times it fired first
+};
+
+}  // namespace rbs::cli
