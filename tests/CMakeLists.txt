@@ -47,6 +47,7 @@ rbs_add_test_binary(tests_audit rbs_audit
 # End-to-end tests of the command line: they run the built `rbs`.
 rbs_add_test_binary(tests_cli rbs_sim
   cli_test.cc
+  cli_rl_test.cc
   cli_run.cc
 )
 target_compile_definitions(tests_cli PRIVATE RBS_BINARY="$<TARGET_FILE:rbs>")

@@ -1,0 +1,86 @@
+// End-to-end tests of `rbs train` and `rbs eval` (short runs).
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "tests/cli_run.h"
+
+using rbs::test::FreshTempDir;
+using rbs::test::RunRbs;
+
+namespace {
+
+std::string Slurp(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+int Lines(const std::string& text) {
+  int n = 0;
+  for (char c : text) n += c == '\n';
+  return n;
+}
+
+}  // namespace
+
+TEST_CASE("rbs train on cartpole writes the logs, the policy and a summary; eval reads it") {
+  const std::string dir = FreshTempDir("cli_rl_train");
+  const auto r = RunRbs("train --algo ppo --env cartpole --steps 4096 --seed 3 --out run", dir);
+  REQUIRE(r.exit_code == 0);
+  CHECK(r.out.find("summary: ppo on cartpole, seed 3") != std::string::npos);
+  CHECK(r.out.find("crash rate, last fifth") != std::string::npos);
+  CHECK(r.err.find("steps 4096/4096 (100%)") != std::string::npos);
+  const std::string csv = Slurp(dir + "/run/episodes.csv");
+  CHECK(csv.rfind("agent,algorithm,seed,task,step,return,cost,length,active_rules", 0) == 0);
+  CHECK(csv.find("\n0,ppo,3,cartpole,") != std::string::npos);
+  CHECK(Lines(csv) > 20);
+  CHECK(Slurp(dir + "/run/config.txt").find("seed = 3\n") != std::string::npos);
+  const std::string run = Slurp(dir + "/run/run.txt");
+  CHECK(run.find("version.eigen = 3.") != std::string::npos);
+  CHECK(run.find("steps = 4096") != std::string::npos);
+  CHECK(Lines(Slurp(dir + "/run/progress.csv")) == 1 + 4096 / 512);
+
+  const auto e = RunRbs("eval --policy run/policy.bin --env cartpole --episodes 3 --json", dir);
+  REQUIRE(e.exit_code == 0);
+  CHECK(e.out.find("\"episodes\": 3") != std::string::npos);
+  CHECK(e.out.find("\"mean_return\": ") != std::string::npos);
+  // The same run again is bit-identical (determinism through the command line).
+  const auto again = RunRbs("train --algo ppo --env cartpole --steps 4096 --seed 3 --out run2 "
+                            "--quiet", dir);
+  REQUIRE(again.exit_code == 0);
+  CHECK(again.out.empty());
+  CHECK(again.err.empty());
+  CHECK(Slurp(dir + "/run2/episodes.csv") == csv);
+}
+
+TEST_CASE("rbs train and eval reject bad input with one line naming the value") {
+  const std::string dir = FreshTempDir("cli_rl_bad");
+  auto r = RunRbs("train --env cartpole --steps -3", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "error: --steps must be a positive integer, got \"-3\"\n");
+  r = RunRbs("train --algo sac --env cartpole", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "error: --algo must be one of ppo, ppo-rs; got \"sac\"\n");
+  r = RunRbs("train --env moon --steps 1000", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err.find("error: --env must be one of multi_task, highway") == 0);
+  r = RunRbs("train --algo ppo-rs --env cartpole --mae none --steps 1000", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err.find("needs a highway environment") != std::string::npos);
+  r = RunRbs("train --env cartpole --steps 100", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err.find("total_steps: 100 is less than one batch (512)") != std::string::npos);
+  std::ofstream(dir + "/bad.cfg") << "gamma = 0.9\nlearning_rat = 1\n";
+  r = RunRbs("train --env cartpole --config bad.cfg", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "error: --config bad.cfg: line 2: unknown key \"learning_rat\"\n");
+  std::ofstream(dir + "/bad.bin") << "rbs-policy 7\n";
+  r = RunRbs("eval --policy bad.bin --env cartpole", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err.find("format version 7 is not supported") != std::string::npos);
+  CHECK_FALSE(std::filesystem::exists(dir + "/runs"));
+}
