@@ -22,7 +22,9 @@ inline double Norm(Vec2 a) { return std::hypot(a.x, a.y); }
 // divisor, so the value before the shift is in [0, 2 pi)). C's fmod would differ for x < -pi.
 inline double WrapToPi(double x) {
   constexpr double kTwoPi = 2.0 * kPi;
-  double m = std::fmod(x + kPi, kTwoPi);
+  const double y = x + kPi;
+  if (y >= 0.0 && y < kTwoPi) return y - kPi;  // fmod(y, 2 pi) == y exactly here
+  double m = std::fmod(y, kTwoPi);
   if (m != 0.0 && m < 0.0) m += kTwoPi;
   return m - kPi;
 }

@@ -81,7 +81,7 @@ double Lane::HeadingAt(double s) const {
   return 0.0;
 }
 
-LaneCoordinates Lane::LocalCoordinates(Vec2 p) const {
+LaneCoordinates Lane::CurvedLocalCoordinates(Vec2 p) const {
   switch (kind_) {
     case LaneKind::kStraight: {
       const Vec2 d = p - start_;

@@ -32,7 +32,13 @@ class Lane {
 
   Vec2 Position(double s, double r) const;
   double HeadingAt(double s) const;
-  LaneCoordinates LocalCoordinates(Vec2 p) const;
+  LaneCoordinates LocalCoordinates(Vec2 p) const {
+    if (kind_ == LaneKind::kStraight) {
+      const Vec2 d = p - start_;
+      return {Dot(d, dir_), Dot(d, dir_lat_)};
+    }
+    return CurvedLocalCoordinates(p);
+  }
   double WidthAt(double /*s*/) const { return width_; }
 
   // on_lane: |r| <= width/2 + margin and -5 <= s < length + 5.
@@ -67,6 +73,8 @@ class Lane {
   bool along_plus_x() const { return kind_ == LaneKind::kStraight && dir_.x == 1.0 && dir_.y == 0.0; }
 
  private:
+  LaneCoordinates CurvedLocalCoordinates(Vec2 p) const;
+
   LaneKind kind_ = LaneKind::kStraight;
   Vec2 start_, end_;  // straight/sine: endpoints; circular: start_ = centre
   Vec2 dir_, dir_lat_;

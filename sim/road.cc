@@ -25,7 +25,7 @@ Vehicle Road::MakeVehicle(VehicleKind kind, Vec2 position, double heading, doubl
   Vehicle v;
   v.kind = kind;
   v.position = position;
-  v.heading = heading;
+  v.SetHeading(heading);
   v.speed = speed;
   UpdateLane(&v);
   v.target_lane_index = v.lane_index;
@@ -125,11 +125,6 @@ void Road::Clear() {
   SortOrder(true);
 }
 
-const Vehicle& Road::Object(int combined) const {
-  const int nv = static_cast<int>(vehicles_.size());
-  return combined < nv ? vehicles_[combined] : objects_[combined - nv];
-}
-
 Vehicle& Road::Mut(int combined) {
   const int nv = static_cast<int>(vehicles_.size());
   return combined < nv ? vehicles_[combined] : objects_[combined - nv];
@@ -226,16 +221,27 @@ void Road::Integrate(Vehicle* v, double dt) const {
   } else if (v->speed < -Vehicle::kMaxSpeed) {
     v->acceleration = std::max(v->acceleration, 1.0 * (-Vehicle::kMaxSpeed - v->speed));
   }
-  const double beta = std::atan(1.0 / 2.0 * std::tan(v->steering));
-  const double c = std::cos(v->heading + beta), s = std::sin(v->heading + beta);
-  v->position.x += v->speed * c * dt;
-  v->position.y += v->speed * s * dt;
-  if (v->has_impact) {
-    v->position = v->position + v->impact;
-    v->crashed = true;
-    v->has_impact = false;
+  if (v->steering == 0.0) {
+    // beta = atan(tan(0) / 2) = 0 exactly: same numbers without the trigonometry.
+    v->position.x += v->speed * v->cos_h * dt;
+    v->position.y += v->speed * v->sin_h * dt;
+    if (v->has_impact) {
+      v->position = v->position + v->impact;
+      v->crashed = true;
+      v->has_impact = false;
+    }
+  } else {
+    const double beta = std::atan(1.0 / 2.0 * std::tan(v->steering));
+    const double c = std::cos(v->heading + beta), s = std::sin(v->heading + beta);
+    v->position.x += v->speed * c * dt;
+    v->position.y += v->speed * s * dt;
+    if (v->has_impact) {
+      v->position = v->position + v->impact;
+      v->crashed = true;
+      v->has_impact = false;
+    }
+    v->SetHeading(v->heading + v->speed * std::sin(beta) / (v->length / 2.0) * dt);
   }
-  v->heading += v->speed * std::sin(beta) / (v->length / 2.0) * dt;
   v->speed += v->acceleration * dt;
   UpdateLane(v);
 }

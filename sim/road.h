@@ -81,7 +81,10 @@ class Road {
   // objects at vehicles().size() + k), -1 for none. lane default: the vehicle's lane.
   std::pair<int, int> NeighbourVehicles(int i, LaneIndex lane);
   // Object by combined index.
-  const Vehicle& Object(int combined) const;
+  const Vehicle& Object(int combined) const {
+    const int nv = static_cast<int>(vehicles_.size());
+    return combined < nv ? vehicles_[combined] : objects_[combined - nv];
+  }
 
   // IDM acceleration of vehicle `ego` (combined index, -1: none) behind `front` (-1: none),
   // with the parameters and delta of vehicle `self`.

@@ -1,5 +1,7 @@
 #include "sim/road_network.h"
 
+#include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <deque>
 
@@ -61,20 +63,6 @@ void RoadNetwork::Reorder() {
   lane_index_ = std::move(index);
 }
 
-int RoadNetwork::EdgeLaneCount(int from, int to) const {
-  if (from < 0 || to < 0 || from >= NodeCount() || to >= NodeCount()) return 0;
-  return edge_count_[from][to];
-}
-
-int RoadNetwork::Flat(LaneIndex index) const {
-  const int n = EdgeLaneCount(index.from, index.to);
-  if (n == 0) return -1;
-  int id = index.id;
-  if (id < 0 && n == 1) id = 0;
-  if (id < 0 || id >= n) return -1;
-  return edge_first_[index.from][index.to] + id;
-}
-
 const Lane& RoadNetwork::GetLane(LaneIndex index) const {
   const int flat = Flat(index);
   if (flat < 0) std::abort();  // programmer error: lane does not exist
@@ -84,9 +72,27 @@ const Lane& RoadNetwork::GetLane(LaneIndex index) const {
 int RoadNetwork::ClosestLane(Vec2 position, double heading, bool use_heading) const {
   int best = 0;
   double best_d = 0.0;
+  // Straight lanes have one heading: the angle term is computed once per distinct heading.
+  double cached_lane_heading = 0.0, cached_angle = 0.0;
+  bool cached = false;
   for (int i = 0; i < LaneCount(); ++i) {
-    const double d = use_heading ? lanes_[i].DistanceWithHeading(position, heading)
-                                 : lanes_[i].Distance(position);
+    const Lane& lane = lanes_[i];
+    double d;
+    if (!use_heading) {
+      d = lane.Distance(position);
+    } else if (lane.kind() == LaneKind::kStraight) {
+      const LaneCoordinates c = lane.LocalCoordinates(position);
+      const double lh = lane.HeadingAt(0.0);
+      if (!cached || lh != cached_lane_heading) {
+        cached_lane_heading = lh;
+        cached_angle = std::fabs(WrapToPi(heading - lh));
+        cached = true;
+      }
+      d = std::fabs(c.r) + std::max(c.s - lane.length(), 0.0) + std::max(0.0 - c.s, 0.0) +
+          cached_angle;
+    } else {
+      d = lane.DistanceWithHeading(position, heading);
+    }
     if (i == 0 || d < best_d) {
       best = i;
       best_d = d;

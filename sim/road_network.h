@@ -41,10 +41,20 @@ class RoadNetwork {
   const std::string& NodeName(int node) const { return node_names_[node]; }
 
   // Lanes on edge from -> to (0 when there is no such edge).
-  int EdgeLaneCount(int from, int to) const;
+  int EdgeLaneCount(int from, int to) const {
+    if (from < 0 || to < 0 || from >= NodeCount() || to >= NodeCount()) return 0;
+    return edge_count_[from][to];
+  }
   // Flat lane number of `index`, -1 when the lane does not exist. id -1 resolves to 0 when the
   // edge has one lane (get_lane with id None).
-  int Flat(LaneIndex index) const;
+  int Flat(LaneIndex index) const {
+    const int n = EdgeLaneCount(index.from, index.to);
+    if (n == 0) return -1;
+    int id = index.id;
+    if (id < 0 && n == 1) id = 0;
+    if (id < 0 || id >= n) return -1;
+    return edge_first_[index.from][index.to] + id;
+  }
   const Lane& lane(int flat) const { return lanes_[flat]; }
   const Lane& GetLane(LaneIndex index) const;  // precondition: Flat(index) >= 0
   LaneIndex IndexOf(int flat) const { return lane_index_[flat]; }

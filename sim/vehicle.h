@@ -32,7 +32,9 @@ struct Vehicle {
   double length = kLength;
   double width = kWidth;
   Vec2 position;
-  double heading = 0.0;
+  double heading = 0.0;  // never wrapped (a U-turn ends near -pi); set with SetHeading
+  double cos_h = 1.0;    // cos(heading), sin(heading): derived, kept by SetHeading
+  double sin_h = 0.0;
   double speed = 0.0;
   double steering = 0.0;      // last low-level command (rad)
   double acceleration = 0.0;  // last low-level command (m/s^2)
@@ -66,7 +68,12 @@ struct Vehicle {
 
   bool is_obstacle() const { return kind == VehicleKind::kObstacle; }
   bool is_controlled() const { return kind != VehicleKind::kObstacle; }
-  Vec2 direction() const { return {std::cos(heading), std::sin(heading)}; }
+  void SetHeading(double h) {
+    heading = h;
+    cos_h = std::cos(h);
+    sin_h = std::sin(h);
+  }
+  Vec2 direction() const { return {cos_h, sin_h}; }
   Vec2 velocity() const { return speed * direction(); }
   double diagonal() const { return std::sqrt(length * length + width * width); }
 };
