@@ -1,5 +1,8 @@
 add_library(rbs_audit STATIC
   mistake_class.cc
+  transitions.cc
+  report.cc
+  report_format.cc
 )
 target_include_directories(rbs_audit PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(rbs_audit PUBLIC rbs_rulebase rbs_solver)

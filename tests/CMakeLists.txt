@@ -24,7 +24,9 @@ rbs_add_test_binary(tests_sim rbs_sim
 )
 rbs_add_test_binary(tests_rulebase rbs_rulebase
   rulebase_info_test.cc
+  rulebase_compiled_test.cc
   rulebase_lang_test.cc
+  rulebase_library_test.cc
   rulebase_schema_test.cc
 )
 rbs_add_test_binary(tests_solver rbs_solver
@@ -42,6 +44,7 @@ rbs_add_test_binary(tests_rl rbs_rl
 )
 rbs_add_test_binary(tests_audit rbs_audit
   audit_mistake_class_test.cc
+  audit_report_test.cc
 )
 
 # End-to-end tests of the command line: they run the built `rbs`.

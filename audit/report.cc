@@ -1,0 +1,121 @@
+#include "audit/report.h"
+
+#include <map>
+
+#include "rulebase/rules.h"
+
+namespace rbs::audit {
+
+using solver::CheckResult;
+using solver::Result;
+
+const char* VerdictName(Verdict v) {
+  switch (v) {
+    case Verdict::kAccept: return "accept";
+    case Verdict::kReview: return "review";
+    case Verdict::kReject: return "reject";
+  }
+  return "?";
+}
+
+bool SubmissionReport::AllAccepted() const {
+  for (const auto& r : rules) {
+    if (r.verdict != Verdict::kAccept) return false;
+  }
+  return true;
+}
+
+namespace {
+
+CheckResult Skipped() { return CheckResult{}; }  // kSkipped by default
+
+CheckResult Passed() {
+  CheckResult c;
+  c.result = Result::kPass;
+  return c;
+}
+
+void Note(RuleReport* r, Verdict at_least, const std::string& check, const CheckResult& c) {
+  if (c.result == Result::kFail) {
+    if (static_cast<int>(at_least) > static_cast<int>(r->verdict)) r->verdict = at_least;
+    r->reasons.push_back(check + ": " + (c.reason.empty() ? "failed" : c.reason));
+  } else if (c.result == Result::kUnknown) {
+    if (r->verdict == Verdict::kAccept) r->verdict = Verdict::kReview;
+    r->reasons.push_back(check + ": unknown (not proven, needs review): " + c.reason);
+  }
+}
+
+}  // namespace
+
+void DecideVerdict(RuleReport* r) {
+  r->verdict = Verdict::kAccept;
+  r->reasons.clear();
+  Note(r, Verdict::kReject, "duplicate", r->duplicate);
+  Note(r, Verdict::kReject, "vacuous", r->vacuous);
+  Note(r, Verdict::kReject, "tautology", r->tautology);
+  Note(r, Verdict::kReject, "incident", r->incident);
+  Note(r, Verdict::kReject, "redundant", r->redundant);
+  // subsumes is informational: a kFail only lists rules for retirement; unknown is reported.
+  if (r->subsumes.result == Result::kUnknown) {
+    r->reasons.push_back("subsumes: unknown (informational): " + r->subsumes.reason);
+  }
+  Note(r, Verdict::kReview, "deadlock", r->deadlock.check);
+  const FalsePositiveResult& fp = r->false_positives;
+  if (!fp.skipped && fp.forbidden > 0) {
+    if (r->verdict == Verdict::kAccept) r->verdict = Verdict::kReview;
+    r->reasons.push_back("false_positives: it forbids " + std::to_string(fp.forbidden) + " of " +
+                         std::to_string(fp.checked) + " logged safe transitions");
+  }
+}
+
+SubmissionReport CheckSubmission(const rulebase::Schema& schema, solver::Checker& checker,
+                                 const std::vector<rulebase::Rule>& active,
+                                 const std::vector<rulebase::Rule>& candidates,
+                                 const SubmissionOptions& options) {
+  SubmissionReport report;
+  report.limits = checker.limits();
+  if (options.incident) report.incident_id = options.incident->id;
+  std::map<std::string, std::string> keys;  // duplicate key -> rule name
+  for (const auto& r : active) keys.emplace(rulebase::RuleKey(r, schema), r.name);
+  for (const auto& rule : candidates) {
+    RuleReport rr;
+    rr.rule = rule;
+    const std::string key = rulebase::RuleKey(rule, schema);
+    const auto dup = keys.find(key);
+    if (dup != keys.end()) {
+      rr.duplicate.result = Result::kFail;
+      rr.duplicate.reason = "canonically equal to the active rule " + dup->second;
+      rr.duplicate_of = dup->second;
+      rr.deadlock.check = Skipped();
+      DecideVerdict(&rr);
+      report.rules.push_back(std::move(rr));
+      continue;
+    }
+    rr.duplicate = Passed();
+    rr.vacuous = checker.Vacuous(rule);
+    rr.tautology = rr.vacuous.result == Result::kFail ? Skipped() : checker.Tautology(rule);
+    if (options.incident) {
+      rr.incident = checker.Incident(rule, options.incident->observation,
+                                     options.incident->action);
+    }
+    const bool degenerate =
+        rr.vacuous.result == Result::kFail || rr.tautology.result == Result::kFail;
+    if (!degenerate) {
+      rr.redundant = checker.Redundant(rule);
+      rr.subsumes = checker.Subsumes(rule);
+      rr.deadlock = checker.Deadlock(rule);
+      if (options.log) {
+        rr.false_positives = ScanFalsePositives(schema, rule, *options.log, options.max_examples);
+      }
+    }
+    DecideVerdict(&rr);
+    if (options.chain && rr.verdict == Verdict::kAccept) {
+      checker.AddRule(rule);
+      keys.emplace(key, rule.name);
+    }
+    report.rules.push_back(std::move(rr));
+  }
+  return report;
+}
+
+}  // namespace rbs::audit

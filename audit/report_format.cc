@@ -1,0 +1,211 @@
+// Text and JSON renderings of the submission report.
+#include <cstdio>
+#include <sstream>
+
+#include "audit/json_writer.h"
+#include "audit/report.h"
+
+namespace rbs::audit {
+
+using solver::CheckResult;
+using solver::Result;
+
+namespace {
+
+std::string Actions(const rulebase::Schema& schema, const std::vector<int>& actions) {
+  std::string s;
+  for (int a : actions) s += (s.empty() ? "" : ", ") + schema.actions()[a];
+  return s;
+}
+
+std::string JsonStrings(const std::vector<std::string>& v) {
+  std::string s = "[";
+  for (size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + json::Quote(v[i]);
+  return s + "]";
+}
+
+// Whether flat feature i belongs to an absent slot of a group.
+bool InAbsentSlot(const rulebase::Schema& schema, const std::vector<double>& obs, int i) {
+  for (size_t r = 0; r < schema.rows().size(); ++r) {
+    const auto& row = schema.rows()[r];
+    if (!row.quantifiable) continue;
+    const int present = schema.FieldIndex(static_cast<int>(r), "present");
+    for (int slot = 0; slot < row.slots; ++slot) {
+      const int begin = schema.Offset(static_cast<int>(r), slot, 0);
+      if (i >= begin && i < begin + static_cast<int>(row.fields.size())) {
+        return present >= 0 && obs[schema.Offset(static_cast<int>(r), slot, present)] <= 0.5;
+      }
+    }
+  }
+  return false;
+}
+
+std::string CheckJson(const CheckResult& c, const std::string& extra = "") {
+  std::string s = "{\"result\": " + json::Quote(solver::ResultName(c.result));
+  if (c.result != Result::kSkipped) s += ", \"ms\": " + json::Number(c.ms);
+  s += extra;
+  if (!c.reason.empty()) s += ", \"reason\": " + json::Quote(c.reason);
+  if (c.rlimit_used > 0) s += ", \"rlimit_used\": " + std::to_string(c.rlimit_used);
+  if (c.fallback_used) s += ", \"fallback\": true";
+  return s + "}";
+}
+
+std::string FalsePositivesJson(const rulebase::Schema& schema, const FalsePositiveResult& fp) {
+  const char* result = fp.skipped ? "skipped" : fp.forbidden > 0 ? "fail" : "pass";
+  std::string s = "{\"result\": " + json::Quote(result) + ", \"checked\": " +
+                  std::to_string(fp.checked) + ", \"forbidden\": " + std::to_string(fp.forbidden);
+  if (!fp.skipped) s += ", \"ms\": " + json::Number(fp.ms);
+  s += ", \"examples\": [";
+  for (size_t i = 0; i < fp.examples.size(); ++i) {
+    const auto& e = fp.examples[i];
+    s += std::string(i ? ", " : "") + "{\"run\": " + json::Quote(e.ref.run) +
+         ", \"episode\": " + std::to_string(e.ref.episode) + ", \"step\": " +
+         std::to_string(e.ref.step) + ", \"task\": " + json::Quote(e.ref.task) +
+         ", \"action\": " + json::Quote(schema.actions()[e.action]) + "}";
+  }
+  return s + "]}";
+}
+
+std::string RuleJson(const RuleReport& r, const rulebase::Schema& schema) {
+  std::vector<std::string> actions;
+  for (int a : r.rule.actions) actions.push_back(schema.actions()[a]);
+  std::string s = "{\"name\": " + json::Quote(r.rule.name) + ", \"actions\": " +
+                  JsonStrings(actions) + ", \"verdict\": " + json::Quote(VerdictName(r.verdict)) +
+                  ", \"reasons\": " + JsonStrings(r.reasons) + ", \"class\": " +
+                  json::Quote(r.rule.mistake_class) + ",\n  \"checks\": {";
+  s += "\"duplicate\": " +
+       CheckJson(r.duplicate, r.duplicate_of.empty()
+                                  ? ""
+                                  : ", \"duplicate_of\": " + json::Quote(r.duplicate_of));
+  s += ",\n    \"vacuous\": " + CheckJson(r.vacuous);
+  s += ",\n    \"tautology\": " + CheckJson(r.tautology);
+  s += ",\n    \"incident\": " + CheckJson(r.incident);
+  s += ",\n    \"redundant\": " +
+       CheckJson(r.redundant, ", \"implied_by\": " + JsonStrings(r.redundant.rules));
+  s += ",\n    \"subsumes\": {\"rules\": " + JsonStrings(r.subsumes.rules) +
+       ", \"result\": " + json::Quote(solver::ResultName(r.subsumes.result)) + ", \"ms\": " +
+       json::Number(r.subsumes.ms) + "}";
+  std::string witness = ", \"witness\": null";
+  if (r.deadlock.witness) {
+    std::string fired_json = "{";
+    for (size_t a = 0; a < r.deadlock.witness->fired.size(); ++a) {
+      fired_json += std::string(a ? ", " : "") + json::Quote(schema.actions()[a]) + ": " +
+                    json::Quote(r.deadlock.witness->fired[a]);
+    }
+    witness = ", \"witness\": " + ObservationJson(schema, r.deadlock.witness->observation) +
+              ", \"fired\": " + fired_json + "}, \"exact\": " +
+              (r.deadlock.witness->exact ? "true" : "false");
+  }
+  s += ",\n    \"deadlock\": " + CheckJson(r.deadlock.check, witness);
+  s += ",\n    \"false_positives\": " + FalsePositivesJson(schema, r.false_positives);
+  return s + "}}";
+}
+
+std::string Line(const std::string& check, const CheckResult& c, const std::string& evidence) {
+  char b[160];
+  std::snprintf(b, sizeof b, "  %-16s %-8s", check.c_str(), solver::ResultName(c.result));
+  std::string s = b;
+  if (c.result != Result::kSkipped) {
+    std::snprintf(b, sizeof b, " %8.1f ms", c.ms);
+    s += b;
+  }
+  if (!evidence.empty()) s += "  " + evidence;
+  return s + "\n";
+}
+
+std::string Join(const std::vector<std::string>& v) {
+  std::string s;
+  for (const auto& x : v) s += (s.empty() ? "" : ", ") + x;
+  return s;
+}
+
+std::string WitnessText(const rulebase::Schema& schema, const solver::DeadlockWitness& w) {
+  std::string s = "      witness:";
+  for (int i = 0; i < schema.size(); ++i) {
+    if (InAbsentSlot(schema, w.observation, i)) continue;
+    s += " " + schema.flat()[i].name + "=" + json::Number(w.observation[i]);
+  }
+  s += "\n      fired:";
+  for (size_t a = 0; a < w.fired.size(); ++a) s += " " + schema.actions()[a] + "<-" + w.fired[a];
+  return s + (w.exact ? "\n" : " (double rounding of the exact model; re-check)\n");
+}
+
+std::string RuleText(const RuleReport& r, const rulebase::Schema& schema) {
+  std::string s = "rule " + r.rule.name + " (forbid " + Actions(schema, r.rule.actions) + "): " +
+                  VerdictName(r.verdict) + "\n";
+  s += Line("duplicate", r.duplicate, r.duplicate_of.empty() ? "" : "same as " + r.duplicate_of);
+  s += Line("vacuous", r.vacuous, "");
+  s += Line("tautology", r.tautology, "");
+  s += Line("incident", r.incident, r.incident.reason);
+  s += Line("redundant", r.redundant,
+            r.redundant.rules.empty() ? "" : "implied by " + Join(r.redundant.rules));
+  s += Line("subsumes", r.subsumes,
+            r.subsumes.rules.empty() ? "none"
+                                     : Join(r.subsumes.rules) + " (candidates for retirement)");
+  s += Line("deadlock", r.deadlock.check,
+            r.deadlock.check.result == Result::kFail ? "every action forbidden in:" : "");
+  if (r.deadlock.witness) s += WitnessText(schema, *r.deadlock.witness);
+  const FalsePositiveResult& fp = r.false_positives;
+  char b[200];
+  if (fp.skipped) {
+    s += "  false_positives  skipped   (no logged transitions)\n";
+  } else {
+    std::snprintf(b, sizeof b, "  false_positives  %-8s %8.1f ms  %lld of %lld logged safe "
+                  "transitions forbidden\n", fp.forbidden > 0 ? "fail" : "pass", fp.ms,
+                  static_cast<long long>(fp.forbidden), static_cast<long long>(fp.checked));
+    s += b;
+    for (const auto& e : fp.examples) {
+      s += "      run " + e.ref.run + " episode " + std::to_string(e.ref.episode) + " step " +
+           std::to_string(e.ref.step) + " task " + e.ref.task + " action " +
+           schema.actions()[e.action] + "\n";
+    }
+  }
+  for (const auto& why : r.reasons) s += "  why: " + why + "\n";
+  return s;
+}
+
+}  // namespace
+
+std::string ObservationJson(const rulebase::Schema& schema, const std::vector<double>& obs) {
+  std::string s = "{";
+  bool first = true;
+  for (int i = 0; i < schema.size() && i < static_cast<int>(obs.size()); ++i) {
+    if (InAbsentSlot(schema, obs, i)) continue;
+    s += std::string(first ? "" : ", ") + json::Quote(schema.flat()[i].name) + ": " +
+         json::Number(obs[i]);
+    first = false;
+  }
+  return s + "}";
+}
+
+std::string ReportJson(const SubmissionReport& report, const rulebase::Schema& schema) {
+  std::string s = "{\"rules\": [";
+  for (size_t i = 0; i < report.rules.size(); ++i) {
+    s += (i ? ",\n " : "") + RuleJson(report.rules[i], schema);
+  }
+  const auto& l = report.limits;
+  s += "],\n \"incident\": " +
+       (report.incident_id ? std::to_string(*report.incident_id) : std::string("null"));
+  s += ",\n \"limits\": {\"z3_version\": " + json::Quote(l.z3_version) + ", \"rlimit\": " +
+       std::to_string(l.rlimit) + ", \"fallback_rlimit\": " + std::to_string(l.fallback_rlimit) +
+       ", \"timeout_ms\": " + std::to_string(l.timeout_ms) + ", \"watchdog_ms\": " +
+       std::to_string(l.watchdog_ms) + ", \"symmetry_reduction\": " +
+       (l.symmetry_reduction ? "true" : "false") + "}}\n";
+  return s;
+}
+
+std::string ReportText(const SubmissionReport& report, const rulebase::Schema& schema) {
+  std::string s;
+  for (const auto& r : report.rules) s += RuleText(r, schema) + "\n";
+  int accepted = 0;
+  for (const auto& r : report.rules) accepted += r.verdict == Verdict::kAccept ? 1 : 0;
+  const auto& l = report.limits;
+  s += std::to_string(accepted) + " of " + std::to_string(report.rules.size()) +
+       " rules accepted.  Z3 " + l.z3_version + ", rlimit " + std::to_string(l.rlimit) +
+       ", fallback rlimit " + std::to_string(l.fallback_rlimit) + ", watchdog " +
+       std::to_string(l.watchdog_ms) + " ms, slot symmetry " +
+       (l.symmetry_reduction ? "on" : "off") + "\n";
+  return s;
+}
+
+}  // namespace rbs::audit

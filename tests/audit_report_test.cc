@@ -1,0 +1,199 @@
+// The submission report: verdicts, evidence, false positives, and the JSON shape of rules.md
+// section 4.
+#include <catch2/catch.hpp>
+
+#include <random>
+
+#include "audit/report.h"
+#include "rulebase/compiled.h"
+#include "rulebase/eval_exact.h"
+#include "rulebase/json.h"
+#include "rulebase/rule_gen.h"
+#include "solver/verifier.h"
+#include "tests/solver_fixtures.h"
+
+namespace rbs::audit {
+namespace {
+
+using solver::Result;
+using solver::testing::One;
+using solver::testing::Parse;
+using solver::testing::ToySchema;
+
+const char* kActive = R"(
+rule origin: forbid faster when exists v in vehicles: v.x > 0 and v.x < 30 and abs(v.y) < 2
+rule d.left: forbid left when exists v in vehicles: v.y < 0 and v.y > -4 and abs(v.x) < 8
+rule d.right: forbid right when exists v in vehicles: v.y > 0 and v.y < 4 and abs(v.x) < 8
+rule d.idle: forbid idle when exists v in vehicles: v.x > 0 and v.x < 10 and abs(v.y) < 2
+)";
+
+// Observations with the ego at x = 0 and one vehicle at (x, y), logged as safe with `action`.
+MemoryTransitionLog SmallLog(int n, std::uint64_t seed) {
+  const auto& schema = ToySchema();
+  MemoryTransitionLog log(schema.size(), 64);
+  std::mt19937_64 rng(seed);
+  for (int i = 0; i < n; ++i) {
+    std::vector<double> obs = rulebase::RandomObservation(schema, rng);
+    log.Add(obs, static_cast<int>(rng() % 5), {"run7", i / 100, i % 100, i % 2 ? "merge" : "highway"});
+  }
+  return log;
+}
+
+TEST_CASE("the report gives each rule its verdict and evidence") {
+  const auto& schema = ToySchema();
+  const auto active = Parse(kActive);
+  solver::Verifier v(schema);
+  v.SetBase(active);
+  const auto candidates = Parse(R"(
+rule good: forbid faster when ego.vx > 38 and exists v in vehicles: v.x > 30 and v.x < 35
+rule vac: forbid faster when ego.vx > 5 and ego.vx < 3
+rule tight: forbid faster when exists v in vehicles: v.x > 5 and v.x < 20 and abs(v.y) < 1
+rule dup: forbid faster when exists v in vehicles: v.x > 0 and v.x < 30 and abs(v.y) < 2
+rule jam: forbid slower when exists v in vehicles: v.x < 0 and v.x > -10 and abs(v.y) < 2
+)");
+  const SubmissionReport r = CheckSubmission(schema, v, active, candidates);
+  REQUIRE(r.rules.size() == 5);
+  CHECK(r.rules[0].verdict == Verdict::kAccept);
+  CHECK(r.rules[0].reasons.empty());
+  CHECK(r.rules[1].verdict == Verdict::kReject);
+  CHECK(r.rules[1].vacuous.result == Result::kFail);
+  CHECK(r.rules[1].redundant.result == Result::kSkipped);
+  CHECK(r.rules[2].verdict == Verdict::kReject);
+  CHECK(r.rules[2].redundant.rules == std::vector<std::string>{"origin"});
+  CHECK(r.rules[3].verdict == Verdict::kReject);
+  CHECK(r.rules[3].duplicate_of == "origin");
+  CHECK(r.rules[4].verdict == Verdict::kReview);
+  REQUIRE(r.rules[4].deadlock.witness);
+  CHECK(!r.AllAccepted());
+  // The witness: the compiled evaluator forbids every action on it.
+  std::vector<rulebase::Rule> all = active;
+  all.push_back(candidates[0]);
+  all.push_back(candidates[4]);
+  rulebase::ShieldEvaluator eval(rulebase::CompiledShield::Compile(schema, all));
+  CHECK(eval.Forbidden(r.rules[4].deadlock.witness->observation) == 0x1fu);
+  CHECK(rulebase::ExactForbidden(all, schema, r.rules[4].deadlock.witness->observation) == 0x1fu);
+  const std::string text = ReportText(r, schema);
+  CHECK(text.find("rule tight (forbid faster): reject") != std::string::npos);
+  CHECK(text.find("implied by origin") != std::string::npos);
+  CHECK(text.find("witness:") != std::string::npos);
+  CHECK(text.find("1 of 5 rules accepted") != std::string::npos);
+}
+
+TEST_CASE("rules of one submission are checked against the earlier accepted ones") {
+  solver::Verifier v(ToySchema());
+  const auto candidates = Parse(R"(
+rule first: forbid idle when ego.vx > 20
+rule second: forbid idle when ego.vx > 25
+)");
+  const SubmissionReport r = CheckSubmission(ToySchema(), v, {}, candidates);
+  CHECK(r.rules[0].verdict == Verdict::kAccept);
+  CHECK(r.rules[1].verdict == Verdict::kReject);
+  CHECK(r.rules[1].redundant.rules == std::vector<std::string>{"first"});
+}
+
+TEST_CASE("the incident check rejects a rule that does not cover the root cause") {
+  const auto& schema = ToySchema();
+  solver::Verifier v(schema);
+  IncidentTarget incident;
+  incident.id = 42;
+  incident.observation.assign(schema.size(), 0.0);
+  incident.observation[1] = 30;  // ego.vx
+  incident.action = 3;           // faster
+  SubmissionOptions o;
+  o.incident = incident;
+  const auto r = CheckSubmission(schema, v, {}, Parse(R"(
+rule covers: forbid faster when ego.vx > 25
+rule misses: forbid faster when ego.vx > 35
+)"), o);
+  CHECK(r.rules[0].incident.result == Result::kPass);
+  CHECK(r.rules[0].verdict == Verdict::kAccept);
+  CHECK(r.rules[1].incident.result == Result::kFail);
+  CHECK(r.rules[1].verdict == Verdict::kReject);
+  CHECK(r.incident_id == 42);
+}
+
+TEST_CASE("false positives are counted exactly and every example is re-checked") {
+  const auto& schema = ToySchema();
+  const MemoryTransitionLog log = SmallLog(3000, 5);
+  const auto rule = One("rule fp: forbid faster, idle when exists v in vehicles: v.x > 0 and v.x < 40");
+  const FalsePositiveResult fp = ScanFalsePositives(schema, rule, log, 7);
+  // Brute force with the exact evaluator over the whole log.
+  std::int64_t checked = 0, forbidden = 0;
+  log.ForEachBatch([&](const TransitionBatch& b) {
+    for (int i = 0; i < b.count; ++i) {
+      if (b.actions[i] != 1 && b.actions[i] != 3) continue;
+      ++checked;
+      const auto obs = b.observations.subspan(i * schema.size(), schema.size());
+      forbidden += rulebase::EvaluateExact(rule, schema, obs) ? 1 : 0;
+    }
+  });
+  CHECK(fp.checked == checked);
+  CHECK(fp.forbidden == forbidden);
+  CHECK(fp.forbidden > 0);
+  REQUIRE(fp.examples.size() == 7);
+  rulebase::ShieldEvaluator eval(rulebase::CompiledShield::Compile(schema, {rule}));
+  for (const auto& e : fp.examples) {
+    CHECK((eval.Forbidden(e.observation) & (1u << e.action)) != 0);
+    CHECK(rulebase::EvaluateExact(rule, schema, e.observation));
+    CHECK(e.ref.run == "run7");
+    CHECK((e.ref.task == "merge" || e.ref.task == "highway"));
+  }
+  solver::Verifier v(schema);
+  SubmissionOptions o;
+  o.log = &log;
+  const auto r = CheckSubmission(schema, v, {}, {rule}, o);
+  CHECK(r.rules[0].verdict == Verdict::kReview);
+  CHECK(r.rules[0].false_positives.forbidden == forbidden);
+}
+
+TEST_CASE("the JSON report has the shape of rules.md section 4") {
+  const auto& schema = ToySchema();
+  const auto active = Parse(kActive);
+  solver::Verifier v(schema);
+  v.SetBase(active);
+  const MemoryTransitionLog log = SmallLog(500, 9);
+  SubmissionOptions o;
+  o.log = &log;
+  const auto r = CheckSubmission(schema, v, active, Parse(R"(
+rule good: forbid faster when ego.vx > 39.5 and flag
+rule jam: forbid slower when exists v in vehicles: v.x < 0 and v.x > -10 and abs(v.y) < 2
+)"), o);
+  std::string error;
+  const auto doc = rulebase::ParseJson(ReportJson(r, schema), &error);
+  REQUIRE(doc);
+  const rulebase::Json* rules = doc->Find("rules");
+  REQUIRE(rules);
+  REQUIRE(rules->items().size() == 2);
+  const rulebase::Json& good = rules->items()[0];
+  CHECK(good.Find("name")->AsString() == "good");
+  CHECK(good.Find("actions")->items()[0].AsString() == "faster");
+  CHECK(good.Find("verdict")->AsString() == "accept");
+  CHECK(good.Find("reasons")->items().empty());
+  const rulebase::Json* checks = good.Find("checks");
+  REQUIRE(checks);
+  for (const char* k : {"duplicate", "vacuous", "tautology", "incident", "redundant", "deadlock",
+                        "false_positives"}) {
+    INFO(k);
+    REQUIRE(checks->Find(k));
+    const std::string result = checks->Find(k)->Find("result")->AsString();
+    CHECK((result == "pass" || result == "fail" || result == "unknown" || result == "skipped"));
+  }
+  CHECK(checks->Find("vacuous")->Find("ms")->IsNumber());
+  CHECK(checks->Find("incident")->Find("result")->AsString() == "skipped");
+  CHECK(checks->Find("redundant")->Find("implied_by")->IsArray());
+  CHECK(checks->Find("subsumes")->Find("rules")->IsArray());
+  CHECK(checks->Find("deadlock")->Find("witness")->IsNull());
+  const rulebase::Json* fp = checks->Find("false_positives");
+  CHECK(fp->Find("checked")->IsNumber());
+  CHECK(fp->Find("forbidden")->AsNumber() == 0);
+  CHECK(fp->Find("examples")->IsArray());
+  const rulebase::Json& jam = rules->items()[1];
+  CHECK(jam.Find("verdict")->AsString() == "review");
+  const rulebase::Json* witness = jam.Find("checks")->Find("deadlock")->Find("witness");
+  REQUIRE(witness->IsObject());
+  CHECK(witness->Find("ego.vx")->IsNumber());
+  CHECK(doc->Find("limits")->Find("z3_version")->AsString().rfind("4.", 0) == 0);
+}
+
+}  // namespace
+}  // namespace rbs::audit
