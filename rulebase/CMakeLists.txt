@@ -1,9 +1,13 @@
 add_library(rbs_rulebase STATIC
   checker.cc
+  compiled.cc
+  compiled_eval.cc
+  eval_exact.cc
   exact.cc
   json.cc
   parser.cc
   printer.cc
+  rule_gen.cc
   schema.cc
   schema_json.cc
   store_info.cc

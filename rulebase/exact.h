@@ -84,4 +84,8 @@ class BigRational {
   BigInt num_, den_;
 };
 
+// Three-way comparisons (-1, 0, 1), also found by qualified lookup.
+int Compare(const BigInt& a, const BigInt& b);
+int Compare(const BigRational& a, const BigRational& b);
+
 }  // namespace rbs::rulebase

@@ -1,0 +1,377 @@
+// Compilation of checked rules into the shared node graph, with static error margins.
+#include <algorithm>
+#include <cfloat>
+#include <cmath>
+#include <cstring>
+#include <map>
+#include <stdexcept>
+
+#include "rulebase/compiled.h"
+#include "rulebase/exact.h"
+
+namespace rbs::rulebase {
+
+namespace {
+
+constexpr double kU = DBL_EPSILON / 2;  // unit roundoff 2^-53
+
+bool IsComparison(Op op) {
+  return op == Op::kLt || op == Op::kLe || op == Op::kGt || op == Op::kGe || op == Op::kEq ||
+         op == Op::kNe;
+}
+
+bool IsCondition(Op op) {
+  return IsComparison(op) || op == Op::kBool || op == Op::kBoolFeature ||
+         op == Op::kBoolSlotField || op == Op::kAnd || op == Op::kOr || op == Op::kNot ||
+         op == Op::kExists || op == Op::kForall;
+}
+
+// Range of a number over the schema's box and a bound on its double evaluation error.
+struct Bound {
+  double lo = 0, hi = 0, err = 0;
+  double Mag() const { return std::fmax(std::fabs(lo), std::fabs(hi)); }
+};
+
+Bound AddBound(const Bound& a, const Bound& b, bool sub) {
+  Bound r;
+  r.lo = sub ? a.lo - b.hi : a.lo + b.lo;
+  r.hi = sub ? a.hi - b.lo : a.hi + b.hi;
+  const double e = a.err + b.err;
+  r.err = e + 2 * kU * (r.Mag() + e);
+  return r;
+}
+
+Bound MulBound(const Bound& a, const Bound& b) {
+  const double p[4] = {a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi};
+  Bound r;
+  r.lo = *std::min_element(p, p + 4);
+  r.hi = *std::max_element(p, p + 4);
+  const double e = a.Mag() * b.err + b.Mag() * a.err + a.err * b.err;
+  r.err = e + 2 * kU * (r.Mag() + e);
+  return r;
+}
+
+// Free slot variables of every sub-expression: the fast path needs at most one per node.
+bool SingleVariable(const Expr& e, std::uint64_t* vars) {
+  std::uint64_t mine = 0;
+  if (e.op == Op::kSlotField || e.op == Op::kBoolSlotField) {
+    if (e.var >= 64) return false;
+    mine = std::uint64_t{1} << e.var;
+  }
+  for (const ExprPtr& a : e.args) {
+    std::uint64_t sub = 0;
+    if (!SingleVariable(*a, &sub)) return false;
+    mine |= sub;
+  }
+  if (e.op == Op::kExists || e.op == Op::kForall) mine &= ~(std::uint64_t{1} << e.var);
+  *vars = mine;
+  return (mine & (mine - 1)) == 0;  // zero or one variable
+}
+
+}  // namespace
+
+class ShieldCompiler {
+ public:
+  ShieldCompiler(CompiledShield* out) : c_(*out), s_(out->schema_) {}
+
+  void Run() {
+    Layout();
+    for (std::size_t i = 0; i < c_.rules_.size(); ++i) {
+      const Rule& r = c_.rules_[i];
+      CompiledShield::CompiledRule cr;
+      std::uint64_t vars = 0;
+      if (SingleVariable(*r.when, &vars)) {
+        cr.root = Lower(*r.when, true);
+        cr.cost = c_.nodes_[static_cast<std::size_t>(cr.root)].cost;
+      } else {
+        cr.slow = r.when.get();
+        cr.cost = 1 << 20;
+        SlowMargins(*r.when);
+      }
+      c_.compiled_.push_back(cr);
+    }
+    std::sort(c_.slow_eps_.begin(), c_.slow_eps_.end());
+    c_.by_action_.assign(static_cast<std::size_t>(s_.action_count()), {});
+    for (std::size_t i = 0; i < c_.rules_.size(); ++i) {
+      for (int a : c_.rules_[i].actions) {
+        c_.by_action_.at(static_cast<std::size_t>(a)).push_back(static_cast<int>(i));
+      }
+    }
+    for (auto& list : c_.by_action_) {
+      std::stable_sort(list.begin(), list.end(), [this](int x, int y) {
+        return c_.compiled_[static_cast<std::size_t>(x)].cost <
+               c_.compiled_[static_cast<std::size_t>(y)].cost;
+      });
+    }
+    // Scratch: loaded features, then every computed number node's values.
+    int next = static_cast<int>(c_.load_from_.size());
+    for (CompiledShield::Node& n : c_.nodes_) {
+      if (n.condition || n.value_base >= 0) continue;
+      n.value_base = next;
+      next += n.width;
+    }
+    c_.value_count_ = next;
+  }
+
+ private:
+  // The loaded buffer: records and scalars one value each, groups field-major (SoA).
+  void Layout() {
+    const int rows = static_cast<int>(s_.rows().size());
+    row_base_.assign(static_cast<std::size_t>(rows), 0);
+    c_.present_load_.assign(static_cast<std::size_t>(rows), -1);
+    c_.row_slots_.assign(static_cast<std::size_t>(rows), 1);
+    for (int r = 0; r < rows; ++r) {
+      const RowSpec& row = s_.rows()[static_cast<std::size_t>(r)];
+      row_base_[static_cast<std::size_t>(r)] = static_cast<int>(c_.load_from_.size());
+      c_.row_slots_[static_cast<std::size_t>(r)] = row.slots;
+      for (int f = 0; f < static_cast<int>(row.fields.size()); ++f) {
+        for (int k = 0; k < row.slots; ++k) c_.load_from_.push_back(s_.Offset(r, k, f));
+      }
+      if (row.quantifiable) {
+        c_.present_load_[static_cast<std::size_t>(r)] = LoadIndex(r, s_.FieldIndex(r, "present"));
+      }
+    }
+    for (int k = 0; k < static_cast<int>(s_.scalars().size()); ++k) {
+      scalar_load_.push_back(static_cast<int>(c_.load_from_.size()));
+      c_.load_from_.push_back(s_.ScalarOffset(k));
+    }
+  }
+  int LoadIndex(int row, int field) const {
+    return row_base_[static_cast<std::size_t>(row)] +
+           field * s_.rows()[static_cast<std::size_t>(row)].slots;
+  }
+  // Load index of a record field or scalar, from its flat offset.
+  int GlobalLoad(int offset) const {
+    for (std::size_t i = 0; i < c_.load_from_.size(); ++i) {
+      if (c_.load_from_[i] == offset) return static_cast<int>(i);
+    }
+    throw std::logic_error("compiled shield: feature offset not in the layout");
+  }
+
+  Bound FeatureBound(int offset) const {
+    const FlatFeature& f = s_.flat().at(static_cast<std::size_t>(offset));
+    return {f.lo, f.hi, 0};
+  }
+
+  static Bound ConstBound(const Rational& r) {
+    const double v = r.value;
+    const bool exact = Compare(BigRational::FromDouble(v), BigRational::FromRational(r)) == 0;
+    return {v, v, exact ? 0.0 : 8 * kU * std::fabs(v) + 1e-300};
+  }
+
+  int Intern(CompiledShield::Node n, const Bound& b) {
+    std::string key(reinterpret_cast<const char*>(&n.op), sizeof n.op);
+    auto put = [&key](const void* p, std::size_t size) {
+      key.append(reinterpret_cast<const char*>(p), size);
+    };
+    put(&n.scope, sizeof n.scope);
+    const bool relax = IsComparison(n.op) ? n.relax : true;
+    put(&relax, sizeof relax);
+    put(&n.constant, sizeof n.constant);
+    put(&n.load, sizeof n.load);
+    put(&n.exponent, sizeof n.exponent);
+    for (int a : n.args) put(&a, sizeof a);
+    if (auto it = interned_.find(key); it != interned_.end()) return it->second;
+    n.cost = 1;
+    for (int a : n.args) n.cost += c_.nodes_[static_cast<std::size_t>(a)].cost;
+    n.width = n.scope < 0 ? 1 : c_.row_slots_[static_cast<std::size_t>(n.scope)];
+    c_.nodes_.push_back(n);
+    bounds_.push_back(b);
+    const int id = static_cast<int>(c_.nodes_.size()) - 1;
+    interned_.emplace(std::move(key), id);
+    return id;
+  }
+
+  const Bound& BoundOf(int id) const { return bounds_[static_cast<std::size_t>(id)]; }
+
+  int Lower(const Expr& e, bool relax);
+  Bound NumberBound(Op op, const std::vector<int>& args, int exponent) const;
+  Bound SlowBound(const Expr& e);
+  void SlowMargins(const Expr& e);
+
+  CompiledShield& c_;
+  const Schema& s_;
+  std::vector<int> row_base_, scalar_load_;
+  std::map<std::string, int> interned_;
+  std::vector<Bound> bounds_;
+};
+
+static double Margin(const Bound& a, const Bound& b) {
+  const double e = a.err + b.err;
+  if (e == 0) return 0;
+  return 2 * e + 4 * kU * (a.Mag() + b.Mag() + e);
+}
+
+Bound ShieldCompiler::NumberBound(Op op, const std::vector<int>& args, int exponent) const {
+  auto arg = [&](std::size_t i) { return BoundOf(args[i]); };
+  switch (op) {
+    case Op::kNeg: return {-arg(0).hi, -arg(0).lo, arg(0).err};
+    case Op::kAdd: return AddBound(arg(0), arg(1), false);
+    case Op::kSub: return AddBound(arg(0), arg(1), true);
+    case Op::kMul: return MulBound(arg(0), arg(1));
+    case Op::kDiv: {
+      const Bound a = arg(0), c = arg(1);
+      const double cv = std::fabs(c.lo);
+      const double g = c.err / cv;
+      Bound r;
+      const double q1 = a.lo / c.lo, q2 = a.hi / c.lo;
+      r.lo = std::fmin(q1, q2);
+      r.hi = std::fmax(q1, q2);
+      const double e = (a.err + a.Mag() * g) / cv * 1.01;
+      r.err = e + 2 * kU * (r.Mag() + e);
+      return r;
+    }
+    case Op::kPow: {
+      Bound r{1, 1, 0};
+      if (exponent >= 1) r = arg(0);
+      for (int k = 1; k < exponent; ++k) r = MulBound(r, arg(0));
+      if (exponent % 2 == 0 && arg(0).lo < 0 && arg(0).hi > 0) r.lo = std::fmin(r.lo, 0.0);
+      return r;
+    }
+    case Op::kAbs: {
+      const Bound a = arg(0);
+      const double lo = (a.lo <= 0 && a.hi >= 0) ? 0 : std::fmin(std::fabs(a.lo), std::fabs(a.hi));
+      return {lo, a.Mag(), a.err};
+    }
+    case Op::kMin: case Op::kMax: {
+      Bound r = arg(0);
+      for (std::size_t i = 1; i < args.size(); ++i) {
+        const Bound x = arg(i);
+        r.lo = op == Op::kMin ? std::fmin(r.lo, x.lo) : std::fmax(r.lo, x.lo);
+        r.hi = op == Op::kMin ? std::fmin(r.hi, x.hi) : std::fmax(r.hi, x.hi);
+        r.err = std::fmax(r.err, x.err);
+      }
+      return r;
+    }
+    default: return {};
+  }
+}
+
+int ShieldCompiler::Lower(const Expr& e, bool relax) {
+  CompiledShield::Node n;
+  n.op = e.op;
+  n.condition = IsCondition(e.op);
+  n.relax = relax;
+  switch (e.op) {
+    case Op::kConst:
+      n.constant = e.value.value;
+      return Intern(n, ConstBound(e.value));
+    case Op::kBool:
+      n.constant = e.bool_value ? 1 : 0;
+      return Intern(n, {});
+    case Op::kFeature: case Op::kBoolFeature:
+      n.load = GlobalLoad(e.offset);
+      n.value_base = n.load;
+      return Intern(n, FeatureBound(e.offset));
+    case Op::kSlotField: case Op::kBoolSlotField: {
+      n.scope = e.row;
+      n.load = LoadIndex(e.row, e.field);
+      n.value_base = n.load;
+      const FieldSpec& f = s_.rows()[static_cast<std::size_t>(e.row)]
+                               .fields[static_cast<std::size_t>(e.field)];
+      return Intern(n, {f.lo, f.hi, 0});
+    }
+    case Op::kExists: case Op::kForall: {
+      n.args.push_back(Lower(*e.args[0], relax));
+      n.load = e.row;  // the quantified row
+      // Global, unless the body depends only on an outer variable of another row.
+      const int body_scope = c_.nodes_[static_cast<std::size_t>(n.args[0])].scope;
+      n.scope = body_scope == e.row ? -1 : body_scope;
+      return Intern(n, {});
+    }
+    case Op::kNot:
+      n.args.push_back(Lower(*e.args[0], !relax));
+      break;
+    default:
+      for (const ExprPtr& a : e.args) n.args.push_back(Lower(*a, relax));
+      n.exponent = e.exponent;
+      break;
+  }
+  for (int a : n.args) {
+    const CompiledShield::Node& an = c_.nodes_[static_cast<std::size_t>(a)];
+    if (an.scope >= 0) n.scope = an.scope;
+  }
+  if (IsComparison(e.op)) {
+    n.eps = Margin(BoundOf(n.args[0]), BoundOf(n.args[1]));
+    c_.max_margin_ = std::fmax(c_.max_margin_, n.eps);
+    return Intern(n, {});
+  }
+  if (n.condition) return Intern(n, {});
+  return Intern(n, NumberBound(e.op, n.args, e.exponent));
+}
+
+// Slow path: bounds computed directly on the tree (no sharing), margins keyed by node.
+Bound ShieldCompiler::SlowBound(const Expr& e) {
+  switch (e.op) {
+    case Op::kConst: return ConstBound(e.value);
+    case Op::kFeature: return FeatureBound(e.offset);
+    case Op::kSlotField: {
+      const FieldSpec& f = s_.rows()[static_cast<std::size_t>(e.row)]
+                               .fields[static_cast<std::size_t>(e.field)];
+      return {f.lo, f.hi, 0};
+    }
+    default: break;
+  }
+  // Reuse NumberBound through temporary bound slots.
+  std::vector<int> ids;
+  for (const ExprPtr& a : e.args) {
+    bounds_.push_back(SlowBound(*a));
+    ids.push_back(static_cast<int>(bounds_.size()) - 1);
+  }
+  const Bound r = NumberBound(e.op, ids, e.exponent);
+  bounds_.resize(bounds_.size() - ids.size());
+  return r;
+}
+
+void ShieldCompiler::SlowMargins(const Expr& e) {
+  if (IsComparison(e.op)) {
+    const double eps = Margin(SlowBound(*e.args[0]), SlowBound(*e.args[1]));
+    c_.slow_eps_.emplace_back(&e, eps);
+    c_.max_margin_ = std::fmax(c_.max_margin_, eps);
+    return;
+  }
+  for (const ExprPtr& a : e.args) {
+    if (IsCondition(a->op)) SlowMargins(*a);
+  }
+}
+
+std::shared_ptr<const CompiledShield> CompiledShield::Compile(const Schema& schema,
+                                                              std::vector<Rule> rules) {
+  std::shared_ptr<CompiledShield> c(new CompiledShield());
+  c->schema_ = schema;
+  c->rules_ = std::move(rules);
+  ShieldCompiler(c.get()).Run();
+  return c;
+}
+
+int CompiledShield::slow_rule_count() const {
+  int n = 0;
+  for (const CompiledRule& r : compiled_) n += r.slow != nullptr;
+  return n;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+ShieldHolder::ShieldHolder(std::shared_ptr<const CompiledShield> initial)
+    : current_(std::move(initial)) {}
+
+void ShieldHolder::Publish(std::shared_ptr<const CompiledShield> next) {
+  current_.store(std::move(next), std::memory_order_release);
+  generation_.fetch_add(1, std::memory_order_acq_rel);
+}
+
+std::shared_ptr<const CompiledShield> ShieldHolder::Current() const {
+  return current_.load(std::memory_order_acquire);
+}
+
+bool ShieldHolder::Refresh(ShieldEvaluator* eval, std::uint64_t* seen_generation) const {
+  const std::uint64_t g = generation();
+  if (g == *seen_generation) return false;
+  std::shared_ptr<const CompiledShield> cur = Current();
+  *seen_generation = g;
+  if (cur == eval->shield()) return false;
+  eval->Reset(std::move(cur));
+  return true;
+}
+
+}  // namespace rbs::rulebase

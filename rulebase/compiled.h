@@ -1,0 +1,156 @@
+#pragma once
+// The compiled fast path (rules.md section 7): the shield's per-step evaluation.
+//
+//   auto shield = CompiledShield::Compile(schema, rules);      // immutable, shareable
+//   ShieldEvaluator eval(shield);                               // one per thread (scratch)
+//   std::uint32_t forbidden = eval.Forbidden(obs);              // bit a: action a forbidden
+//
+// Design (reference rule-verification.md section 4.3):
+//  * every rule's condition is lowered into one graph of nodes shared by all rules (hash
+//    consing): a sub-expression used by many rules ("same lane", "ahead", (ego.vx + 5)^2) is one
+//    node, computed at most once per observation, and only when a rule needs it (lazily);
+//  * a node depends on nothing (global: computed once) or on one slot variable of a group; slot
+//    nodes are computed for all slots at once over a structure-of-arrays copy of the group
+//    (loops the compiler vectorizes), and conditions over slots are 32-bit slot masks, so
+//    and/or/not are bitwise and `exists` is `(mask & present) != 0`;
+//  * rules are indexed by action, cheapest first; an action is skipped once forbidden;
+//  * each comparison a < b is tested as fl(a) - fl(b) < eps (or < -eps under `not`), where
+//    eps is a static forward-error bound from the schema's ranges, so the compiled shield never
+//    forbids less than the exact semantics (it may forbid more within eps of a boundary).
+//    Precondition for that guarantee: features lie in their schema ranges;
+//  * rules whose sub-expressions relate two slot variables (nested quantifiers over pairs) run
+//    on a slower tree-walking path with the same margins.
+// Compile with -ffp-contract=off (the project does): the margins assume no fused multiply-add.
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "rulebase/expr.h"
+#include "rulebase/schema.h"
+
+namespace rbs::rulebase {
+
+class CompiledShield {
+ public:
+  // Compiles `rules` (checked against `schema`). Never fails on checked rules.
+  static std::shared_ptr<const CompiledShield> Compile(const Schema& schema,
+                                                       std::vector<Rule> rules);
+
+  const Schema& schema() const { return schema_; }
+  const std::vector<Rule>& rules() const { return rules_; }
+  int node_count() const { return static_cast<int>(nodes_.size()); }
+  // Rules evaluated by the slow (pairwise) path.
+  int slow_rule_count() const;
+  // Largest comparison margin used (for reports; about 1e-12 for highway rules).
+  double max_margin() const { return max_margin_; }
+
+  struct Node {
+    Op op = Op::kConst;
+    int scope = -1;             // -1 global, else the row whose slot variable it depends on
+    bool condition = false;     // mask node (conditions) or value node (numbers)
+    bool relax = true;          // comparisons: true over-approximates, false under-approximates
+    std::vector<int> args;
+    double constant = 0.0;      // kConst
+    int load = -1;              // kFeature/kSlotField/...: index into the loaded buffer
+    int exponent = 0;           // kPow
+    double eps = 0.0;           // comparisons: margin
+    int value_base = -1;        // number nodes: first index of its values in the scratch
+    int width = 1;              // 1 (global) or the row's slot count
+    int cost = 1;               // rough count of nodes below (for ordering rules)
+  };
+
+ private:
+  friend class ShieldEvaluator;
+  friend class ShieldCompiler;
+  CompiledShield() = default;
+
+  struct CompiledRule {
+    int root = -1;              // fast path: the condition node
+    const Expr* slow = nullptr; // slow path: evaluate this tree (rules_[i].when)
+    int cost = 0;
+  };
+
+  Schema schema_;
+  std::vector<Rule> rules_;
+  std::vector<Node> nodes_;
+  std::vector<CompiledRule> compiled_;
+  std::vector<std::vector<int>> by_action_;  // rule indices per action, cheapest first
+  std::vector<int> load_from_;               // loaded buffer index -> observation index
+  std::vector<int> present_load_;            // per row: load index of slot 0's `present`, or -1
+  std::vector<int> row_slots_;               // per row
+  int value_count_ = 0;                      // doubles of scratch (loaded + node values)
+  double max_margin_ = 0.0;
+  // Slow path: margins of comparison nodes in rules_ trees, keyed by node address.
+  std::vector<std::pair<const Expr*, double>> slow_eps_;
+};
+
+// The result of one evaluation with details.
+struct ShieldResult {
+  std::uint32_t forbidden = 0;     // bit a: action a forbidden
+  std::vector<int> fired;          // indices into CompiledShield::rules() of the rules that fired
+};
+
+// Evaluates a compiled shield; holds per-thread scratch. Not thread-safe: use one per thread.
+class ShieldEvaluator {
+ public:
+  explicit ShieldEvaluator(std::shared_ptr<const CompiledShield> shield);
+
+  // The forbidden-action mask (early exit per action). obs.size() == schema().size().
+  std::uint32_t Forbidden(std::span<const double> obs);
+
+  // Mask plus the rules that fired. all_rules false: for each forbidden action, the first rule
+  // (in evaluation order) that fired, deduplicated (what firing counts use); true: every rule
+  // that fires, ascending.
+  ShieldResult Evaluate(std::span<const double> obs, bool all_rules);
+
+  // Masks for `count` observations stored contiguously (count * schema().size() doubles).
+  void ForbiddenBatch(std::span<const double> obs, int count, std::span<std::uint32_t> out);
+
+  // Switches to another compiled set (between steps).
+  void Reset(std::shared_ptr<const CompiledShield> shield);
+  const std::shared_ptr<const CompiledShield>& shield() const { return shield_; }
+
+ private:
+  void Load(std::span<const double> obs);
+  bool Fires(int rule);
+  std::uint32_t Mask(int node);
+  const double* Values(int node);
+  bool SlowCond(const Expr& e, bool relax);
+  double SlowNum(const Expr& e);
+  double SlowEps(const Expr* e) const;
+
+  std::shared_ptr<const CompiledShield> shield_;
+  const CompiledShield* s_ = nullptr;
+  std::vector<double> values_;
+  std::vector<std::uint32_t> masks_;
+  std::vector<std::uint32_t> stamp_;
+  std::vector<std::uint32_t> present_;
+  std::vector<int> slot_;  // slow path: variable -> slot
+  std::span<const double> obs_;
+  std::uint32_t epoch_ = 0;
+};
+
+// Holds the current compiled set for many agents: Publish() swaps atomically; each agent's
+// evaluator picks the new set up between steps with Refresh(). Thread-safe.
+class ShieldHolder {
+ public:
+  explicit ShieldHolder(std::shared_ptr<const CompiledShield> initial);
+
+  void Publish(std::shared_ptr<const CompiledShield> next);
+  std::shared_ptr<const CompiledShield> Current() const;
+  // Increases by one on every Publish().
+  std::uint64_t generation() const { return generation_.load(std::memory_order_acquire); }
+
+  // Points `eval` at the current set if it changed since `*seen_generation`; returns true when
+  // it switched. Cheap when nothing changed (one atomic load).
+  bool Refresh(ShieldEvaluator* eval, std::uint64_t* seen_generation) const;
+
+ private:
+  std::atomic<std::shared_ptr<const CompiledShield>> current_;
+  std::atomic<std::uint64_t> generation_{0};
+};
+
+}  // namespace rbs::rulebase
