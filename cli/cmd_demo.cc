@@ -1,30 +1,116 @@
-// `rbs demo`: what `make demo` runs (cli/training_session.h does the work).
+// `rbs demo`: what `make demo` runs. A short PPO-RS run on multi_task on a fresh directory,
+// then a summary, a plot (gnuplot) and the audit path. It prints only what it computed and
+// says plainly which parts of the pipeline it used.
+#include <unistd.h>
+
 #include <cstdio>
+#include <cstdlib>
+#include <filesystem>
 
 #include "cli/args.h"
 #include "cli/commands.h"
 #include "cli/training_session.h"
 
 namespace rbs::cli {
+namespace {
 
-// Until the simulator and rule base are wired in, the demo runs what exists and says so.
+// The expert library: --library, else ./examples/rules/highway.rules, else relative to the
+// binary (build/cli/rbs -> ../../examples/...). "" when not found.
+std::string FindLibrary(const std::string& flag) {
+  if (!flag.empty()) return flag;
+  namespace fs = std::filesystem;
+  if (fs::exists("examples/rules/highway.rules")) return "examples/rules/highway.rules";
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    for (fs::path dir = exe.parent_path(); !dir.empty() && dir != dir.root_path();
+         dir = dir.parent_path()) {
+      const fs::path p = dir / "examples/rules/highway.rules";
+      if (fs::exists(p)) return p.string();
+    }
+  }
+  return "";
+}
+
+// Plots crash rate (moving average over 50 episodes) and active rules against steps from
+// <dir>/progress.csv into <dir>/training.png. Returns a note for the summary.
+std::string Plot(const std::string& dir) {
+  if (std::system("command -v gnuplot >/dev/null 2>&1") != 0) {
+    return "gnuplot is not installed, so no plot was drawn (make demo installs gnuplot-nox)";
+  }
+  const std::string script = dir + "/training.gp", png = dir + "/training.png";
+  std::FILE* f = std::fopen(script.c_str(), "w");
+  if (f == nullptr) return "could not write " + script;
+  std::fprintf(f,
+               "set terminal pngcairo size 900,500 noenhanced\n"
+               "set output '%s'\nset datafile separator ','\n"
+               "set key autotitle columnhead top right\nset xlabel 'environment steps'\n"
+               "set ylabel 'crash rate (last 50 episodes)'\nset y2label 'active rules'\n"
+               "set yrange [0:1]\nset y2range [0:*]\nset ytics nomirror\nset y2tics\n"
+               "set grid\nset title 'rbs demo: PPO-RS on multi_task'\n"
+               "plot '%s/progress.csv' using 1:3 with lines lw 2 title 'crash rate', \\\n"
+               "     '' using 1:5 axes x1y2 with steps lw 2 title 'active rules'\n",
+               png.c_str(), dir.c_str());
+  std::fclose(f);
+  const std::string cmd = "gnuplot '" + script + "' 2>'" + dir + "/gnuplot.log'";
+  if (std::system(cmd.c_str()) != 0 || !std::filesystem::exists(png)) {
+    // pngcairo may be missing in minimal builds; the classic png terminal is always there.
+    std::string text;
+    if (std::FILE* in = std::fopen(script.c_str(), "r")) {
+      char buf[4096];
+      const size_t n = std::fread(buf, 1, sizeof buf, in);
+      text.assign(buf, n);
+      std::fclose(in);
+    }
+    const auto at = text.find("pngcairo");
+    if (at != std::string::npos) text.replace(at, 8, "png");
+    if (std::FILE* out = std::fopen(script.c_str(), "w")) {
+      std::fputs(text.c_str(), out);
+      std::fclose(out);
+    }
+    if (std::system(cmd.c_str()) != 0 || !std::filesystem::exists(png)) {
+      return "gnuplot failed (see " + dir + "/gnuplot.log); no plot";
+    }
+  }
+  return "plot of crash rate and rules over steps: " + png;
+}
+
+}  // namespace
+
 int RunDemo(int argc, char** argv) {
   Options opts("rbs demo", "a short end-to-end PPO-RS run on a fresh embedded SQLite database");
-  opts.Flag("out", "demo-out", "output directory (replaced)");
-  opts.Flag("steps", "100000", "training steps");
+  opts.Flag("out", "demo-out", "output directory (its previous contents are replaced)");
+  opts.Flag("steps", "150000", "training steps");
+  opts.Flag("seed", "1", "run seed");
+  opts.Flag("library", "", "expert rule library (default: examples/rules/highway.rules)");
   if (!opts.Parse(argc, argv)) return kOk;
-  std::fputs(VersionText().c_str(), stdout);
   TrainOptions o;
-  o.algo = "ppo";
-  o.env = "cartpole";
+  o.algo = "ppo-rs";
+  o.env = "multi_task";
   o.steps = opts.GetInt("steps", 512, INT64_MAX);
-  o.seed = 1;
+  o.seed = opts.GetSeed("seed");
   o.out = opts.Get("out");
   o.command_line = "rbs demo";
-  std::puts(
-      "demo: the highway simulator and the rule base are not wired into training yet, so this\n"
-      "      demo trains plain PPO on CartPole-v1 (no shield, no rules, no audit).");
-  const TrainSummary s = RunTraining(o);
+  const std::string library = FindLibrary(opts.Get("library"));
+  if (library.empty()) {
+    throw UsageError("the expert rule library examples/rules/highway.rules was not found; run "
+                     "from the repository or pass --library FILE");
+  }
+  std::error_code ec;
+  std::filesystem::remove_all(o.out, ec);
+  std::fputs(VersionText().c_str(), stdout);
+  o.mae = "none";
+  o.rules_file = library;
+  std::printf(
+      "demo: PPO-RS on multi_task for %lld steps, seed %llu, output in %s/.\n"
+      "      The library mistake analyst is not wired into training yet, so the shield starts\n"
+      "      with every rule of %s and learns none (a fixed rule base).\n",
+      static_cast<long long>(o.steps), static_cast<unsigned long long>(o.seed), o.out.c_str(),
+      library.c_str());
+  std::fflush(stdout);
+  TrainSummary s = RunTraining(o);
+  s.notes.push_back(Plot(o.out));
+  if (s.audit_path.empty()) s.notes.push_back("no HTML audit was written (audit not wired in)");
   std::fputs(FormatSummary(s).c_str(), stdout);
   return kOk;
 }
