@@ -3,6 +3,7 @@ add_library(rbs_audit STATIC
   transitions.cc
   report.cc
   report_format.cc
+  library_analyst.cc
 )
 target_include_directories(rbs_audit PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(rbs_audit PUBLIC rbs_rulebase rbs_solver)
