@@ -11,89 +11,124 @@
 namespace rbs::rl {
 namespace {
 
-struct MinibatchLosses {
+struct Losses {
   double policy_loss = 0, value_loss = 0, entropy = 0, approx_kl = 0, clip_fraction = 0;
+  void Add(const Losses& o) {
+    policy_loss += o.policy_loss;
+    value_loss += o.value_loss;
+    entropy += o.entropy;
+    approx_kl += o.approx_kl;
+    clip_fraction += o.clip_fraction;
+  }
 };
+
+// Mean and (unbiased, as torch's std()) standard deviation of the advantages of the
+// policy-sampled steps of a minibatch; *count is their number.
+void AdvantageMoments(const RolloutBuffer& b, std::span<const int> idx, double* mean, double* sd,
+                      int* count) {
+  double sum = 0, sq = 0;
+  int n = 0;
+  for (int i : idx) {
+    if (!b.policy_sampled[i]) continue;
+    ++n;
+    sum += b.advantages[i];
+  }
+  *mean = n > 0 ? sum / n : 0.0;
+  for (int i : idx) {
+    if (b.policy_sampled[i]) sq += (b.advantages[i] - *mean) * (b.advantages[i] - *mean);
+  }
+  *sd = n > 1 ? std::sqrt(sq / (n - 1)) : 0.0;
+  *count = n;
+}
+
+// Value loss 0.5 (V - R)^2, or with clip_vloss 0.5 max((V - R)^2, (V_clip - R)^2) with
+// V_clip = V_old + clip(V - V_old, -eps, eps). Returns the loss; *grad = dLoss/dV.
+double ValueLoss(const PpoConfig& c, double v, double ret, double v_old, double* grad) {
+  const double dv = v - ret;
+  *grad = dv;
+  if (!c.clip_vloss) return 0.5 * dv * dv;
+  const double diff = v - v_old;
+  const double vc = v_old + std::clamp(diff, -c.clip_coef, c.clip_coef), dvc = vc - ret;
+  if (dvc * dvc <= dv * dv) return 0.5 * dv * dv;
+  *grad = std::abs(diff) < c.clip_coef ? dvc : 0.0;  // the clipped branch is flat outside
+  return 0.5 * dvc * dvc;
+}
+
+// Clipped surrogate and entropy bonus of one policy-sampled step, scaled by 1/n (the number
+// of policy-sampled steps of the minibatch). Writes dLoss/dlogits into `d_logits`.
+Losses PolicyTerm(const PpoConfig& c, const RolloutBuffer& b, int i, double adv,
+                  std::span<const double> lp, double n, Eigen::Ref<Eigen::VectorXd> d_logits) {
+  Losses l;
+  const double log_ratio = lp[b.actions[i]] - b.log_probs[i];
+  const double ratio = std::exp(log_ratio);
+  const double clipped = std::clamp(ratio, 1.0 - c.clip_coef, 1.0 + c.clip_coef);
+  const double unclipped_loss = -adv * ratio, clipped_loss = -adv * clipped;
+  l.policy_loss = std::max(unclipped_loss, clipped_loss) / n;
+  const double d_logp = unclipped_loss >= clipped_loss ? -adv * ratio / n : 0.0;
+  const double h = MaskedEntropy(lp, b.masks[i]);
+  l.entropy = h / n;
+  l.approx_kl = ((ratio - 1.0) - log_ratio) / n;
+  l.clip_fraction = (std::abs(ratio - 1.0) > c.clip_coef ? 1.0 : 0.0) / n;
+  for (int a = 0; a < static_cast<int>(lp.size()); ++a) {
+    if (!(b.masks[i] >> a & 1u)) continue;  // a masked logit is a constant
+    const double p = std::exp(lp[a]);
+    const double d_lp = (a == b.actions[i] ? 1.0 : 0.0) - p;  // dlog p(action)/dz_a
+    const double d_h = -p * (lp[a] + h);                       // dH/dz_a
+    d_logits(a) = d_logp * d_lp - c.ent_coef * d_h / n;
+  }
+  return l;
+}
+
+// Loss gradients of one minibatch w.r.t. the logits and the values.
+Losses MinibatchGradients(const PpoConfig& c, const RolloutBuffer& b, std::span<const int> idx,
+                          const Eigen::MatrixXd& logits, const Eigen::MatrixXd& values,
+                          Eigen::MatrixXd* d_logits, Eigen::MatrixXd* d_values) {
+  const int mb = static_cast<int>(idx.size()), na = static_cast<int>(logits.rows());
+  double mean = 0, sd = 0;
+  int n_pg = 0;
+  AdvantageMoments(b, idx, &mean, &sd, &n_pg);
+  std::vector<double> lp(na);
+  Losses total;
+  d_logits->setZero();
+  for (int k = 0; k < mb; ++k) {
+    const int i = idx[k];
+    double dv = 0;
+    total.value_loss += ValueLoss(c, values(0, k), b.returns[i], b.values[i], &dv) / mb;
+    (*d_values)(0, k) = c.vf_coef * dv / mb;
+    if (!b.policy_sampled[i]) continue;  // chosen by the shield's default policy
+    MaskedLogSoftmax(std::span<const double>(logits.col(k).data(), na), b.masks[i], lp);
+    const double adv = c.norm_adv ? (b.advantages[i] - mean) / (sd + 1e-8) : b.advantages[i];
+    const Losses l = PolicyTerm(c, b, i, adv, lp, n_pg, d_logits->col(k));
+    total.policy_loss += l.policy_loss;
+    total.entropy += l.entropy;
+    total.approx_kl += l.approx_kl;
+    total.clip_fraction += l.clip_fraction;
+  }
+  return total;
+}
 
 }  // namespace
 
 void PpoTrainer::Update() {
   const RolloutBuffer& b = buffer_;
-  const int batch = b.Size(), mb = config_.MinibatchSize(), na = action_count_;
+  const int batch = b.Size(), mb = config_.MinibatchSize();
   std::vector<int> order(batch);
   std::iota(order.begin(), order.end(), 0);
-  Eigen::MatrixXd x(obs_size_, mb), logits, values, d_logits(na, mb), d_values(1, mb);
+  Eigen::MatrixXd x(obs_size_, mb), logits, values, d_logits(action_count_, mb), d_values(1, mb);
   Eigen::VectorXd g_actor(policy_->actor().ParameterCount());
   Eigen::VectorXd g_critic(policy_->critic().ParameterCount());
   Mlp::Cache actor_cache, critic_cache;
-  std::vector<double> adv(mb), lp_all(static_cast<size_t>(na) * mb);
-  MinibatchLosses sum;
+  Losses sum;
   int minibatches = 0;
   for (int epoch = 0; epoch < config_.update_epochs; ++epoch) {
     Shuffle(order, rng_);
     double last_kl = 0.0;
     for (int start = 0; start < batch; start += mb) {
-      for (int k = 0; k < mb; ++k) x.col(k) = b.observations.col(order[start + k]);
+      const std::span<const int> idx(order.data() + start, mb);
+      for (int k = 0; k < mb; ++k) x.col(k) = b.observations.col(idx[k]);
       policy_->actor().Forward(x, &logits, &actor_cache);
       policy_->critic().Forward(x, &values, &critic_cache);
-      // Advantages of the policy-sampled steps, normalized over the minibatch.
-      int n_pg = 0;
-      double mean = 0, sq = 0;
-      for (int k = 0; k < mb; ++k) {
-        const int i = order[start + k];
-        adv[k] = b.advantages[i];
-        if (b.policy_sampled[i]) {
-          ++n_pg;
-          mean += adv[k];
-        }
-      }
-      if (n_pg > 0) mean /= n_pg;
-      for (int k = 0; k < mb; ++k) {
-        if (b.policy_sampled[order[start + k]]) sq += (adv[k] - mean) * (adv[k] - mean);
-      }
-      // torch's std() is the unbiased estimate.
-      const double sd = n_pg > 1 ? std::sqrt(sq / (n_pg - 1)) : 0.0;
-      MinibatchLosses l;
-      for (int k = 0; k < mb; ++k) {
-        const int i = order[start + k];
-        std::span<double> lp(lp_all.data() + static_cast<size_t>(k) * na, na);
-        MaskedLogSoftmax(std::span<const double>(logits.col(k).data(), na), b.masks[i], lp);
-        // Value loss (optionally clipped around the old value), all steps.
-        const double v = values(0, k), ret = b.returns[i], v_old = b.values[i];
-        double dv = v - ret, lv = 0.5 * dv * dv;
-        if (config_.clip_vloss) {
-          const double diff = v - v_old;
-          const double clipped_diff = std::clamp(diff, -config_.clip_coef, config_.clip_coef);
-          const double vc = v_old + clipped_diff, dvc = vc - ret;
-          if (dvc * dvc > dv * dv) {
-            lv = 0.5 * dvc * dvc;
-            dv = std::abs(diff) < config_.clip_coef ? dvc : 0.0;
-          }
-        }
-        l.value_loss += lv / mb;
-        d_values(0, k) = config_.vf_coef * dv / mb;
-        d_logits.col(k).setZero();
-        if (!b.policy_sampled[i]) continue;
-        // Clipped surrogate and entropy, policy-sampled steps only.
-        const double a_k = config_.norm_adv ? (adv[k] - mean) / (sd + 1e-8) : adv[k];
-        const double log_ratio = lp[b.actions[i]] - b.log_probs[i];
-        const double ratio = std::exp(log_ratio);
-        const double clipped = std::clamp(ratio, 1.0 - config_.clip_coef, 1.0 + config_.clip_coef);
-        const double unclipped_loss = -a_k * ratio, clipped_loss = -a_k * clipped;
-        l.policy_loss += std::max(unclipped_loss, clipped_loss) / n_pg;
-        const double d_logp = unclipped_loss >= clipped_loss ? -a_k * ratio / n_pg : 0.0;
-        const double h = MaskedEntropy(lp, b.masks[i]);
-        l.entropy += h / n_pg;
-        l.approx_kl += ((ratio - 1.0) - log_ratio) / n_pg;
-        l.clip_fraction += (std::abs(ratio - 1.0) > config_.clip_coef ? 1.0 : 0.0) / n_pg;
-        for (int a = 0; a < na; ++a) {
-          if (!(b.masks[i] >> a & 1u)) continue;  // a masked logit is a constant
-          const double p = std::exp(lp[a]);
-          const double d_lp = (a == b.actions[i] ? 1.0 : 0.0) - p;
-          const double d_h = -p * (lp[a] + h);  // dH/dz_a
-          d_logits(a, k) = d_logp * d_lp - config_.ent_coef * d_h / n_pg;
-        }
-      }
+      const Losses l = MinibatchGradients(config_, b, idx, logits, values, &d_logits, &d_values);
       g_actor.setZero();
       g_critic.setZero();
       policy_->actor().Backward(actor_cache, d_logits, &g_actor);
@@ -101,11 +136,7 @@ void PpoTrainer::Update() {
       ClipGradNorm(&g_actor, &g_critic, config_.max_grad_norm);
       actor_adam_.Step(&policy_->actor().Parameters(), g_actor, stats_.learning_rate);
       critic_adam_.Step(&policy_->critic().Parameters(), g_critic, stats_.learning_rate);
-      sum.policy_loss += l.policy_loss;
-      sum.value_loss += l.value_loss;
-      sum.entropy += l.entropy;
-      sum.approx_kl += l.approx_kl;
-      sum.clip_fraction += l.clip_fraction;
+      sum.Add(l);
       last_kl = l.approx_kl;
       ++minibatches;
     }
