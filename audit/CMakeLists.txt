@@ -4,6 +4,8 @@ add_library(rbs_audit STATIC
   report.cc
   report_format.cc
   library_analyst.cc
+  base_audit.cc
+  audit_format.cc
 )
 target_include_directories(rbs_audit PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(rbs_audit PUBLIC rbs_rulebase rbs_solver)

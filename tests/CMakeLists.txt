@@ -46,6 +46,7 @@ rbs_add_test_binary(tests_audit rbs_audit
   audit_mistake_class_test.cc
   audit_report_test.cc
   audit_library_analyst_test.cc
+  audit_base_test.cc
 )
 
 # End-to-end tests of the command line: they run the built `rbs`.

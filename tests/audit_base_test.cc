@@ -1,0 +1,96 @@
+// The rule-base audit: redundancy and retirement, deadlock witness, incidents by class, HTML.
+#include <catch2/catch.hpp>
+
+#include "audit/base_audit.h"
+#include "rulebase/compiled.h"
+#include "rulebase/json.h"
+#include "solver/verifier.h"
+#include "tests/solver_fixtures.h"
+
+namespace rbs::audit {
+namespace {
+
+using solver::Result;
+using solver::testing::Parse;
+using solver::testing::ToySchema;
+
+AuditInput Input() {
+  AuditInput in;
+  in.active = Parse(R"(
+rule origin: forbid faster when exists v in vehicles: v.x > 0 and v.x < 30 and abs(v.y) < 2
+  class rear_end
+rule tight: forbid faster when exists v in vehicles: v.x > 5 and v.x < 20 and abs(v.y) < 1
+  class rear_end
+rule twin: forbid faster when exists v in vehicles: v.x > 0 and v.x < 30 and abs(v.y) < 2 and ego.vx >= 0
+rule d.left: forbid left when exists v in vehicles: v.y < 0 and v.y > -4 and abs(v.x) < 8
+rule d.right: forbid right when exists v in vehicles: v.y > 0 and v.y < 4 and abs(v.x) < 8
+rule d.idle: forbid idle when exists v in vehicles: v.x > 0 and v.x < 10 and abs(v.y) < 2
+rule d.slower: forbid slower when exists v in vehicles: v.x < 0 and v.x > -10 and abs(v.y) < 2
+)");
+  in.meta = {{"origin", "ana", 1, "2026-01-01T10:00:00Z", 12, false},
+             {"tight", "bo", 2, "2026-01-02T10:00:00Z", 0, false},
+             {"twin", "bo", std::nullopt, "2026-01-03T10:00:00Z", 0, true}};
+  in.incidents = {{1, "highway", "rear_end", true, {"origin"}},
+                  {2, "merge", "rear_end", true, {"tight"}},
+                  {3, "merge", "", false, {}},
+                  {4, "highway", "obstacle", true, {"d.idle"}}};
+  return in;
+}
+
+TEST_CASE("the audit finds redundant rules, a retirable set and the deadlock witness") {
+  const auto& schema = ToySchema();
+  solver::Verifier v(schema);
+  const AuditInput in = Input();
+  const BaseAudit a = AuditBase(schema, v, in);
+  REQUIRE(a.rules.size() == 7);
+  CHECK(a.rules[0].redundant.result == Result::kFail);  // origin and twin imply each other
+  CHECK(a.rules[0].redundant.rules == std::vector<std::string>{"twin"});
+  CHECK(a.rules[1].redundant.result == Result::kFail);
+  CHECK(a.rules[3].redundant.result == Result::kPass);
+  // Retiring greedily, newest first: twin, then tight; origin must stay.
+  CHECK(a.retirable == std::vector<std::string>{"twin", "tight"});
+  CHECK(a.rules[0].meta.firings == 12);
+  REQUIRE(a.deadlock.check.result == Result::kFail);
+  REQUIRE(a.deadlock.witness);
+  rulebase::ShieldEvaluator eval(rulebase::CompiledShield::Compile(schema, in.active));
+  CHECK(eval.Forbidden(a.deadlock.witness->observation) == 0x1fu);
+  REQUIRE(a.classes.size() == 3);
+  CHECK(a.classes[0].mistake_class == "rear_end");
+  CHECK(a.classes[0].incidents == 2);
+  CHECK(a.classes[0].rules == std::vector<std::string>{"origin", "tight"});
+  CHECK(a.classes[1].mistake_class == "obstacle");
+  CHECK(a.classes[2].mistake_class.empty());  // unexplained last
+  REQUIRE(a.over_time.size() == 4);             // rules without a time sort first
+  CHECK(a.over_time.back().second == 7);
+  // The checker's base is the active set again: twin is still there.
+  CHECK(v.RedundantInBase("twin").result == Result::kFail);
+}
+
+TEST_CASE("the audit renders as text, JSON and a self-contained HTML page") {
+  const auto& schema = ToySchema();
+  solver::Verifier v(schema);
+  const BaseAudit a = AuditBase(schema, v, Input());
+  const std::string text = AuditText(a, schema);
+  CHECK(text.find("could be retired together: twin, tight") != std::string::npos);
+  CHECK(text.find("(unexplained)") != std::string::npos);
+  std::string error;
+  const auto doc = rulebase::ParseJson(AuditJson(a, schema), &error);
+  INFO(error);
+  REQUIRE(doc);
+  CHECK(doc->Find("rules")->items().size() == 7);
+  CHECK(doc->Find("deadlock")->Find("witness")->IsObject());
+  CHECK(doc->Find("incidents_by_class")->items()[2].Find("class")->IsNull());
+  int rendered = 0;
+  const std::string html = AuditHtml(a, schema, [&](std::span<const double> obs) {
+    ++rendered;
+    return "<svg id='witness' data-n='" + std::to_string(obs.size()) + "'></svg>";
+  });
+  CHECK(rendered == 1);
+  CHECK(html.find("<svg id='witness'") != std::string::npos);
+  CHECK(html.find("active rules over time") != std::string::npos);
+  CHECK(html.find("http") == html.find("http://www.w3.org/2000/svg"));  // no external resource
+  CHECK(html.rfind("</html>") != std::string::npos);
+}
+
+}  // namespace
+}  // namespace rbs::audit
