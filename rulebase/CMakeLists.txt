@@ -10,6 +10,9 @@ add_library(rbs_rulebase STATIC
   rule_gen.cc
   schema.cc
   schema_json.cc
+  sqlite_store.cc
+  sqlite_store_data.cc
+  sqlite_util.cc
   store_info.cc
 )
 target_include_directories(rbs_rulebase PUBLIC ${PROJECT_SOURCE_DIR})

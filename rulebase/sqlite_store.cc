@@ -1,0 +1,561 @@
+// The SQLite store: opening, identity and migrations, rules, rule sets, checks, audit log.
+#include "rulebase/sqlite_store.h"
+
+#include <algorithm>
+#include <set>
+
+#include "rulebase/json.h"
+#include "rulebase/rules.h"
+#include "rulebase/schema_json.h"
+
+namespace rbs::rulebase {
+
+using sqlite::Exec;
+using sqlite::Stmt;
+using sqlite::Transaction;
+
+namespace {
+
+constexpr std::int64_t kApplicationId = 0x52425331;  // "RBS1"
+
+// Layout version 1. Immutable tables get triggers that refuse UPDATE and DELETE.
+const char* const kSchemaV1 = R"sql(
+CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE incident(
+  id INTEGER PRIMARY KEY, run_id TEXT NOT NULL, scenario TEXT NOT NULL, seed INTEGER NOT NULL,
+  episode INTEGER NOT NULL, step INTEGER NOT NULL, actions BLOB NOT NULL, obs BLOB NOT NULL,
+  obs_rows INTEGER NOT NULL, root_cause_step INTEGER NOT NULL, mistake_class TEXT NOT NULL,
+  note TEXT NOT NULL, occurred_at TEXT NOT NULL);
+CREATE TABLE rule(id INTEGER PRIMARY KEY, name TEXT UNIQUE NOT NULL, created_at TEXT NOT NULL);
+CREATE TABLE rule_version(
+  id INTEGER PRIMARY KEY, rule_id INTEGER NOT NULL REFERENCES rule(id), version INTEGER NOT NULL,
+  source TEXT NOT NULL, doc TEXT NOT NULL, mistake_class TEXT NOT NULL, actions TEXT NOT NULL,
+  rule_key TEXT NOT NULL, key_hash TEXT NOT NULL, schema_digest TEXT NOT NULL,
+  language_version INTEGER NOT NULL, author TEXT NOT NULL,
+  incident_id INTEGER REFERENCES incident(id),
+  parent_version_id INTEGER REFERENCES rule_version(id), created_at TEXT NOT NULL,
+  UNIQUE(rule_id, version));
+CREATE TABLE ruleset(
+  id INTEGER PRIMARY KEY, parent_id INTEGER REFERENCES ruleset(id), digest TEXT NOT NULL,
+  created_at TEXT NOT NULL, created_by TEXT NOT NULL, note TEXT NOT NULL);
+CREATE TABLE ruleset_member(
+  ruleset_id INTEGER NOT NULL REFERENCES ruleset(id),
+  rule_version_id INTEGER NOT NULL REFERENCES rule_version(id),
+  PRIMARY KEY(ruleset_id, rule_version_id)) WITHOUT ROWID;
+CREATE TABLE head(id INTEGER PRIMARY KEY CHECK (id = 1),
+                  ruleset_id INTEGER NOT NULL REFERENCES ruleset(id));
+CREATE TABLE retirement(
+  id INTEGER PRIMARY KEY, rule_id INTEGER NOT NULL REFERENCES rule(id),
+  version_id INTEGER NOT NULL REFERENCES rule_version(id), at TEXT NOT NULL,
+  actor TEXT NOT NULL, why TEXT NOT NULL);
+CREATE TABLE check_result(
+  id INTEGER PRIMARY KEY, rule_version_id INTEGER NOT NULL REFERENCES rule_version(id),
+  against_ruleset_id INTEGER REFERENCES ruleset(id), kind TEXT NOT NULL,
+  result TEXT NOT NULL CHECK (result IN ('pass', 'fail', 'unknown', 'skipped')),
+  evidence TEXT NOT NULL, solver_version TEXT NOT NULL, limits TEXT NOT NULL,
+  elapsed_ms REAL NOT NULL, created_at TEXT NOT NULL);
+CREATE INDEX check_result_version ON check_result(rule_version_id);
+CREATE TABLE run(id TEXT PRIMARY KEY, started_at TEXT NOT NULL, config TEXT NOT NULL,
+                 seed INTEGER NOT NULL, versions TEXT NOT NULL,
+                 ruleset_id INTEGER REFERENCES ruleset(id));
+CREATE TABLE firing(run_id TEXT NOT NULL, rule_name TEXT NOT NULL, count INTEGER NOT NULL,
+                    PRIMARY KEY(run_id, rule_name)) WITHOUT ROWID;
+CREATE TABLE transition_task(task TEXT PRIMARY KEY, seen INTEGER NOT NULL,
+                             stored INTEGER NOT NULL);
+CREATE TABLE transition_chunk(
+  id INTEGER PRIMARY KEY, task TEXT NOT NULL, run_id TEXT NOT NULL, slot0 INTEGER NOT NULL,
+  rows INTEGER NOT NULL, action_mask INTEGER NOT NULL, actions BLOB NOT NULL,
+  episodes BLOB NOT NULL, steps BLOB NOT NULL, obs BLOB NOT NULL);
+CREATE INDEX transition_chunk_task ON transition_chunk(task, slot0);
+CREATE TABLE audit(id INTEGER PRIMARY KEY, at TEXT NOT NULL, actor TEXT NOT NULL,
+                   event TEXT NOT NULL, payload TEXT NOT NULL);
+CREATE TRIGGER audit_no_update BEFORE UPDATE ON audit
+  BEGIN SELECT RAISE(ABORT, 'audit is append-only'); END;
+CREATE TRIGGER audit_no_delete BEFORE DELETE ON audit
+  BEGIN SELECT RAISE(ABORT, 'audit is append-only'); END;
+CREATE TRIGGER rule_version_no_update BEFORE UPDATE ON rule_version
+  BEGIN SELECT RAISE(ABORT, 'rule versions are immutable'); END;
+CREATE TRIGGER rule_version_no_delete BEFORE DELETE ON rule_version
+  BEGIN SELECT RAISE(ABORT, 'rule versions are immutable'); END;
+CREATE TRIGGER check_result_no_update BEFORE UPDATE ON check_result
+  BEGIN SELECT RAISE(ABORT, 'check results are immutable'); END;
+CREATE TRIGGER check_result_no_delete BEFORE DELETE ON check_result
+  BEGIN SELECT RAISE(ABORT, 'check results are immutable'); END;
+CREATE TRIGGER ruleset_no_update BEFORE UPDATE ON ruleset
+  BEGIN SELECT RAISE(ABORT, 'rule sets are immutable'); END;
+CREATE TRIGGER ruleset_member_no_change BEFORE DELETE ON ruleset_member
+  BEGIN SELECT RAISE(ABORT, 'rule sets are immutable'); END;
+)sql";
+
+// Migrations: kMigrations[k] takes the layout from version k to k + 1.
+const char* const kMigrations[] = {kSchemaV1};
+static_assert(sizeof(kMigrations) / sizeof(kMigrations[0]) == kStoreVersion);
+
+std::string DigestHex(std::uint64_t d) {
+  char buf[20];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(d));
+  return buf;
+}
+
+std::vector<std::string> SplitSpaces(const std::string& s) {
+  std::vector<std::string> out;
+  std::string cur;
+  for (const char c : s) {
+    if (c == ' ') {
+      if (!cur.empty()) out.push_back(cur);
+      cur.clear();
+    } else {
+      cur.push_back(c);
+    }
+  }
+  if (!cur.empty()) out.push_back(cur);
+  return out;
+}
+
+}  // namespace
+
+std::unique_ptr<Store> Store::Open(const std::string& path, const Schema& schema,
+                                   const StoreOptions& options) {
+  return std::make_unique<SqliteStore>(path, schema, options);
+}
+
+SqliteStore::SqliteStore(const std::string& path, const Schema& schema,
+                         const StoreOptions& options)
+    : path_(path), schema_(schema), options_(options) {
+  try {
+    OpenFile();
+  } catch (...) {
+    cache_.clear();
+    sqlite3_close_v2(db_);
+    db_ = nullptr;
+    throw;
+  }
+}
+
+SqliteStore::~SqliteStore() {
+  cache_.clear();
+  sqlite3_close_v2(db_);
+}
+
+Stmt& SqliteStore::Prepared(const std::string& sql) const {
+  auto it = cache_.find(sql);
+  if (it == cache_.end()) it = cache_.emplace(sql, Stmt(db_, sql)).first;
+  it->second.Reset();
+  return it->second;
+}
+
+void SqliteStore::OpenFile() {
+  int flags = options_.read_only ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE;
+  if (!options_.read_only && options_.create) flags |= SQLITE_OPEN_CREATE;
+  const int rc = sqlite3_open_v2(path_.c_str(), &db_, flags | SQLITE_OPEN_NOMUTEX, nullptr);
+  if (rc != SQLITE_OK) {
+    throw StoreError("cannot open database '" + path_ + "': " +
+                     (db_ != nullptr ? sqlite3_errmsg(db_) : sqlite3_errstr(rc)));
+  }
+  sqlite3_busy_timeout(db_, options_.busy_timeout_ms);
+  std::int64_t app_id = 0, tables = 0;
+  try {
+    Stmt a(db_, "PRAGMA application_id");
+    if (a.Step()) app_id = a.Int(0);
+    Stmt t(db_, "SELECT count(*) FROM sqlite_master");
+    if (t.Step()) tables = t.Int(0);
+  } catch (const StoreError&) {
+    throw StoreError("'" + path_ + "' is not an rbs database (" +
+                     std::string(sqlite3_errmsg(db_)) + ")");
+  }
+  if (app_id != kApplicationId && !(app_id == 0 && tables == 0)) {
+    throw StoreError("'" + path_ + "' is not an rbs database: it was written by another program "
+                     "(application_id " + std::to_string(app_id) + ", " +
+                     std::to_string(tables) + " schema objects)");
+  }
+  CheckIdentity(app_id == 0);
+  Exec(db_, "PRAGMA foreign_keys = ON");
+  if (!options_.read_only) Exec(db_, "PRAGMA synchronous = NORMAL");
+  Changed();  // remember the current data_version
+}
+
+void SqliteStore::CheckIdentity(bool fresh) {
+  if (fresh) {
+    if (options_.read_only) {
+      throw StoreError("'" + path_ + "' is empty: create it first (rbs rule add)");
+    }
+    Exec(db_, "PRAGMA journal_mode = WAL");
+    Migrate(0);
+    return;
+  }
+  std::int64_t version = 0;
+  {
+    Stmt v(db_, "PRAGMA user_version");
+    if (v.Step()) version = v.Int(0);
+  }
+  if (version > kStoreVersion) {
+    throw StoreError("'" + path_ + "' was written by a newer rbs (store version " +
+                     std::to_string(version) + "; this rbs reads versions up to " +
+                     std::to_string(kStoreVersion) + ")");
+  }
+  if (version < kStoreVersion) {
+    if (options_.read_only) {
+      throw StoreError("'" + path_ + "' has store version " + std::to_string(version) +
+                       " and needs a migration: open it once without read-only");
+    }
+    Migrate(static_cast<int>(version));
+  }
+  Stmt m(db_, "SELECT value FROM meta WHERE key = 'schema_digest'");
+  const std::string stored = m.Step() ? m.Text(0) : "";
+  if (stored != DigestHex(schema_.Digest())) {
+    Stmt n(db_, "SELECT value FROM meta WHERE key = 'schema_name'");
+    const std::string name = n.Step() ? n.Text(0) : "?";
+    throw StoreError("'" + path_ + "' was created for schema '" + name + "' (digest " + stored +
+                     "), not for the schema in use '" + schema_.name() + "' (digest " +
+                     DigestHex(schema_.Digest()) + "); pass --schema with the schema it was "
+                     "created for");
+  }
+}
+
+void SqliteStore::Migrate(int from) {
+  Transaction txn(db_);
+  for (int v = from; v < kStoreVersion; ++v) Exec(db_, kMigrations[v]);
+  if (from == 0) {
+    const std::string now = sqlite::NowUtc();
+    Stmt meta(db_, "INSERT INTO meta(key, value) VALUES (?, ?)");
+    const std::pair<std::string, std::string> rows[] = {
+        {"schema_name", schema_.name()},
+        {"schema_digest", DigestHex(schema_.Digest())},
+        {"schema_json", SchemaToJson(schema_)},
+        {"created_at", now},
+        {"created_by", options_.actor},
+        {"language_version", std::to_string(kLanguageVersion)}};
+    for (const auto& [k, v] : rows) meta.Bind(1, k).Bind(2, v).Run();
+    Stmt rs(db_, "INSERT INTO ruleset(id, parent_id, digest, created_at, created_by, note) "
+                 "VALUES (1, NULL, ?, ?, ?, 'empty rule base')");
+    rs.Bind(1, sqlite::HashHex("")).Bind(2, now).Bind(3, options_.actor).Run();
+    Exec(db_, "INSERT INTO head(id, ruleset_id) VALUES (1, 1)");
+  }
+  Exec(db_, "PRAGMA user_version = " + std::to_string(kStoreVersion));
+  Exec(db_, "PRAGMA application_id = " + std::to_string(kApplicationId));
+  Audit("store_migrated", "{\"from\": " + std::to_string(from) + ", \"to\": " +
+                              std::to_string(kStoreVersion) + "}");
+  txn.Commit();
+}
+
+void SqliteStore::Audit(const std::string& event, const std::string& payload_json) {
+  Prepared("INSERT INTO audit(at, actor, event, payload) VALUES (?, ?, ?, ?)")
+      .Bind(1, sqlite::NowUtc()).Bind(2, options_.actor).Bind(3, event).Bind(4, payload_json)
+      .Run();
+}
+
+bool SqliteStore::Changed() {
+  Stmt& st = Prepared("PRAGMA data_version");
+  const std::int64_t v = st.Step() ? st.Int(0) : -1;
+  st.Reset();
+  const bool changed = data_version_ != -1 && v != data_version_;
+  data_version_ = v;
+  return changed;
+}
+
+// ---- rules ----
+
+std::vector<RuleRecord> SqliteStore::QueryRules(const std::string& where,
+                                                const std::string& arg) const {
+  const std::string sql =
+      "SELECT r.id, v.id, r.name, v.version, v.source, v.doc, v.mistake_class, v.actions, "
+      "v.rule_key, v.author, v.incident_id, v.parent_version_id, v.created_at, "
+      "v.id IN (SELECT rule_version_id FROM ruleset_member WHERE ruleset_id = "
+      "(SELECT ruleset_id FROM head)), "
+      "(SELECT at FROM retirement t WHERE t.version_id = v.id ORDER BY t.id DESC LIMIT 1), "
+      "(SELECT why FROM retirement t WHERE t.version_id = v.id ORDER BY t.id DESC LIMIT 1), "
+      "(SELECT actor FROM retirement t WHERE t.version_id = v.id ORDER BY t.id DESC LIMIT 1) "
+      "FROM rule_version v JOIN rule r ON v.rule_id = r.id WHERE " + where +
+      " ORDER BY r.name, v.version";
+  Stmt& st = Prepared(sql);
+  if (!arg.empty()) st.Bind(1, arg);
+  std::vector<RuleRecord> out;
+  while (st.Step()) {
+    RuleRecord r;
+    r.rule_id = st.Int(0);
+    r.version_id = st.Int(1);
+    r.name = st.Text(2);
+    r.version = static_cast<int>(st.Int(3));
+    r.canonical = st.Text(4);
+    r.doc = st.Text(5);
+    r.mistake_class = st.Text(6);
+    r.actions = SplitSpaces(st.Text(7));
+    r.key = st.Text(8);
+    r.author = st.Text(9);
+    if (!st.IsNull(10)) r.incident_id = st.Int(10);
+    if (!st.IsNull(11)) r.parent_version_id = st.Int(11);
+    r.created_at = st.Text(12);
+    r.active = st.Int(13) != 0;
+    r.retired_at = st.Text(14);
+    r.retired_why = st.Text(15);
+    r.retired_by = st.Text(16);
+    out.push_back(std::move(r));
+  }
+  st.Reset();
+  return out;
+}
+
+std::vector<RuleRecord> SqliteStore::ActiveRules() const {
+  return QueryRules("v.id IN (SELECT rule_version_id FROM ruleset_member WHERE ruleset_id = "
+                    "(SELECT ruleset_id FROM head))", "");
+}
+
+std::vector<RuleRecord> SqliteStore::ListRules(bool include_retired) const {
+  if (!include_retired) return ActiveRules();
+  return QueryRules("v.version = (SELECT max(version) FROM rule_version w WHERE w.rule_id = "
+                    "v.rule_id)", "");
+}
+
+std::optional<RuleRecord> SqliteStore::FindRule(const std::string& name) const {
+  std::vector<RuleRecord> r = QueryRules(
+      "r.name = ?1 AND v.version = (SELECT max(version) FROM rule_version w WHERE w.rule_id = "
+      "v.rule_id)", name);
+  if (r.empty()) return std::nullopt;
+  return r.front();
+}
+
+RuleSetRecord SqliteStore::HeadRuleSet() const {
+  RuleSetRecord rs;
+  Stmt& st = Prepared("SELECT s.id, s.parent_id, s.digest, s.created_at, s.created_by, s.note "
+                      "FROM ruleset s JOIN head h ON h.ruleset_id = s.id");
+  if (st.Step()) {
+    rs.id = st.Int(0);
+    if (!st.IsNull(1)) rs.parent_id = st.Int(1);
+    rs.digest = st.Text(2);
+    rs.created_at = st.Text(3);
+    rs.created_by = st.Text(4);
+    rs.note = st.Text(5);
+  }
+  st.Reset();
+  Stmt& m = Prepared("SELECT rule_version_id FROM ruleset_member WHERE ruleset_id = ? "
+                     "ORDER BY rule_version_id");
+  m.Bind(1, rs.id);
+  while (m.Step()) rs.members.push_back(m.Int(0));
+  m.Reset();
+  return rs;
+}
+
+std::int64_t SqliteStore::NewRuleSet(const std::vector<std::int64_t>& members,
+                                     const std::string& note) {
+  const RuleSetRecord head = HeadRuleSet();
+  std::vector<std::string> keys;
+  for (std::int64_t id : members) {
+    Stmt& k = Prepared("SELECT rule_key FROM rule_version WHERE id = ?");
+    k.Bind(1, id);
+    if (k.Step()) keys.push_back(k.Text(0));
+    k.Reset();
+  }
+  std::sort(keys.begin(), keys.end());
+  std::string all;
+  for (const std::string& k : keys) all += k + "\n";
+  Prepared("INSERT INTO ruleset(parent_id, digest, created_at, created_by, note) "
+           "VALUES (?, ?, ?, ?, ?)")
+      .Bind(1, head.id).Bind(2, sqlite::HashHex(all)).Bind(3, sqlite::NowUtc())
+      .Bind(4, options_.actor).Bind(5, note).Run();
+  const std::int64_t id = sqlite3_last_insert_rowid(db_);
+  for (std::int64_t m : members) {
+    Prepared("INSERT INTO ruleset_member(ruleset_id, rule_version_id) VALUES (?, ?)")
+        .Bind(1, id).Bind(2, m).Run();
+  }
+  Prepared("UPDATE head SET ruleset_id = ? WHERE id = 1").Bind(1, id).Run();
+  Audit("head_moved", "{\"from\": " + std::to_string(head.id) + ", \"to\": " +
+                          std::to_string(id) + ", \"rules\": " +
+                          std::to_string(members.size()) + ", \"note\": " + JsonQuote(note) +
+                          "}");
+  return id;
+}
+
+std::vector<std::int64_t> SqliteStore::AddRules(const std::vector<NewRule>& rules,
+                                                const std::string& note) {
+  if (options_.read_only) throw StoreError("'" + path_ + "' is open read-only");
+  Transaction txn(db_);
+  const std::vector<RuleRecord> active = ActiveRules();
+  std::vector<std::string> keys;
+  std::set<std::string> names;
+  for (const NewRule& n : rules) {
+    const std::string key = n.key.empty() ? RuleKey(n.rule, schema_) : n.key;
+    if (!names.insert(n.rule.name).second) {
+      throw StoreError("rule '" + n.rule.name + "' appears twice in one submission");
+    }
+    for (const RuleRecord& a : active) {
+      if (a.name == n.rule.name) {
+        throw StoreError("rule '" + n.rule.name + "' is already active (version " +
+                         std::to_string(a.version) + "); retire it first to replace it");
+      }
+      if (a.key == key) {
+        throw StoreError("rule '" + n.rule.name + "' duplicates the active rule '" + a.name +
+                         "' (same actions and condition)");
+      }
+    }
+    for (std::size_t k = 0; k < keys.size(); ++k) {
+      if (keys[k] == key) {
+        throw StoreError("rule '" + n.rule.name + "' duplicates rule '" +
+                         rules[k].rule.name + "' of the same submission");
+      }
+    }
+    keys.push_back(key);
+  }
+  std::vector<std::int64_t> ids;
+  const std::string now = sqlite::NowUtc();
+  for (std::size_t i = 0; i < rules.size(); ++i) {
+    const NewRule& n = rules[i];
+    Prepared("INSERT OR IGNORE INTO rule(name, created_at) VALUES (?, ?)")
+        .Bind(1, n.rule.name).Bind(2, now).Run();
+    Stmt& q = Prepared("SELECT r.id, (SELECT max(version) FROM rule_version w WHERE w.rule_id = "
+                       "r.id), (SELECT id FROM rule_version w WHERE w.rule_id = r.id ORDER BY "
+                       "version DESC LIMIT 1) FROM rule r WHERE r.name = ?");
+    q.Bind(1, n.rule.name);
+    q.Step();
+    const std::int64_t rule_id = q.Int(0);
+    const std::int64_t version = q.IsNull(1) ? 1 : q.Int(1) + 1;
+    const std::int64_t parent = q.IsNull(2) ? 0 : q.Int(2);
+    q.Reset();
+    std::string actions;
+    for (int a : n.rule.actions) {
+      actions += (actions.empty() ? "" : " ") + schema_.actions().at(static_cast<std::size_t>(a));
+    }
+    Stmt& ins = Prepared(
+        "INSERT INTO rule_version(rule_id, version, source, doc, mistake_class, actions, "
+        "rule_key, key_hash, schema_digest, language_version, author, incident_id, "
+        "parent_version_id, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
+    ins.Bind(1, rule_id).Bind(2, version).Bind(3, n.rule.canonical).Bind(4, n.rule.doc)
+        .Bind(5, n.rule.mistake_class).Bind(6, actions).Bind(7, keys[i])
+        .Bind(8, sqlite::HashHex(keys[i])).Bind(9, DigestHex(schema_.Digest()))
+        .Bind(10, static_cast<std::int64_t>(kLanguageVersion)).Bind(11, n.author);
+    if (n.incident_id) ins.Bind(12, *n.incident_id); else ins.BindNull(12);
+    if (parent != 0) ins.Bind(13, parent); else ins.BindNull(13);
+    ins.Bind(14, now).Run();
+    const std::int64_t vid = sqlite3_last_insert_rowid(db_);
+    ids.push_back(vid);
+    for (const CheckRecord& c : n.checks) InsertCheck(c, vid);
+    Audit("rule_accepted", "{\"name\": " + JsonQuote(n.rule.name) + ", \"version\": " +
+                               std::to_string(version) + ", \"version_id\": " +
+                               std::to_string(vid) + ", \"author\": " + JsonQuote(n.author) +
+                               "}");
+  }
+  std::vector<std::int64_t> members;
+  for (const RuleRecord& a : active) members.push_back(a.version_id);
+  members.insert(members.end(), ids.begin(), ids.end());
+  NewRuleSet(members, note);
+  txn.Commit();
+  return ids;
+}
+
+void SqliteStore::RetireRule(const std::string& name, const std::string& why) {
+  if (options_.read_only) throw StoreError("'" + path_ + "' is open read-only");
+  if (why.empty()) throw StoreError("a retirement needs a reason (--why TEXT)");
+  Transaction txn(db_);
+  const std::vector<RuleRecord> active = ActiveRules();
+  std::vector<std::int64_t> members;
+  const RuleRecord* target = nullptr;
+  for (const RuleRecord& a : active) {
+    if (a.name == name) {
+      target = &a;
+    } else {
+      members.push_back(a.version_id);
+    }
+  }
+  if (target == nullptr) {
+    std::vector<std::string> names;
+    for (const RuleRecord& a : active) names.push_back(a.name);
+    std::string hint;
+    int best = 4;
+    for (const std::string& n : names) {
+      const int d = EditDistance(n, name);
+      if (d < best) {
+        best = d;
+        hint = " (did you mean '" + n + "'?)";
+      }
+    }
+    throw StoreError("no active rule named '" + name + "'" + hint);
+  }
+  Prepared("INSERT INTO retirement(rule_id, version_id, at, actor, why) VALUES (?, ?, ?, ?, ?)")
+      .Bind(1, target->rule_id).Bind(2, target->version_id).Bind(3, sqlite::NowUtc())
+      .Bind(4, options_.actor).Bind(5, why).Run();
+  Audit("rule_retired", "{\"name\": " + JsonQuote(name) + ", \"version_id\": " +
+                            std::to_string(target->version_id) + ", \"why\": " + JsonQuote(why) +
+                            "}");
+  NewRuleSet(members, "retired " + name);
+  txn.Commit();
+}
+
+// ---- checks and the audit log ----
+
+std::int64_t SqliteStore::InsertCheck(const CheckRecord& c, std::int64_t version_id) {
+  std::string error;
+  if (!ParseJson(c.evidence_json, &error) || !ParseJson(c.limits_json, &error)) {
+    throw StoreError("check '" + c.kind + "': evidence and limits must be JSON (" + error + ")");
+  }
+  Stmt& st = Prepared(
+      "INSERT INTO check_result(rule_version_id, against_ruleset_id, kind, result, evidence, "
+      "solver_version, limits, elapsed_ms, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)");
+  st.Bind(1, version_id);
+  if (c.against_ruleset_id) st.Bind(2, *c.against_ruleset_id); else st.BindNull(2);
+  st.Bind(3, c.kind).Bind(4, c.result).Bind(5, c.evidence_json).Bind(6, c.solver_version)
+      .Bind(7, c.limits_json).Bind(8, c.ms)
+      .Bind(9, c.created_at.empty() ? sqlite::NowUtc() : c.created_at);
+  try {
+    st.Run();
+  } catch (const StoreError&) {
+    throw StoreError("check '" + c.kind + "' on rule version " + std::to_string(version_id) +
+                     ": result must be pass, fail, unknown or skipped (got '" + c.result +
+                     "') and the rule version must exist");
+  }
+  return sqlite3_last_insert_rowid(db_);
+}
+
+std::int64_t SqliteStore::RecordCheck(const CheckRecord& check) {
+  Transaction txn(db_);
+  const std::int64_t id = InsertCheck(check, check.rule_version_id);
+  Audit("check_run", "{\"rule_version_id\": " + std::to_string(check.rule_version_id) +
+                         ", \"kind\": " + JsonQuote(check.kind) + ", \"result\": " +
+                         JsonQuote(check.result) + "}");
+  txn.Commit();
+  return id;
+}
+
+std::vector<CheckRecord> SqliteStore::Checks(std::int64_t rule_version_id) const {
+  Stmt& st = Prepared("SELECT id, rule_version_id, against_ruleset_id, kind, result, evidence, "
+                      "solver_version, limits, elapsed_ms, created_at FROM check_result "
+                      "WHERE rule_version_id = ? ORDER BY id");
+  st.Bind(1, rule_version_id);
+  std::vector<CheckRecord> out;
+  while (st.Step()) {
+    CheckRecord c;
+    c.id = st.Int(0);
+    c.rule_version_id = st.Int(1);
+    if (!st.IsNull(2)) c.against_ruleset_id = st.Int(2);
+    c.kind = st.Text(3);
+    c.result = st.Text(4);
+    c.evidence_json = st.Text(5);
+    c.solver_version = st.Text(6);
+    c.limits_json = st.Text(7);
+    c.ms = st.Real(8);
+    c.created_at = st.Text(9);
+    out.push_back(std::move(c));
+  }
+  st.Reset();
+  return out;
+}
+
+void SqliteStore::RecordDecision(const std::string& event, const std::string& payload_json) {
+  std::string error;
+  if (!ParseJson(payload_json, &error)) {
+    throw StoreError("audit payload for '" + event + "' is not JSON: " + error);
+  }
+  Transaction txn(db_);
+  Audit(event, payload_json);
+  txn.Commit();
+}
+
+std::vector<AuditEvent> SqliteStore::AuditLog(std::int64_t limit) const {
+  Stmt& st = Prepared("SELECT id, at, actor, event, payload FROM audit ORDER BY id DESC LIMIT ?");
+  st.Bind(1, limit);
+  std::vector<AuditEvent> out;
+  while (st.Step()) out.push_back({st.Int(0), st.Text(1), st.Text(2), st.Text(3), st.Text(4)});
+  st.Reset();
+  std::reverse(out.begin(), out.end());
+  return out;
+}
+
+}  // namespace rbs::rulebase
