@@ -12,3 +12,6 @@ target_compile_definitions(solver_bench PRIVATE RBS_SOURCE_DIR="${PROJECT_SOURCE
 # sim: policy steps/s per task, random policy, one thread (rbs sim bench adds threads).
 add_executable(sim_bench sim_bench.cc)
 target_link_libraries(sim_bench PRIVATE rbs_sim)
+add_executable(solver_fp_bench solver_fp_bench.cc)
+target_link_libraries(solver_fp_bench PRIVATE rbs_audit rbs_rulebase)
+target_compile_definitions(solver_fp_bench PRIVATE RBS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
