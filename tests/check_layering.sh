@@ -6,30 +6,30 @@ set -uo pipefail
 
 check_tree() {
   local root="$1" bad=0
-  report() { echo "layering: $1"; bad=1; }
-  local src_dirs=(sim rulebase solver rl audit cli examples bench tests)
-  local files=()
-  for d in "${src_dirs[@]}"; do
-    [[ -d "$root/$d" ]] || continue
-    while IFS= read -r f; do files+=("$f"); done < <(find "$root/$d" -type f \
-      \( -name '*.h' -o -name '*.cc' -o -name '*.cpp' -o -name '*.hpp' -o -name '*.in' \) | sort)
+  local src_dirs=() d
+  for d in sim rulebase solver rl audit cli examples bench tests; do
+    [[ -d "$root/$d" ]] && src_dirs+=("$root/$d")
   done
-  for f in "${files[@]}"; do
-    local rel top base
-    rel="${f#"$root"/}"
+  [[ ${#src_dirs[@]} -eq 0 ]] && return 0
+  local globs=(--include='*.h' --include='*.cc' --include='*.cpp' --include='*.hpp' --include='*.in')
+  # One grep over the tree; the rest is string work in bash (fast on large trees).
+  local line rel top base inc forbidden
+  while IFS= read -r line; do
+    rel="${line%%:*}"
+    rel="${rel#"$root"/}"
     top="${rel%%/*}"
-    base="$(basename "$rel")"
-    # sqlite3.h only in rulebase/ (and the rulebase tests).
-    if grep -qE '^\s*#\s*include\s*[<"]sqlite3\.h[>"]' "$f"; then
+    base="${rel##*/}"
+    inc="${line#*:}"
+    inc="${inc#*:}"
+    if [[ "$inc" =~ [\<\"]sqlite3\.h[\>\"] ]]; then
       [[ "$top" == rulebase || ( "$top" == tests && "$base" == rulebase_* ) ]] ||
-        report "$rel includes sqlite3.h (only rulebase/ may)"
+        { echo "layering: $rel includes sqlite3.h (only rulebase/ may)"; bad=1; }
     fi
-    # z3 only in solver/ (and the solver tests).
-    if grep -qE '^\s*#\s*include\s*[<"]z3(\+\+)?\.h[>"]' "$f"; then
+    if [[ "$inc" =~ [\<\"]z3(\+\+)?\.h[\>\"] ]]; then
       [[ "$top" == solver || ( "$top" == tests && "$base" == solver_* ) ]] ||
-        report "$rel includes Z3 (only solver/ may)"
+        { echo "layering: $rel includes Z3 (only solver/ may)"; bad=1; }
     fi
-    local forbidden=""
+    forbidden=""
     case "$top" in
       sim) forbidden="rulebase|solver|rl|audit|cli" ;;
       rulebase) forbidden="sim|solver|rl|audit|cli" ;;
@@ -37,19 +37,22 @@ check_tree() {
       rl) forbidden="sim|rulebase|solver|audit|cli" ;;
       audit) forbidden="sim|rl|cli" ;;
     esac
-    if [[ -n "$forbidden" ]] &&
-       grep -qE "^\s*#\s*include\s*\"($forbidden)/" "$f"; then
-      report "$rel includes $(grep -oE "^\s*#\s*include\s*\"($forbidden)/[^\"]*\"" "$f" | head -1 |
-        sed 's/.*"\(.*\)"/\1/') ($top/ may not depend on it)"
+    if [[ -n "$forbidden" && "$inc" =~ \"($forbidden)/([^\"]*)\" ]]; then
+      echo "layering: $rel includes ${BASH_REMATCH[1]}/${BASH_REMATCH[2]} ($top/ may not depend on it)"
+      bad=1
     fi
-    # No global or nondeterministic RNG in library code.
-    case "$top" in
-      sim|rulebase|solver|rl|audit)
-        if grep -nE '(^|[^A-Za-z0-9_])s?rand\s*\(|std::random_device' "$f" | grep -vE '^\s*[0-9]+:\s*//' >/dev/null; then
-          report "$rel uses rand(), srand() or std::random_device (use a seeded std::mt19937_64)"
-        fi ;;
-    esac
-  done
+  done < <(grep -rnE "${globs[@]}" '^[[:space:]]*#[[:space:]]*include' "${src_dirs[@]}")
+  # No global or nondeterministic RNG in library code (comment lines excepted).
+  local lib_dirs=()
+  for d in sim rulebase solver rl audit; do [[ -d "$root/$d" ]] && lib_dirs+=("$root/$d"); done
+  if [[ ${#lib_dirs[@]} -gt 0 ]]; then
+    while IFS= read -r line; do
+      rel="${line%%:*}"
+      echo "layering: ${rel#"$root"/} uses rand(), srand() or std::random_device (use a seeded std::mt19937_64)"
+      bad=1
+    done < <(grep -rnE "${globs[@]}" '(^|[^A-Za-z0-9_])s?rand[[:space:]]*\(|std::random_device' \
+               "${lib_dirs[@]}" | grep -vE '^[^:]*:[0-9]+:[[:space:]]*//')
+  fi
   return $bad
 }
 
