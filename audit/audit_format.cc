@@ -45,11 +45,20 @@ std::string Html(const std::string& s) {
   std::string out;
   for (char c : s) {
     switch (c) {
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '&': out += "&amp;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '&':
+        out += "&amp;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -91,7 +100,8 @@ std::string OverTimeSvg(const std::vector<std::pair<std::string, int>>& points) 
     s += "<text x='" + std::to_string(w - pad) + "' y='" + std::to_string(h - pad + 16) +
          "' font-size='11' text-anchor='end'>" + Html(points.back().first) + "</text>";
   }
-  s += "<text x='" + std::to_string(w / 2) + "' y='16' font-size='13' text-anchor='middle'>"
+  s += "<text x='" + std::to_string(w / 2) +
+       "' y='16' font-size='13' text-anchor='middle'>"
        "active rules over time</text></svg>";
   return s;
 }
@@ -101,9 +111,8 @@ std::string OverTimeSvg(const std::vector<std::pair<std::string, int>>& points) 
 std::string AuditText(const BaseAudit& a, const rulebase::Schema& schema) {
   std::string s;
   char b[512];
-  std::snprintf(b, sizeof b, "%-28s %-22s %-18s %-10s %-8s %-20s %8s %12s  %s\n", "rule",
-                "actions", "class", "author", "incident", "added", "firings", "false_pos",
-                "redundant");
+  std::snprintf(b, sizeof b, "%-28s %-22s %-18s %-10s %-8s %-20s %8s %12s  %s\n", "rule", "actions",
+                "class", "author", "incident", "added", "firings", "false_pos", "redundant");
   s += b;
   for (const auto& r : a.rules) {
     std::snprintf(b, sizeof b, "%-28s %-22s %-18s %-10s %-8s %-20s %8lld %12s  %s\n",
@@ -127,8 +136,8 @@ std::string AuditText(const BaseAudit& a, const rulebase::Schema& schema) {
   } else if (a.deadlock.check.result == Result::kPass) {
     s += "none (every state leaves some action allowed)\n";
   } else {
-    s += std::string(solver::ResultName(a.deadlock.check.result)) + " " +
-         a.deadlock.check.reason + "\n";
+    s += std::string(solver::ResultName(a.deadlock.check.result)) + " " + a.deadlock.check.reason +
+         "\n";
   }
   s += "\nincidents by mistake class:\n";
   for (const auto& c : a.classes) {
@@ -150,12 +159,13 @@ std::string AuditJson(const BaseAudit& a, const rulebase::Schema& schema) {
     std::vector<std::string> actions;
     for (int x : r.rule.actions) actions.push_back(schema.actions()[x]);
     s += std::string(i ? ",\n  " : "\n  ") + "{\"name\": " + json::Quote(r.rule.name) +
-         ", \"actions\": " + JsonStrings(actions) + ", \"class\": " +
-         json::Quote(r.rule.mistake_class) + ", \"author\": " + json::Quote(r.meta.author) +
+         ", \"actions\": " + JsonStrings(actions) +
+         ", \"class\": " + json::Quote(r.rule.mistake_class) +
+         ", \"author\": " + json::Quote(r.meta.author) +
          ", \"incident\": " + (r.meta.incident ? std::to_string(*r.meta.incident) : "null") +
-         ", \"added\": " + json::Quote(r.meta.added) + ", \"firings\": " +
-         std::to_string(r.meta.firings) + ", \"forced\": " + (r.meta.forced ? "true" : "false") +
-         ", \"false_positives\": " +
+         ", \"added\": " + json::Quote(r.meta.added) +
+         ", \"firings\": " + std::to_string(r.meta.firings) +
+         ", \"forced\": " + (r.meta.forced ? "true" : "false") + ", \"false_positives\": " +
          (r.false_positives.skipped
               ? std::string("null")
               : "{\"checked\": " + std::to_string(r.false_positives.checked) +
@@ -174,11 +184,11 @@ std::string AuditJson(const BaseAudit& a, const rulebase::Schema& schema) {
   s += "},\n \"incidents_by_class\": [";
   for (size_t i = 0; i < a.classes.size(); ++i) {
     const auto& c = a.classes[i];
-    s += std::string(i ? ", " : "") + "{\"class\": " +
-         (c.mistake_class.empty() ? "null" : json::Quote(c.mistake_class)) +
+    s += std::string(i ? ", " : "") +
+         "{\"class\": " + (c.mistake_class.empty() ? "null" : json::Quote(c.mistake_class)) +
          ", \"explained\": " + (c.mistake_class.empty() ? "false" : "true") +
-         ", \"incidents\": " + std::to_string(c.incidents) + ", \"rules\": " +
-         JsonStrings(c.rules) + "}";
+         ", \"incidents\": " + std::to_string(c.incidents) +
+         ", \"rules\": " + JsonStrings(c.rules) + "}";
   }
   s += "],\n \"over_time\": [";
   for (size_t i = 0; i < a.over_time.size(); ++i) {
@@ -199,7 +209,8 @@ std::string AuditHtml(const BaseAudit& a, const rulebase::Schema& schema,
       "font-size:13px;text-align:left}th{background:#f3f3f3}.bad{color:#b00}.ok{color:#070}"
       "code{font-size:12px}</style></head><body>\n<h1>Rule-base audit</h1>\n";
   s += "<p>" + std::to_string(a.rules.size()) + " active rules. Z3 " + Html(a.limits.z3_version) +
-       ", rlimit " + std::to_string(a.limits.rlimit) + ".</p>\n<h2>Rules</h2>\n<table><tr>"
+       ", rlimit " + std::to_string(a.limits.rlimit) +
+       ".</p>\n<h2>Rules</h2>\n<table><tr>"
        "<th>rule</th><th>actions</th><th>class</th><th>author</th><th>incident</th><th>added</th>"
        "<th>firings</th><th>false positives</th><th>redundant</th></tr>\n";
   for (const auto& r : a.rules) {
@@ -227,9 +238,10 @@ std::string AuditHtml(const BaseAudit& a, const rulebase::Schema& schema,
     s += "</table>\n<p><code>" + Html(ObservationJson(schema, w.observation)) + "</code></p>\n";
   } else {
     s += std::string("<p class='") + (a.deadlock.check.result == Result::kPass ? "ok" : "bad") +
-         "'>" + (a.deadlock.check.result == Result::kPass
-                     ? "None: every state leaves some action allowed."
-                     : "Not decided (" + Html(a.deadlock.check.reason) + ").") +
+         "'>" +
+         (a.deadlock.check.result == Result::kPass
+              ? "None: every state leaves some action allowed."
+              : "Not decided (" + Html(a.deadlock.check.reason) + ").") +
          "</p>\n";
   }
   s += "<h2>Incidents by mistake class</h2>\n<table><tr><th>class</th><th>description</th>"

@@ -62,8 +62,9 @@ BaseAudit AuditBase(const rulebase::Schema& schema, solver::Checker& checker,
   for (const auto& ra : audit.rules) {
     if (ra.redundant.result == solver::Result::kFail) candidates.push_back(&ra);
   }
-  std::stable_sort(candidates.begin(), candidates.end(),
-                   [](const RuleAudit* a, const RuleAudit* b) { return a->meta.added > b->meta.added; });
+  std::stable_sort(
+      candidates.begin(), candidates.end(),
+      [](const RuleAudit* a, const RuleAudit* b) { return a->meta.added > b->meta.added; });
   for (const RuleAudit* ra : candidates) {
     if (checker.RedundantInBase(ra->rule.name).result != solver::Result::kFail) continue;
     audit.retirable.push_back(ra->rule.name);

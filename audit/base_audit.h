@@ -35,36 +35,36 @@ struct RuleMeta {
 struct IncidentSummary {
   std::int64_t id = 0;
   std::string task;
-  std::string mistake_class;             // "" when unexplained
+  std::string mistake_class;  // "" when unexplained
   bool explained = false;
-  std::vector<std::string> rules;        // rules that explain it
+  std::vector<std::string> rules;  // rules that explain it
 };
 
 struct AuditInput {
   std::vector<rulebase::Rule> active;
-  std::vector<RuleMeta> meta;            // by name; missing entries are shown empty
+  std::vector<RuleMeta> meta;  // by name; missing entries are shown empty
   std::vector<IncidentSummary> incidents;
-  const TransitionLog* log = nullptr;    // nullptr: no false-positive column
+  const TransitionLog* log = nullptr;  // nullptr: no false-positive column
 };
 
 struct RuleAudit {
   rulebase::Rule rule;
   RuleMeta meta;
   FalsePositiveResult false_positives;
-  solver::CheckResult redundant;         // fail = implied by the other active rules
+  solver::CheckResult redundant;  // fail = implied by the other active rules
 };
 
 struct ClassSummary {
-  std::string mistake_class;             // "" = unexplained
+  std::string mistake_class;  // "" = unexplained
   int incidents = 0;
-  std::vector<std::string> rules;        // the rules that explain them (sorted, unique)
+  std::vector<std::string> rules;  // the rules that explain them (sorted, unique)
 };
 
 struct BaseAudit {
-  std::vector<RuleAudit> rules;          // in the order of `active`
-  std::vector<std::string> retirable;    // a set that can be retired together, newest first
+  std::vector<RuleAudit> rules;        // in the order of `active`
+  std::vector<std::string> retirable;  // a set that can be retired together, newest first
   solver::DeadlockResult deadlock;
-  std::vector<ClassSummary> classes;     // mistake_class.h order, then other, then unexplained
+  std::vector<ClassSummary> classes;  // mistake_class.h order, then other, then unexplained
   std::vector<std::pair<std::string, int>> over_time;  // (added time, active rules after it)
   solver::Limits limits;
 };

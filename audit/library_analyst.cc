@@ -63,7 +63,8 @@ RootCause LibraryAnalyst::Analyze(const Trajectory& t) const {
       if (std::find(r.actions.begin(), r.actions.end(), action) == r.actions.end()) continue;
       if (!rulebase::EvaluateExact(r, schema_, obs)) continue;  // only within the margin
       cause.rules.push_back(r.name);
-      if (cause.mistake_class.empty() || ClassRank(r.mistake_class) < ClassRank(cause.mistake_class)) {
+      if (cause.mistake_class.empty() ||
+          ClassRank(r.mistake_class) < ClassRank(cause.mistake_class)) {
         cause.mistake_class = r.mistake_class;
       }
     }

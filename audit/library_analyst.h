@@ -31,9 +31,9 @@ struct Trajectory {
 
 struct RootCause {
   bool explained = false;
-  int step = -1;                   // index into the trajectory (the latest forbidden step)
-  int action = -1;                 // the action taken there
-  std::vector<double> observation; // the observation before it
+  int step = -1;                    // index into the trajectory (the latest forbidden step)
+  int action = -1;                  // the action taken there
+  std::vector<double> observation;  // the observation before it
   std::string mistake_class;       // the class of the first explaining rule (mistake_class.h order)
   std::vector<std::string> rules;  // the library rules that forbid it there, in library order
 };
@@ -51,8 +51,8 @@ class LibraryAnalyst {
   LibraryAnalyst(rulebase::Schema schema, std::vector<rulebase::Rule> library);
 
   // Parses a library rule file; std::nullopt with *error (FILE:LINE:COL lines) on failure.
-  static std::optional<LibraryAnalyst> Load(const rulebase::Schema& schema,
-                                            const std::string& path, std::string* error);
+  static std::optional<LibraryAnalyst> Load(const rulebase::Schema& schema, const std::string& path,
+                                            std::string* error);
 
   // The root cause of the crash at the end of `trajectory` (unexplained when no library rule
   // forbids any of its actions). Precondition: every observation has schema.size() values.

@@ -11,9 +11,12 @@ using solver::Result;
 
 const char* VerdictName(Verdict v) {
   switch (v) {
-    case Verdict::kAccept: return "accept";
-    case Verdict::kReview: return "review";
-    case Verdict::kReject: return "reject";
+    case Verdict::kAccept:
+      return "accept";
+    case Verdict::kReview:
+      return "review";
+    case Verdict::kReject:
+      return "reject";
   }
   return "?";
 }
@@ -95,8 +98,7 @@ SubmissionReport CheckSubmission(const rulebase::Schema& schema, solver::Checker
     rr.vacuous = checker.Vacuous(rule);
     rr.tautology = rr.vacuous.result == Result::kFail ? Skipped() : checker.Tautology(rule);
     if (options.incident) {
-      rr.incident = checker.Incident(rule, options.incident->observation,
-                                     options.incident->action);
+      rr.incident = checker.Incident(rule, options.incident->observation, options.incident->action);
     }
     const bool degenerate =
         rr.vacuous.result == Result::kFail || rr.tautology.result == Result::kFail;

@@ -29,14 +29,14 @@ const char* VerdictName(Verdict v);  // "accept", "review", "reject"
 // The root cause of an incident that a submission must cover (`--incident N`).
 struct IncidentTarget {
   std::int64_t id = 0;
-  std::vector<double> observation;   // the observation before the root-cause action
-  int action = -1;                   // schema action index
+  std::vector<double> observation;  // the observation before the root-cause action
+  int action = -1;                  // schema action index
 };
 
 struct SubmissionOptions {
-  const TransitionLog* log = nullptr;           // logged safe transitions; nullptr: skipped
-  std::optional<IncidentTarget> incident;       // nullptr: the incident check is skipped
-  int max_examples = 5;                         // false-positive examples per rule
+  const TransitionLog* log = nullptr;      // logged safe transitions; nullptr: skipped
+  std::optional<IncidentTarget> incident;  // nullptr: the incident check is skipped
+  int max_examples = 5;                    // false-positive examples per rule
   // Accepted rules of the submission join the checker's base, so later rules of the same file
   // are checked against them (what `rule add` commits). The checker's base changes either way.
   bool chain = true;
@@ -45,16 +45,16 @@ struct SubmissionOptions {
 struct RuleReport {
   rulebase::Rule rule;
   Verdict verdict = Verdict::kAccept;
-  std::vector<std::string> reasons;   // why not accepted, one per failed or unknown check
+  std::vector<std::string> reasons;  // why not accepted, one per failed or unknown check
   solver::CheckResult duplicate, vacuous, tautology, incident, redundant, subsumes;
   solver::DeadlockResult deadlock;
   FalsePositiveResult false_positives;
-  std::string duplicate_of;           // the active rule it duplicates
+  std::string duplicate_of;  // the active rule it duplicates
 };
 
 struct SubmissionReport {
   std::vector<RuleReport> rules;
-  solver::Limits limits;              // Z3 version and limits the results were obtained under
+  solver::Limits limits;  // Z3 version and limits the results were obtained under
   std::optional<std::int64_t> incident_id;
   // True when every rule was accepted (exit status 0 of `rule check` / `rule add`).
   bool AllAccepted() const;

@@ -52,15 +52,16 @@ std::string CheckJson(const CheckResult& c, const std::string& extra = "") {
 
 std::string FalsePositivesJson(const rulebase::Schema& schema, const FalsePositiveResult& fp) {
   const char* result = fp.skipped ? "skipped" : fp.forbidden > 0 ? "fail" : "pass";
-  std::string s = "{\"result\": " + json::Quote(result) + ", \"checked\": " +
-                  std::to_string(fp.checked) + ", \"forbidden\": " + std::to_string(fp.forbidden);
+  std::string s = "{\"result\": " + json::Quote(result) +
+                  ", \"checked\": " + std::to_string(fp.checked) +
+                  ", \"forbidden\": " + std::to_string(fp.forbidden);
   if (!fp.skipped) s += ", \"ms\": " + json::Number(fp.ms);
   s += ", \"examples\": [";
   for (size_t i = 0; i < fp.examples.size(); ++i) {
     const auto& e = fp.examples[i];
     s += std::string(i ? ", " : "") + "{\"run\": " + json::Quote(e.ref.run) +
-         ", \"episode\": " + std::to_string(e.ref.episode) + ", \"step\": " +
-         std::to_string(e.ref.step) + ", \"task\": " + json::Quote(e.ref.task) +
+         ", \"episode\": " + std::to_string(e.ref.episode) +
+         ", \"step\": " + std::to_string(e.ref.step) + ", \"task\": " + json::Quote(e.ref.task) +
          ", \"action\": " + json::Quote(schema.actions()[e.action]) + "}";
   }
   return s + "]}";
@@ -69,22 +70,23 @@ std::string FalsePositivesJson(const rulebase::Schema& schema, const FalsePositi
 std::string RuleJson(const RuleReport& r, const rulebase::Schema& schema) {
   std::vector<std::string> actions;
   for (int a : r.rule.actions) actions.push_back(schema.actions()[a]);
-  std::string s = "{\"name\": " + json::Quote(r.rule.name) + ", \"actions\": " +
-                  JsonStrings(actions) + ", \"verdict\": " + json::Quote(VerdictName(r.verdict)) +
-                  ", \"reasons\": " + JsonStrings(r.reasons) + ", \"class\": " +
-                  json::Quote(r.rule.mistake_class) + ",\n  \"checks\": {";
-  s += "\"duplicate\": " +
-       CheckJson(r.duplicate, r.duplicate_of.empty()
-                                  ? ""
-                                  : ", \"duplicate_of\": " + json::Quote(r.duplicate_of));
+  std::string s = "{\"name\": " + json::Quote(r.rule.name) +
+                  ", \"actions\": " + JsonStrings(actions) +
+                  ", \"verdict\": " + json::Quote(VerdictName(r.verdict)) +
+                  ", \"reasons\": " + JsonStrings(r.reasons) +
+                  ", \"class\": " + json::Quote(r.rule.mistake_class) + ",\n  \"checks\": {";
+  s +=
+      "\"duplicate\": " +
+      CheckJson(r.duplicate,
+                r.duplicate_of.empty() ? "" : ", \"duplicate_of\": " + json::Quote(r.duplicate_of));
   s += ",\n    \"vacuous\": " + CheckJson(r.vacuous);
   s += ",\n    \"tautology\": " + CheckJson(r.tautology);
   s += ",\n    \"incident\": " + CheckJson(r.incident);
   s += ",\n    \"redundant\": " +
        CheckJson(r.redundant, ", \"implied_by\": " + JsonStrings(r.redundant.rules));
   s += ",\n    \"subsumes\": {\"rules\": " + JsonStrings(r.subsumes.rules) +
-       ", \"result\": " + json::Quote(solver::ResultName(r.subsumes.result)) + ", \"ms\": " +
-       json::Number(r.subsumes.ms) + "}";
+       ", \"result\": " + json::Quote(solver::ResultName(r.subsumes.result)) +
+       ", \"ms\": " + json::Number(r.subsumes.ms) + "}";
   std::string witness = ", \"witness\": null";
   if (r.deadlock.witness) {
     std::string fired_json = "{";
@@ -93,8 +95,8 @@ std::string RuleJson(const RuleReport& r, const rulebase::Schema& schema) {
                     json::Quote(r.deadlock.witness->fired[a]);
     }
     witness = ", \"witness\": " + ObservationJson(schema, r.deadlock.witness->observation) +
-              ", \"fired\": " + fired_json + "}, \"exact\": " +
-              (r.deadlock.witness->exact ? "true" : "false");
+              ", \"fired\": " + fired_json +
+              "}, \"exact\": " + (r.deadlock.witness->exact ? "true" : "false");
   }
   s += ",\n    \"deadlock\": " + CheckJson(r.deadlock.check, witness);
   s += ",\n    \"false_positives\": " + FalsePositivesJson(schema, r.false_positives);
@@ -131,17 +133,17 @@ std::string WitnessText(const rulebase::Schema& schema, const solver::DeadlockWi
 }
 
 std::string RuleText(const RuleReport& r, const rulebase::Schema& schema) {
-  std::string s = "rule " + r.rule.name + " (forbid " + Actions(schema, r.rule.actions) + "): " +
-                  VerdictName(r.verdict) + "\n";
+  std::string s = "rule " + r.rule.name + " (forbid " + Actions(schema, r.rule.actions) +
+                  "): " + VerdictName(r.verdict) + "\n";
   s += Line("duplicate", r.duplicate, r.duplicate_of.empty() ? "" : "same as " + r.duplicate_of);
   s += Line("vacuous", r.vacuous, "");
   s += Line("tautology", r.tautology, "");
   s += Line("incident", r.incident, r.incident.reason);
   s += Line("redundant", r.redundant,
             r.redundant.rules.empty() ? "" : "implied by " + Join(r.redundant.rules));
-  s += Line("subsumes", r.subsumes,
-            r.subsumes.rules.empty() ? "none"
-                                     : Join(r.subsumes.rules) + " (candidates for retirement)");
+  s += Line(
+      "subsumes", r.subsumes,
+      r.subsumes.rules.empty() ? "none" : Join(r.subsumes.rules) + " (candidates for retirement)");
   s += Line("deadlock", r.deadlock.check,
             r.deadlock.check.result == Result::kFail ? "every action forbidden in:" : "");
   if (r.deadlock.witness) s += WitnessText(schema, *r.deadlock.witness);
@@ -150,9 +152,11 @@ std::string RuleText(const RuleReport& r, const rulebase::Schema& schema) {
   if (fp.skipped) {
     s += "  false_positives  skipped   (no logged transitions)\n";
   } else {
-    std::snprintf(b, sizeof b, "  false_positives  %-8s %8.1f ms  %lld of %lld logged safe "
-                  "transitions forbidden\n", fp.forbidden > 0 ? "fail" : "pass", fp.ms,
-                  static_cast<long long>(fp.forbidden), static_cast<long long>(fp.checked));
+    std::snprintf(b, sizeof b,
+                  "  false_positives  %-8s %8.1f ms  %lld of %lld logged safe "
+                  "transitions forbidden\n",
+                  fp.forbidden > 0 ? "fail" : "pass", fp.ms, static_cast<long long>(fp.forbidden),
+                  static_cast<long long>(fp.checked));
     s += b;
     for (const auto& e : fp.examples) {
       s += "      run " + e.ref.run + " episode " + std::to_string(e.ref.episode) + " step " +
@@ -186,11 +190,12 @@ std::string ReportJson(const SubmissionReport& report, const rulebase::Schema& s
   const auto& l = report.limits;
   s += "],\n \"incident\": " +
        (report.incident_id ? std::to_string(*report.incident_id) : std::string("null"));
-  s += ",\n \"limits\": {\"z3_version\": " + json::Quote(l.z3_version) + ", \"rlimit\": " +
-       std::to_string(l.rlimit) + ", \"fallback_rlimit\": " + std::to_string(l.fallback_rlimit) +
-       ", \"timeout_ms\": " + std::to_string(l.timeout_ms) + ", \"watchdog_ms\": " +
-       std::to_string(l.watchdog_ms) + ", \"symmetry_reduction\": " +
-       (l.symmetry_reduction ? "true" : "false") + "}}\n";
+  s += ",\n \"limits\": {\"z3_version\": " + json::Quote(l.z3_version) +
+       ", \"rlimit\": " + std::to_string(l.rlimit) +
+       ", \"fallback_rlimit\": " + std::to_string(l.fallback_rlimit) +
+       ", \"timeout_ms\": " + std::to_string(l.timeout_ms) +
+       ", \"watchdog_ms\": " + std::to_string(l.watchdog_ms) +
+       ", \"symmetry_reduction\": " + (l.symmetry_reduction ? "true" : "false") + "}}\n";
   return s;
 }
 

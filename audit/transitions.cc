@@ -12,8 +12,7 @@ namespace rbs::audit {
 MemoryTransitionLog::MemoryTransitionLog(int observation_size, int batch_rows)
     : observation_size_(observation_size), batch_rows_(std::max(1, batch_rows)) {}
 
-void MemoryTransitionLog::Add(std::span<const double> observation, int action,
-                              TransitionRef ref) {
+void MemoryTransitionLog::Add(std::span<const double> observation, int action, TransitionRef ref) {
   if (static_cast<int>(observation.size()) != observation_size_) {
     throw std::invalid_argument("transition has " + std::to_string(observation.size()) +
                                 " features, the log " + std::to_string(observation_size_));
@@ -30,9 +29,9 @@ void MemoryTransitionLog::ForEachBatch(
     const int count = std::min(batch_rows_, n - begin);
     TransitionBatch b;
     b.count = count;
-    b.observations = std::span<const double>(observations_).subspan(
-        static_cast<size_t>(begin) * observation_size_,
-        static_cast<size_t>(count) * observation_size_);
+    b.observations = std::span<const double>(observations_)
+                         .subspan(static_cast<size_t>(begin) * observation_size_,
+                                  static_cast<size_t>(count) * observation_size_);
     b.actions = std::span<const int>(actions_).subspan(begin, count);
     b.ref = [this, begin](int i) { return refs_.at(begin + i); };
     visit(b);

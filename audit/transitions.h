@@ -19,17 +19,17 @@ namespace rbs::audit {
 
 // Where a logged transition came from.
 struct TransitionRef {
-  std::string run;            // run id
+  std::string run;  // run id
   std::int64_t episode = 0;
   std::int64_t step = 0;
-  std::string task;           // task name ("highway", "merge", ...)
+  std::string task;  // task name ("highway", "merge", ...)
 };
 
 // A contiguous batch: `count` observations of schema.size() doubles each, and their actions.
 struct TransitionBatch {
   int count = 0;
-  std::span<const double> observations;   // count * schema.size()
-  std::span<const int> actions;           // count
+  std::span<const double> observations;  // count * schema.size()
+  std::span<const int> actions;          // count
   // Provenance of row i of this batch (called only for the few reported examples).
   std::function<TransitionRef(int)> ref;
 };
@@ -61,15 +61,15 @@ class MemoryTransitionLog final : public TransitionLog {
 
 struct FalsePositiveExample {
   TransitionRef ref;
-  int action = -1;                  // schema action index
+  int action = -1;  // schema action index
   std::vector<double> observation;
 };
 
 struct FalsePositiveResult {
-  bool skipped = true;              // no log given
-  std::int64_t checked = 0;         // logged transitions whose action the rule forbids
-  std::int64_t forbidden = 0;       // of those, how many the rule forbids (exactly confirmed)
-  std::int64_t unconfirmed = 0;     // compiled hits the exact evaluation did not confirm
+  bool skipped = true;           // no log given
+  std::int64_t checked = 0;      // logged transitions whose action the rule forbids
+  std::int64_t forbidden = 0;    // of those, how many the rule forbids (exactly confirmed)
+  std::int64_t unconfirmed = 0;  // compiled hits the exact evaluation did not confirm
   std::vector<FalsePositiveExample> examples;  // at most `max_examples`
   double ms = 0.0;
 };

@@ -37,8 +37,7 @@ std::string PaperRule(const rbs::rulebase::Schema& schema, const std::string& na
                 name.c_str(), action.c_str(), lane, near, near + width, speed);
   std::string text = buf;
   if (rng() % 3 == 0) {
-    std::snprintf(buf, sizeof buf,
-                  " and ego.vx * ego.vx / 10 + %.1f > v.x - 5 + v.vx * v.vx / 10",
+    std::snprintf(buf, sizeof buf, " and ego.vx * ego.vx / 10 + %.1f > v.x - 5 + v.vx * v.vx / 10",
                   UniformDouble(rng, 0, 10));
     text += buf;
   }
@@ -93,7 +92,8 @@ int main(int argc, char** argv) {
   for (int n : args.sizes) {
     std::mt19937_64 rng(args.seed * 1000 + static_cast<std::uint64_t>(n));
     std::string text;
-    for (int i = 0; i < n; ++i) text += PaperRule(*schema, std::string("b").append(std::to_string(i)), rng);
+    for (int i = 0; i < n; ++i)
+      text += PaperRule(*schema, std::string("b").append(std::to_string(i)), rng);
     auto base = rbs::rulebase::ParseRules(text, "base.rules", *schema);
     if (!base.ok()) {
       std::fprintf(stderr, "error: %s\n", base.ErrorText().c_str());
@@ -105,8 +105,10 @@ int main(int argc, char** argv) {
     double cold = 0, worst = 0;
     int unknown = 0;
     for (int q = 0; q <= args.queries; ++q) {
-      auto rule = rbs::rulebase::ParseRules(PaperRule(*schema, std::string("new").append(std::to_string(q)), rng),
-                                            "new.rules", *schema).rules.at(0);
+      auto rule = rbs::rulebase::ParseRules(
+                      PaperRule(*schema, std::string("new").append(std::to_string(q)), rng),
+                      "new.rules", *schema)
+                      .rules.at(0);
       const auto t0 = std::chrono::steady_clock::now();
       const auto a = v.Vacuous(rule);
       const auto b = v.Tautology(rule);
@@ -114,18 +116,18 @@ int main(int argc, char** argv) {
       const auto d = v.Subsumes(rule);
       const auto e = v.Deadlock(rule);
       const double ms =
-          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
-              .count();
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       for (const auto* r : {&a, &b, &c, &d, &e.check}) {
         unknown += r->result == rbs::solver::Result::kUnknown ? 1 : 0;
         worst = std::max(worst, r->ms);
       }
       if (q == 0) {  // the first query builds the solvers
         cold = ms;
-        std::printf("       cold: vacuous %.1f, tautology %.1f, redundant %.1f (%s), subsumes %.1f "
-                    "(%s), deadlock %.1f (%s) ms\n", a.ms, b.ms, c.ms,
-                    rbs::solver::ResultName(c.result), d.ms, rbs::solver::ResultName(d.result),
-                    e.check.ms, rbs::solver::ResultName(e.check.result));
+        std::printf(
+            "       cold: vacuous %.1f, tautology %.1f, redundant %.1f (%s), subsumes %.1f "
+            "(%s), deadlock %.1f (%s) ms\n",
+            a.ms, b.ms, c.ms, rbs::solver::ResultName(c.result), d.ms,
+            rbs::solver::ResultName(d.result), e.check.ms, rbs::solver::ResultName(e.check.result));
         if (!d.reason.empty()) std::printf("       subsumes: %s\n", d.reason.c_str());
         if (!e.check.reason.empty()) std::printf("       deadlock: %s\n", e.check.reason.c_str());
         continue;
@@ -136,9 +138,9 @@ int main(int argc, char** argv) {
       sub.push_back(d.ms);
       dead.push_back(e.check.ms);
     }
-    std::printf("%-6d %9.1f %9.1f %9.1f %9.2f %9.2f %9.2f %9.2f %9u %6d\n", n, cold,
-                Median(total), *std::max_element(total.begin(), total.end()), Median(vt),
-                Median(red), Median(sub), Median(dead), v.limits().watchdog_ms, unknown);
+    std::printf("%-6d %9.1f %9.1f %9.1f %9.2f %9.2f %9.2f %9.2f %9u %6d\n", n, cold, Median(total),
+                *std::max_element(total.begin(), total.end()), Median(vt), Median(red), Median(sub),
+                Median(dead), v.limits().watchdog_ms, unknown);
     std::printf("       worst single check %.1f ms (watchdog %u ms)\n", worst,
                 v.limits().watchdog_ms);
     std::fflush(stdout);

@@ -71,36 +71,36 @@ int main(int argc, char** argv) {
               "forbidden", "unconfirmed", "scan_ms", "M rows/s", "exact ns/row");
   bool met = true;
   for (const auto& rule : parsed.rules) {
-  for (double spread : {200.0, 60.0}) {
-    rbs::audit::MemoryTransitionLog log(schema->size(), 1024);
-    std::mt19937_64 rng(seed);
-    for (int i = 0; i < rows; ++i) {
-      log.Add(Observation(*schema, rng, spread), static_cast<int>(rng() % 5),
-              {"bench", i / 1000, i % 1000, "highway"});
-    }
-    const auto t0 = std::chrono::steady_clock::now();
-    const rbs::audit::FalsePositiveResult fp = rbs::audit::ScanFalsePositives(*schema, rule, log);
-    const double ms =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    // Baseline: the exact evaluator alone on the first 100k rows with a forbidden action.
-    std::int64_t seen = 0;
-    const auto t1 = std::chrono::steady_clock::now();
-    log.ForEachBatch([&](const rbs::audit::TransitionBatch& b) {
-      for (int i = 0; i < b.count && seen < 100'000; ++i) {
-        if (b.actions[i] != 1 && b.actions[i] != 3) continue;
-        ++seen;
-        (void)rbs::rulebase::EvaluateExact(
-            rule, *schema, b.observations.subspan(i * schema->size(), schema->size()));
+    for (double spread : {200.0, 60.0}) {
+      rbs::audit::MemoryTransitionLog log(schema->size(), 1024);
+      std::mt19937_64 rng(seed);
+      for (int i = 0; i < rows; ++i) {
+        log.Add(Observation(*schema, rng, spread), static_cast<int>(rng() % 5),
+                {"bench", i / 1000, i % 1000, "highway"});
       }
-    });
-    const double exact_ms =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t1).count();
-    std::printf("%-8s %-8s %8d %9lld %9lld %11lld %9.1f %10.2f %12.0f\n",
-                rule.name.c_str(), spread > 100 ? "sparse" : "dense", rows, static_cast<long long>(fp.checked),
-                static_cast<long long>(fp.forbidden), static_cast<long long>(fp.unconfirmed), ms,
-                rows / ms / 1000.0, exact_ms * 1e6 / static_cast<double>(seen));
-    if (rule.name == "narrow") met = met && ms < 1000;
-  }
+      const auto t0 = std::chrono::steady_clock::now();
+      const rbs::audit::FalsePositiveResult fp = rbs::audit::ScanFalsePositives(*schema, rule, log);
+      const double ms =
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      // Baseline: the exact evaluator alone on the first 100k rows with a forbidden action.
+      std::int64_t seen = 0;
+      const auto t1 = std::chrono::steady_clock::now();
+      log.ForEachBatch([&](const rbs::audit::TransitionBatch& b) {
+        for (int i = 0; i < b.count && seen < 100'000; ++i) {
+          if (b.actions[i] != 1 && b.actions[i] != 3) continue;
+          ++seen;
+          (void)rbs::rulebase::EvaluateExact(
+              rule, *schema, b.observations.subspan(i * schema->size(), schema->size()));
+        }
+      });
+      const double exact_ms =
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t1).count();
+      std::printf("%-8s %-8s %8d %9lld %9lld %11lld %9.1f %10.2f %12.0f\n", rule.name.c_str(),
+                  spread > 100 ? "sparse" : "dense", rows, static_cast<long long>(fp.checked),
+                  static_cast<long long>(fp.forbidden), static_cast<long long>(fp.unconfirmed), ms,
+                  rows / ms / 1000.0, exact_ms * 1e6 / static_cast<double>(seen));
+      if (rule.name == "narrow") met = met && ms < 1000;
+    }
   }
   std::printf("target (rule narrow, 1M rows < 1000 ms): %s\n", met ? "met" : "MISSED");
   return 0;

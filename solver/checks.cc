@@ -50,7 +50,8 @@ CheckResult Verifier::Impl::Satisfiable(const BaseEntry& e, bool positive) {
     out.result = Result::kFail;
     out.reason = positive ? "the condition holds in no state of the schema's domain"
                           : "the condition holds in every state of the schema's domain, so it "
-                            "forbids " + ActionList(schema, e.rule.actions) + " everywhere";
+                            "forbids " +
+                                ActionList(schema, e.rule.actions) + " everywhere";
   } else {
     out.result = Result::kUnknown;
   }
@@ -96,8 +97,8 @@ CheckResult Verifier::Impl::RedundantFor(const BaseEntry& e, int action,
 
 // Whether base rule `victim` is redundant for `action` once `e` is added: SAT(C_victim and not
 // C_e and not C_q for every other q forbidding `action`), with p!victim not assumed.
-Result Verifier::Impl::RuleSubsumedFor(const BaseEntry& e, int victim, int action,
-                                       CheckResult* out, std::vector<int>* core_rules) {
+Result Verifier::Impl::RuleSubsumedFor(const BaseEntry& e, int victim, int action, CheckResult* out,
+                                       std::vector<int>* core_rules) {
   const bool with_new = HasAction(e.rule, action);
   SlotNeeds need = base[victim].pos;
   bool order_dependent = base[victim].order_dependent || e.order_dependent;
@@ -282,7 +283,10 @@ CheckResult Verifier::Subsumes(const rulebase::Rule& rule) {
     Result verdict = Result::kFail;  // fail = redundant for every action so far
     for (int a : old.actions) {
       const Result r = m.RuleSubsumedFor(e, victim, a, &out);
-      if (r == Result::kPass) { verdict = Result::kPass; break; }
+      if (r == Result::kPass) {
+        verdict = Result::kPass;
+        break;
+      }
       if (r == Result::kUnknown) verdict = Result::kUnknown;
     }
     if (verdict == Result::kUnknown) {
@@ -364,8 +368,8 @@ CheckResult Verifier::Incident(const rulebase::Rule& rule, std::span<const doubl
     out.reason = "the incident's action index " + std::to_string(action) + " is not an action";
   } else if (!HasAction(rule, action)) {
     out.result = Result::kFail;
-    out.reason = "the rule does not forbid the incident's action " +
-                 impl_->schema.actions()[action];
+    out.reason =
+        "the rule does not forbid the incident's action " + impl_->schema.actions()[action];
   } else if (!Fires(rule, observation)) {
     out.result = Result::kFail;
     out.reason = "the rule does not fire on the incident's root-cause observation";

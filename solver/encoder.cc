@@ -58,7 +58,8 @@ z3::expr Encoder::DomainOf(int offset) {
   const rulebase::FlatFeature& f = schema_.flat().at(offset);
   const z3::expr x = vars_[offset];
   if (f.type == rulebase::FeatureType::kBool) return x == ctx_.real_val(0) || x == ctx_.real_val(1);
-  return ctx_.real_val(RangeDecimal(f.lo).c_str()) <= x && x <= ctx_.real_val(RangeDecimal(f.hi).c_str());
+  return ctx_.real_val(RangeDecimal(f.lo).c_str()) <= x &&
+         x <= ctx_.real_val(RangeDecimal(f.hi).c_str());
 }
 
 z3::expr Encoder::Domain() {
@@ -129,31 +130,47 @@ z3::expr Encoder::Cmp(const Expr& e, std::vector<int>& env) {
   const z3::expr a = Num(*e.args[0], env);
   const z3::expr b = Num(*e.args[1], env);
   switch (e.op) {
-    case Op::kLt: return a < b;
-    case Op::kLe: return a <= b;
-    case Op::kGt: return a > b;
-    case Op::kGe: return a >= b;
-    case Op::kEq: return a == b;
-    default: return a != b;
+    case Op::kLt:
+      return a < b;
+    case Op::kLe:
+      return a <= b;
+    case Op::kGt:
+      return a > b;
+    case Op::kGe:
+      return a >= b;
+    case Op::kEq:
+      return a == b;
+    default:
+      return a != b;
   }
 }
 
 z3::expr Encoder::Cond(const Expr& e, std::vector<int>& env) {
   const z3::expr half = ctx_.real_val("1/2");
   switch (e.op) {
-    case Op::kBool: return ctx_.bool_val(e.bool_value);
-    case Op::kBoolFeature: return Leaf(e.offset) > half;
+    case Op::kBool:
+      return ctx_.bool_val(e.bool_value);
+    case Op::kBoolFeature:
+      return Leaf(e.offset) > half;
     case Op::kBoolSlotField:
       return Leaf(schema_.Offset(e.row, env.at(e.var), e.field)) > half;
-    case Op::kLt: case Op::kLe: case Op::kGt: case Op::kGe: case Op::kEq: case Op::kNe:
+    case Op::kLt:
+    case Op::kLe:
+    case Op::kGt:
+    case Op::kGe:
+    case Op::kEq:
+    case Op::kNe:
       return Cmp(e, env);
-    case Op::kAnd: case Op::kOr: {
+    case Op::kAnd:
+    case Op::kOr: {
       z3::expr_vector parts(ctx_);
       for (const auto& a : e.args) parts.push_back(Cond(*a, env));
       return e.op == Op::kAnd ? z3::mk_and(parts) : z3::mk_or(parts);
     }
-    case Op::kNot: return !Cond(*e.args[0], env);
-    case Op::kExists: case Op::kForall: {
+    case Op::kNot:
+      return !Cond(*e.args[0], env);
+    case Op::kExists:
+    case Op::kForall: {
       if (static_cast<int>(env.size()) <= e.var) env.resize(e.var + 1, -1);
       z3::expr_vector parts(ctx_);
       const int first = begin_ ? begin_->at(e.row) : 0;
@@ -175,11 +192,16 @@ z3::expr Encoder::Cond(const Expr& e, std::vector<int>& env) {
 
 z3::expr Encoder::Num(const Expr& e, std::vector<int>& env) {
   switch (e.op) {
-    case Op::kConst: return Rat(e.value);
-    case Op::kFeature: return Leaf(e.offset);
-    case Op::kSlotField: return Leaf(schema_.Offset(e.row, env.at(e.var), e.field));
-    case Op::kNeg: return -Num(*e.args[0], env);
-    case Op::kAdd: case Op::kMul: {
+    case Op::kConst:
+      return Rat(e.value);
+    case Op::kFeature:
+      return Leaf(e.offset);
+    case Op::kSlotField:
+      return Leaf(schema_.Offset(e.row, env.at(e.var), e.field));
+    case Op::kNeg:
+      return -Num(*e.args[0], env);
+    case Op::kAdd:
+    case Op::kMul: {
       z3::expr acc = Num(*e.args[0], env);
       for (size_t i = 1; i < e.args.size(); ++i) {
         acc = e.op == Op::kAdd ? acc + Num(*e.args[i], env) : acc * Num(*e.args[i], env);
@@ -210,7 +232,8 @@ z3::expr Encoder::Num(const Expr& e, std::vector<int>& env) {
       const z3::expr a = Num(*e.args[0], env);
       return z3::ite(a >= 0, a, -a);
     }
-    case Op::kMin: case Op::kMax: {
+    case Op::kMin:
+    case Op::kMax: {
       z3::expr acc = Num(*e.args[0], env);
       for (size_t i = 1; i < e.args.size(); ++i) {
         const z3::expr b = Num(*e.args[i], env);

@@ -57,9 +57,9 @@ class Encoder {
   z3::context& ctx_;
   const rulebase::Schema& schema_;
   std::vector<z3::expr> vars_;
-  std::vector<int> present_field_;     // per row: index of the `present` field, -1 if none
+  std::vector<int> present_field_;  // per row: index of the `present` field, -1 if none
   const std::vector<int>* world_ = nullptr;
-  const std::vector<int>* begin_ = nullptr;  // first slot per row; nullptr = slot 0
+  const std::vector<int>* begin_ = nullptr;        // first slot per row; nullptr = slot 0
   const std::vector<z3::expr>* ground_ = nullptr;  // when set, Leaf() returns these values
 };
 

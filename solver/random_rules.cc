@@ -43,9 +43,12 @@ std::string Atom(std::mt19937_64& rng, const std::string& var, const rulebase::F
   const double span = f.hi - f.lo;
   const double c = UniformDouble(rng, f.lo + 0.1 * span, f.hi - 0.1 * span);
   switch (UniformInt(rng, 3)) {
-    case 0: return var + "." + f.name + " < " + Number(c);
-    case 1: return var + "." + f.name + " > " + Number(c);
-    default: return "abs(" + var + "." + f.name + ") < " + Number(std::fabs(c) + 0.05 * span);
+    case 0:
+      return var + "." + f.name + " < " + Number(c);
+    case 1:
+      return var + "." + f.name + " > " + Number(c);
+    default:
+      return "abs(" + var + "." + f.name + ") < " + Number(std::fabs(c) + 0.05 * span);
   }
 }
 
@@ -55,7 +58,8 @@ std::string Body(const rulebase::Schema& schema, std::mt19937_64& rng, const std
   (void)schema;
   std::vector<std::string> atoms;
   const int n = 1 + UniformInt(rng, o.max_atoms);
-  for (int i = 0; i < n; ++i) atoms.push_back(Atom(rng, var, *g.real[UniformInt(rng, int(g.real.size()))]));
+  for (int i = 0; i < n; ++i)
+    atoms.push_back(Atom(rng, var, *g.real[UniformInt(rng, int(g.real.size()))]));
   if (UniformInt(rng, 2) == 0) {
     atoms.push_back(Atom(rng, record, *e.real[UniformInt(rng, int(e.real.size()))]));
   }

@@ -10,9 +10,9 @@
 namespace rbs::solver {
 
 struct RandomRuleOptions {
-  std::string group = "vehicles";   // a quantifiable row of the schema
-  std::string record = "ego";       // a record row of the schema
-  int max_atoms = 3;                // atoms per quantifier body, besides the template ones
+  std::string group = "vehicles";         // a quantifiable row of the schema
+  std::string record = "ego";             // a record row of the schema
+  int max_atoms = 3;                      // atoms per quantifier body, besides the template ones
   double two_vehicle_probability = 0.15;  // `exists v ... exists w ...`
   double forall_probability = 0.1;        // a `forall` conjunct
   double quadratic_probability = 0.2;     // one product atom

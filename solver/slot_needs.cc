@@ -31,7 +31,10 @@ void Walk(const rulebase::Schema& schema, const Expr& e, bool positive, bool und
       for (const auto& a : e.args) {
         SlotNeeds part = Empty(schema);
         Walk(schema, *a, positive, under_universal, &part);
-        if (sum) acc.Add(part); else acc.Max(part);
+        if (sum)
+          acc.Add(part);
+        else
+          acc.Max(part);
       }
       out->Add(acc);
       return;
@@ -113,9 +116,8 @@ bool ReadsSlotByOffset(const rulebase::Schema& schema, const Expr& e) {
       if (e.offset >= begin && e.offset < end) return true;
     }
   }
-  return std::any_of(e.args.begin(), e.args.end(), [&](const rulebase::ExprPtr& a) {
-    return ReadsSlotByOffset(schema, *a);
-  });
+  return std::any_of(e.args.begin(), e.args.end(),
+                     [&](const rulebase::ExprPtr& a) { return ReadsSlotByOffset(schema, *a); });
 }
 
 bool IsNonlinear(const Expr& e) {

@@ -20,8 +20,17 @@ namespace rbs::solver {
 namespace {
 
 enum class Kind : std::uint64_t {
-  kSetBase = 1, kAddRule, kRetire, kVacuous, kTautology, kRedundant, kSubsumes, kDeadlock,
-  kBaseDeadlock, kIncident, kRedundantInBase,
+  kSetBase = 1,
+  kAddRule,
+  kRetire,
+  kVacuous,
+  kTautology,
+  kRedundant,
+  kSubsumes,
+  kDeadlock,
+  kBaseDeadlock,
+  kIncident,
+  kRedundantInBase,
 };
 
 std::string Dispatch(Verifier& v, const std::string& request) {
@@ -40,15 +49,33 @@ std::string Dispatch(Verifier& v, const std::string& request) {
         v.SetBase(std::move(rules));
         return w.bytes();
       }
-      case Kind::kAddRule: v.AddRule(wire::ReadRule(r)); return w.bytes();
-      case Kind::kRetire: v.RetireRule(r.Str()); return w.bytes();
-      case Kind::kVacuous: wire::WriteCheck(w, v.Vacuous(wire::ReadRule(r))); break;
-      case Kind::kTautology: wire::WriteCheck(w, v.Tautology(wire::ReadRule(r))); break;
-      case Kind::kRedundant: wire::WriteCheck(w, v.Redundant(wire::ReadRule(r))); break;
-      case Kind::kSubsumes: wire::WriteCheck(w, v.Subsumes(wire::ReadRule(r))); break;
-      case Kind::kDeadlock: wire::WriteDeadlock(w, v.Deadlock(wire::ReadRule(r))); break;
-      case Kind::kBaseDeadlock: wire::WriteDeadlock(w, v.BaseDeadlock()); break;
-      case Kind::kRedundantInBase: wire::WriteCheck(w, v.RedundantInBase(r.Str())); break;
+      case Kind::kAddRule:
+        v.AddRule(wire::ReadRule(r));
+        return w.bytes();
+      case Kind::kRetire:
+        v.RetireRule(r.Str());
+        return w.bytes();
+      case Kind::kVacuous:
+        wire::WriteCheck(w, v.Vacuous(wire::ReadRule(r)));
+        break;
+      case Kind::kTautology:
+        wire::WriteCheck(w, v.Tautology(wire::ReadRule(r)));
+        break;
+      case Kind::kRedundant:
+        wire::WriteCheck(w, v.Redundant(wire::ReadRule(r)));
+        break;
+      case Kind::kSubsumes:
+        wire::WriteCheck(w, v.Subsumes(wire::ReadRule(r)));
+        break;
+      case Kind::kDeadlock:
+        wire::WriteDeadlock(w, v.Deadlock(wire::ReadRule(r)));
+        break;
+      case Kind::kBaseDeadlock:
+        wire::WriteDeadlock(w, v.BaseDeadlock());
+        break;
+      case Kind::kRedundantInBase:
+        wire::WriteCheck(w, v.RedundantInBase(r.Str()));
+        break;
       case Kind::kIncident: {
         const rulebase::Rule rule = wire::ReadRule(r);
         const std::vector<double> obs = wire::ReadDoubles(r);
@@ -142,9 +169,9 @@ struct SupervisedVerifier::Impl {
     std::string payload = w.bytes() + body;
     std::string answer;
     bool timed_out = false;
-    const bool ok = wire::SendFrame(fd, payload) &&
-                    wire::ReceiveFrame(fd, static_cast<int>(supervisor.watchdog_ms), &answer,
-                                       &timed_out);
+    const bool ok =
+        wire::SendFrame(fd, payload) &&
+        wire::ReceiveFrame(fd, static_cast<int>(supervisor.watchdog_ms), &answer, &timed_out);
     *waited_ms = sw.Ms();
     if (ok) return answer;
     if (timed_out) {
@@ -244,9 +271,9 @@ void SupervisedVerifier::AddRule(const rulebase::Rule& rule) {
 
 void SupervisedVerifier::RetireRule(const std::string& name) {
   auto& b = impl_->base;
-  b.erase(std::remove_if(b.begin(), b.end(),
-                         [&](const rulebase::Rule& r) { return r.name == name; }),
-          b.end());
+  b.erase(
+      std::remove_if(b.begin(), b.end(), [&](const rulebase::Rule& r) { return r.name == name; }),
+      b.end());
   wire::Writer w;
   w.Str(name);
   impl_->Update(Kind::kRetire, w.bytes());

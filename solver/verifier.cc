@@ -11,10 +11,14 @@ namespace rbs::solver {
 
 const char* ResultName(Result result) {
   switch (result) {
-    case Result::kPass: return "pass";
-    case Result::kFail: return "fail";
-    case Result::kUnknown: return "unknown";
-    case Result::kSkipped: return "skipped";
+    case Result::kPass:
+      return "pass";
+    case Result::kFail:
+      return "fail";
+    case Result::kUnknown:
+      return "unknown";
+    case Result::kSkipped:
+      return "skipped";
   }
   return "?";
 }
@@ -315,8 +319,8 @@ void Verifier::AddRule(const rulebase::Rule& rule) {
 
 void Verifier::RetireRule(const std::string& name) {
   auto& b = impl_->base;
-  const auto it = std::find_if(b.begin(), b.end(),
-                               [&](const BaseEntry& e) { return e.rule.name == name; });
+  const auto it =
+      std::find_if(b.begin(), b.end(), [&](const BaseEntry& e) { return e.rule.name == name; });
   if (it == b.end()) return;
   b.erase(it);
   impl_->Invalidate();  // literal names are base indices: rebuild lazily

@@ -47,19 +47,19 @@ struct VerifierOptions {
 
 // The limits a result was obtained under (stored with every result).
 struct Limits {
-  std::string z3_version;        // "4.8.12.0"
+  std::string z3_version;  // "4.8.12.0"
   std::uint64_t rlimit = 0;
   std::uint64_t fallback_rlimit = 0;
   unsigned timeout_ms = 0;
-  unsigned watchdog_ms = 0;      // 0 when run in-process
+  unsigned watchdog_ms = 0;  // 0 when run in-process
   bool symmetry_reduction = true;
 };
 
 // The outcome of one check.
 struct CheckResult {
   Result result = Result::kSkipped;
-  double ms = 0.0;               // wall time of the check
-  std::string reason;            // why it failed / is unknown ("" on pass)
+  double ms = 0.0;                 // wall time of the check
+  std::string reason;              // why it failed / is unknown ("" on pass)
   std::vector<std::string> rules;  // redundant: implied_by; subsumes: the subsumed rules
   std::uint64_t rlimit_used = 0;   // Z3 resource units spent
   bool fallback_used = false;      // the fresh nonlinear solver was needed
@@ -74,7 +74,7 @@ struct DeadlockWitness {
 };
 
 struct DeadlockResult {
-  CheckResult check;               // kFail = deadlock found
+  CheckResult check;  // kFail = deadlock found
   std::optional<DeadlockWitness> witness;
 };
 

@@ -17,8 +17,8 @@ namespace rbs::solver {
 // One rule of the base with what the encoding needs to know about it.
 struct BaseEntry {
   rulebase::Rule rule;
-  SlotNeeds pos;           // witnesses when the condition is asserted
-  SlotNeeds neg;           // witnesses when it is negated
+  SlotNeeds pos;  // witnesses when the condition is asserted
+  SlotNeeds neg;  // witnesses when it is negated
   bool nonlinear = false;
   bool order_dependent = false;
 };
@@ -29,8 +29,8 @@ struct BaseEntry {
 struct ActionSolver {
   std::unique_ptr<z3::solver> solver;
   std::vector<int> world;
-  std::vector<int> members;        // base indices
-  std::vector<z3::expr> guards;    // parallel to members
+  std::vector<int> members;      // base indices
+  std::vector<z3::expr> guards;  // parallel to members
 };
 
 // How the deadlock solver lays out slots. Pinned: action b's rules have their witnesses in
@@ -39,8 +39,8 @@ struct ActionSolver {
 // needs one firing rule per action. Otherwise every rule ranges over the whole world.
 struct DeadlockLayout {
   bool pinned = false;
-  std::vector<int> block;   // slots per block, per row (pinned)
-  std::vector<int> world;   // slots encoded per row
+  std::vector<int> block;  // slots per block, per row (pinned)
+  std::vector<int> world;  // slots encoded per row
   bool operator==(const DeadlockLayout&) const = default;
 };
 
@@ -86,8 +86,8 @@ struct Verifier::Impl {
   // Solving.
   void Configure(z3::solver& s, std::uint64_t rlimit) const;
   z3::check_result Run(z3::solver& s, const z3::expr_vector& assumptions, CheckResult* out);
-  z3::check_result Fresh(const std::vector<z3::expr>& formulas, bool nonlinear,
-                         CheckResult* out, std::optional<z3::model>* model = nullptr);
+  z3::check_result Fresh(const std::vector<z3::expr>& formulas, bool nonlinear, CheckResult* out,
+                         std::optional<z3::model>* model = nullptr);
   std::vector<int> ShrinkCore(z3::solver& s, const ActionSolver& as, z3::expr_vector core,
                               CheckResult* out);
   int GuardIndex(const z3::expr& literal) const;

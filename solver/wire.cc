@@ -22,7 +22,10 @@ void Writer::Str(const std::string& s) {
 
 std::uint64_t Reader::U64() {
   std::uint64_t v = 0;
-  if (!ok_ || pos_ + sizeof v > buf_.size()) { ok_ = false; return 0; }
+  if (!ok_ || pos_ + sizeof v > buf_.size()) {
+    ok_ = false;
+    return 0;
+  }
   std::memcpy(&v, buf_.data() + pos_, sizeof v);
   pos_ += sizeof v;
   return v;
@@ -30,7 +33,10 @@ std::uint64_t Reader::U64() {
 
 double Reader::F64() {
   double v = 0;
-  if (!ok_ || pos_ + sizeof v > buf_.size()) { ok_ = false; return 0; }
+  if (!ok_ || pos_ + sizeof v > buf_.size()) {
+    ok_ = false;
+    return 0;
+  }
   std::memcpy(&v, buf_.data() + pos_, sizeof v);
   pos_ += sizeof v;
   return v;
@@ -38,7 +44,10 @@ double Reader::F64() {
 
 std::string Reader::Str() {
   const std::uint64_t n = U64();
-  if (!ok_ || pos_ + n > buf_.size()) { ok_ = false; return {}; }
+  if (!ok_ || pos_ + n > buf_.size()) {
+    ok_ = false;
+    return {};
+  }
   std::string s = buf_.substr(pos_, n);
   pos_ += n;
   return s;
@@ -212,14 +221,20 @@ bool ReceiveFrame(int fd, int timeout_ms, std::string* payload, bool* timed_out)
       const auto left =
           std::chrono::ceil<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now())
               .count();
-      if (left <= 0) { *timed_out = true; return false; }
+      if (left <= 0) {
+        *timed_out = true;
+        return false;
+      }
       wait = static_cast<int>(left);
     }
     pollfd p{fd, POLLIN, 0};
     const int ready = ::poll(&p, 1, wait);
     if (ready < 0 && errno == EINTR) continue;
     if (ready < 0) return false;
-    if (ready == 0) { *timed_out = true; return false; }
+    if (ready == 0) {
+      *timed_out = true;
+      return false;
+    }
     char chunk[65536];
     const ssize_t k = ::read(fd, chunk, sizeof chunk);
     if (k < 0 && errno == EINTR) continue;

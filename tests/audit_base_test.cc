@@ -21,7 +21,8 @@ rule origin: forbid faster when exists v in vehicles: v.x > 0 and v.x < 30 and a
   class rear_end
 rule tight: forbid faster when exists v in vehicles: v.x > 5 and v.x < 20 and abs(v.y) < 1
   class rear_end
-rule twin: forbid faster when exists v in vehicles: v.x > 0 and v.x < 30 and abs(v.y) < 2 and ego.vx >= 0
+rule twin: forbid faster when
+  exists v in vehicles: v.x > 0 and v.x < 30 and abs(v.y) < 2 and ego.vx >= 0
 rule d.left: forbid left when exists v in vehicles: v.y < 0 and v.y > -4 and abs(v.x) < 8
 rule d.right: forbid right when exists v in vehicles: v.y > 0 and v.y < 4 and abs(v.x) < 8
 rule d.idle: forbid idle when exists v in vehicles: v.x > 0 and v.x < 10 and abs(v.y) < 2
@@ -60,7 +61,7 @@ TEST_CASE("the audit finds redundant rules, a retirable set and the deadlock wit
   CHECK(a.classes[0].rules == std::vector<std::string>{"origin", "tight"});
   CHECK(a.classes[1].mistake_class == "obstacle");
   CHECK(a.classes[2].mistake_class.empty());  // unexplained last
-  REQUIRE(a.over_time.size() == 4);             // rules without a time sort first
+  REQUIRE(a.over_time.size() == 4);           // rules without a time sort first
   CHECK(a.over_time.back().second == 7);
   // The checker's base is the active set again: twin is still there.
   CHECK(v.RedundantInBase("twin").result == Result::kFail);

@@ -1,7 +1,6 @@
 // The submission report: verdicts, evidence, false positives, and the JSON shape of rules.md
 // section 4.
 #include <catch2/catch.hpp>
-
 #include <random>
 
 #include "audit/report.h"
@@ -34,7 +33,8 @@ MemoryTransitionLog SmallLog(int n, std::uint64_t seed) {
   std::mt19937_64 rng(seed);
   for (int i = 0; i < n; ++i) {
     std::vector<double> obs = rulebase::RandomObservation(schema, rng);
-    log.Add(obs, static_cast<int>(rng() % 5), {"run7", i / 100, i % 100, i % 2 ? "merge" : "highway"});
+    log.Add(obs, static_cast<int>(rng() % 5),
+            {"run7", i / 100, i % 100, i % 2 ? "merge" : "highway"});
   }
   return log;
 }
@@ -104,7 +104,8 @@ TEST_CASE("the incident check rejects a rule that does not cover the root cause"
   const auto r = CheckSubmission(schema, v, {}, Parse(R"(
 rule covers: forbid faster when ego.vx > 25
 rule misses: forbid faster when ego.vx > 35
-)"), o);
+)"),
+                                 o);
   CHECK(r.rules[0].incident.result == Result::kPass);
   CHECK(r.rules[0].verdict == Verdict::kAccept);
   CHECK(r.rules[1].incident.result == Result::kFail);
@@ -115,7 +116,8 @@ rule misses: forbid faster when ego.vx > 35
 TEST_CASE("false positives are counted exactly and every example is re-checked") {
   const auto& schema = ToySchema();
   const MemoryTransitionLog log = SmallLog(3000, 5);
-  const auto rule = One("rule fp: forbid faster, idle when exists v in vehicles: v.x > 0 and v.x < 40");
+  const auto rule =
+      One("rule fp: forbid faster, idle when exists v in vehicles: v.x > 0 and v.x < 40");
   const FalsePositiveResult fp = ScanFalsePositives(schema, rule, log, 7);
   // Brute force with the exact evaluator over the whole log.
   std::int64_t checked = 0, forbidden = 0;
@@ -157,7 +159,8 @@ TEST_CASE("the JSON report has the shape of rules.md section 4") {
   const auto r = CheckSubmission(schema, v, active, Parse(R"(
 rule good: forbid faster when ego.vx > 39.5 and flag
 rule jam: forbid slower when exists v in vehicles: v.x < 0 and v.x > -10 and abs(v.y) < 2
-)"), o);
+)"),
+                                 o);
   std::string error;
   const auto doc = rulebase::ParseJson(ReportJson(r, schema), &error);
   REQUIRE(doc);

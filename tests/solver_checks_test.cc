@@ -36,8 +36,9 @@ TEST_CASE("a tautology over the domain fails the tautology check") {
   CHECK(t.reason.find("every state") != std::string::npos);
   CHECK(v.Tautology(One("rule notaut: forbid faster when ego.vx >= 1")).result == Result::kPass);
   // forall over present slots holds when no vehicle is present... but not in every state.
-  CHECK(v.Tautology(One("rule fa: forbid idle when forall v in vehicles: v.x > -100 or v.x <= -100"))
-            .result == Result::kFail);
+  CHECK(
+      v.Tautology(One("rule fa: forbid idle when forall v in vehicles: v.x > -100 or v.x <= -100"))
+          .result == Result::kFail);
 }
 
 TEST_CASE("a tightened copy is redundant and the core names the origin") {
@@ -65,9 +66,9 @@ TEST_CASE("a rule implied only by the union of two rules names both") {
 rule near: forbid slower when exists v in vehicles: v.x < 0 and v.x > -20 and abs(v.y) < 2
 rule mid:  forbid slower when exists v in vehicles: v.x <= -20 and v.x > -40 and abs(v.y) < 2
 )"));
-  const CheckResult r = v.Redundant(One(
-      "rule behind: forbid slower when exists v in vehicles: v.x < -5 and v.x > -30 and "
-      "abs(v.y) < 1"));
+  const CheckResult r = v.Redundant(
+      One("rule behind: forbid slower when exists v in vehicles: v.x < -5 and v.x > -30 and "
+          "abs(v.y) < 1"));
   CHECK(r.result == Result::kFail);
   CHECK(r.rules == std::vector<std::string>{"mid", "near"});
   // A rule for two actions is redundant only if it is for both.
@@ -141,7 +142,7 @@ rule b: forbid idle, faster when ego.vx < 25
   const DeadlockResult e = v.Deadlock(One("rule c2: forbid slower when ego.vx > 10"));
   CHECK(e.check.result == Result::kFail);
   REQUIRE(e.witness);
-  CHECK(e.witness->observation[1] > 10);   // ego.vx
+  CHECK(e.witness->observation[1] > 10);  // ego.vx
   CHECK(e.witness->observation[1] < 20);
 }
 
@@ -154,9 +155,9 @@ TEST_CASE("a tiny rlimit gives unknown, which is never a pass") {
 rule q1: forbid faster when exists v in vehicles: v.x * v.x + v.vx * ego.vx < 50 and v.x > 0
 rule q2: forbid faster when exists v in vehicles: v.x * v.vx - ego.vx * ego.vx > 10
 )"));
-  const auto rule = One(
-      "rule q3: forbid faster when exists v in vehicles: v.x * v.x + v.vx * ego.vx < 20 and "
-      "v.x > 1 and v.x * v.vx > 3");
+  const auto rule =
+      One("rule q3: forbid faster when exists v in vehicles: v.x * v.x + v.vx * ego.vx < 20 and "
+          "v.x > 1 and v.x * v.vx > 3");
   const CheckResult r = v.Redundant(rule);
   CHECK(r.result == Result::kUnknown);
   CHECK(!r.reason.empty());

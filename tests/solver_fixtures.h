@@ -1,7 +1,6 @@
 #pragma once
 // Shared fixtures of the solver tests: a small toy schema and rule parsing.
 #include <catch2/catch.hpp>
-
 #include <string>
 #include <vector>
 
@@ -42,8 +41,7 @@ inline std::vector<rulebase::Rule> Parse(const std::string& text,
   return r.rules;
 }
 
-inline rulebase::Rule One(const std::string& text,
-                          const rulebase::Schema& schema = ToySchema()) {
+inline rulebase::Rule One(const std::string& text, const rulebase::Schema& schema = ToySchema()) {
   auto rules = Parse(text, schema);
   REQUIRE(rules.size() == 1);
   return rules[0];

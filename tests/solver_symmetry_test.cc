@@ -1,7 +1,6 @@
 // Differential test of the slot-symmetry reduction: the reduced and the full encoding give the
 // same verdicts on a random corpus (rule-verification.md 6.4).
 #include <catch2/catch.hpp>
-
 #include <random>
 
 #include "solver/random_rules.h"
@@ -20,7 +19,8 @@ std::vector<rulebase::Rule> Corpus(std::uint64_t seed, int n) {
   o.two_vehicle_probability = 0.25;
   o.forall_probability = 0.15;
   std::string text;
-  for (int i = 0; i < n; ++i) text += RandomRuleText(ToySchema(), std::string("r").append(std::to_string(i)), rng, o);
+  for (int i = 0; i < n; ++i)
+    text += RandomRuleText(ToySchema(), std::string("r").append(std::to_string(i)), rng, o);
   // Quantifier shapes the random templates do not produce: exists under forall (every slot is
   // encoded) and a negated exists.
   text += R"(

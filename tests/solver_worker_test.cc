@@ -24,8 +24,9 @@ rule other: forbid idle when ego.vx > 30
 )");
   sv.SetBase(base);
   v.SetBase(base);
-  const auto tight = One("rule tight: forbid faster when exists v in vehicles: v.x > 1 and "
-                         "v.x < 29 and abs(v.y) < 1");
+  const auto tight =
+      One("rule tight: forbid faster when exists v in vehicles: v.x > 1 and "
+          "v.x < 29 and abs(v.y) < 1");
   const CheckResult a = sv.Redundant(tight);
   const CheckResult b = v.Redundant(tight);
   CHECK(a.result == Result::kFail);
@@ -39,8 +40,8 @@ rule other: forbid idle when ego.vx > 30
   sv.RetireRule("tight");
   CHECK(sv.Redundant(tight).result == Result::kPass);
   std::vector<double> obs(ToySchema().size(), 0.0);
-  obs[2] = 1;    // vehicles.0.present
-  obs[3] = 10;   // vehicles.0.x
+  obs[2] = 1;   // vehicles.0.present
+  obs[3] = 10;  // vehicles.0.x
   CHECK(sv.Incident(tight, obs, 3).result == Result::kPass);
   CHECK(sv.limits().watchdog_ms == 30'000);
   CHECK(sv.restarts() == 0);
