@@ -68,6 +68,7 @@ void World::Reset(std::uint64_t seed) {
   Build(task_, &rng);
   steps_ = 0;
   pending_spawn_ = false;
+  scene_ = false;
 }
 
 void World::Build(TaskId task, Rng* rng) {
@@ -97,6 +98,7 @@ void World::LoadScene(Road road) {
   road_ = std::move(road);
   steps_ = 0;
   pending_spawn_ = false;
+  scene_ = true;
   FindEgo();
 }
 

@@ -70,6 +70,9 @@ class World {
   // policy_frequency frames. Precondition: Reset was called. Invalid actions (see
   // ValidActions) act as highway-env does: a lane change with no lane is a no-op.
   StepResult Step(Action action);
+  // The same, calling `on_frame(frame)` after every simulation frame (frame = 1..frames).
+  template <typename OnFrame>
+  StepResult StepWithFrames(Action action, OnFrame&& on_frame);
 
   // Writes the kObservationSize features of FeatureSchema() (sim/observation.h) into `out`
   // (precondition: out.size() >= kObservationSize).
@@ -90,7 +93,8 @@ class World {
   bool ego_arrived() const;  // intersection: on an exit lane with s >= 25 m
 
   // Scene support (sim/scene.h): replaces the episode's vehicles by `road`'s (which must use a
-  // network of this world), with no random traffic. The world's task decides rewards.
+  // network of this world); no random traffic is spawned afterwards (also not at the
+  // intersection). The world's task decides rewards. The next Reset returns to random scenes.
   void LoadScene(Road road);
 
  private:
@@ -117,7 +121,25 @@ class World {
   int ego_ = 0;
   int steps_ = 0;
   bool pending_spawn_ = false;  // intersection: clear + spawn before the next step
+  bool scene_ = false;          // a loaded scene: no spawning
+  void BeginStep();
+  StepResult EndStep(Action action);
 };
+
+template <typename OnFrame>
+StepResult World::StepWithFrames(Action action, OnFrame&& on_frame) {
+  BeginStep();
+  const Config& c = config();
+  const int frames = c.simulation_frequency / c.policy_frequency;
+  const double dt = 1.0 / c.simulation_frequency;
+  for (int f = 0; f < frames; ++f) {
+    if (f == 0) road_.ActEgo(ego_, action);
+    road_.Act();
+    road_.Step(dt);
+    on_frame(f + 1);
+  }
+  return EndStep(action);
+}
 
 // Builds the road network of a scenario: "straight" (lanes along +x, 10 km, lane i at y = 4i,
 // speed limit 30), "highway" (the same, speed limit 30), "merge", "ego_merge", "intersection",

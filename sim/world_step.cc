@@ -113,27 +113,27 @@ bool World::ego_arrived() const {
 }
 
 StepResult World::Step(Action action) {
+  return StepWithFrames(action, [](int) {});
+}
+
+void World::BeginStep() {
   if (pending_spawn_) {
     ClearIntersectionVehicles();
     SpawnIntersectionVehicle(0, 1.0, 1.0, config().spawn_probability, false);
     FindEgo();
     pending_spawn_ = false;
   }
-  const Config& c = config();
   ++steps_;
-  const int frames = c.simulation_frequency / c.policy_frequency;
-  const double dt = 1.0 / c.simulation_frequency;
-  for (int f = 0; f < frames; ++f) {
-    if (f == 0) road_.ActEgo(ego_, action);
-    road_.Act();
-    road_.Step(dt);
-  }
+}
+
+StepResult World::EndStep(Action action) {
+  const Config& c = config();
   StepResult r;
   r.crashed = ego().crashed;
   r.reward = Reward(action);
   r.terminated = Terminal();
   r.truncated = !r.terminated && steps_ >= c.duration * c.policy_frequency - 1e-9;
-  if (task_ == TaskId::kIntersection) pending_spawn_ = true;
+  if (task_ == TaskId::kIntersection && !scene_) pending_spawn_ = true;
   return r;
 }
 

@@ -1,0 +1,219 @@
+// `rbs sim run | replay | bench`: the driving simulator from the command line (sim/).
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "cli/args.h"
+#include "cli/commands.h"
+#include "sim/benchmark.h"
+#include "sim/render.h"
+#include "sim/scene.h"
+#include "sim/world.h"
+
+namespace rbs::cli {
+namespace {
+
+const std::vector<std::string> kTaskChoices = {"highway", "merge",  "ego_merge", "intersection",
+                                               "two_way", "u_turn", "multi_task"};
+
+// --preset and --config "key=value;key=value" on top of the task's defaults.
+std::optional<sim::Config> BuildConfig(const Options& opts, const std::string& task) {
+  std::optional<sim::Config> config;
+  const std::string preset = opts.Get("preset");
+  if (!preset.empty()) {
+    if (task != "highway") throw UsageError("--preset needs --task highway, got --task " + task);
+    config = preset == "highway-v0" ? sim::HighwayV0Config() : sim::HighwayFastV0Config();
+  }
+  const std::string text = opts.Get("config");
+  if (text.empty()) return config;
+  if (task == "multi_task") throw UsageError("--config does not apply to multi_task");
+  if (!config) config = sim::DefaultConfig(*sim::ParseTask(task));
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ';')) {
+    if (item.empty()) continue;
+    const size_t eq = item.find('=');
+    if (eq == std::string::npos) {
+      throw UsageError("--config takes key=value items separated by ';', got \"" + item + "\"");
+    }
+    const std::string err = sim::SetConfigText(&*config, item.substr(0, eq), item.substr(eq + 1));
+    if (!err.empty()) throw UsageError("--config: " + err);
+  }
+  return config;
+}
+
+sim::World MakeWorld(const Options& opts, const std::string& task) {
+  std::string error;
+  std::optional<sim::World> w = sim::World::Create(task, BuildConfig(opts, task), &error);
+  if (!w) throw UsageError("--config: " + error);
+  return *w;
+}
+
+void WriteFile(const std::string& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary);
+  out << text;
+  if (!out) throw UsageError("cannot write " + path);
+}
+
+int SimRun(int argc, char** argv) {
+  Options opts("rbs sim run", "run episodes of a driving task and print return, length, crash");
+  opts.Flag("task", "highway", "highway | merge | ego_merge | intersection | two_way | u_turn | "
+                               "multi_task");
+  opts.Flag("episodes", "10", "number of episodes");
+  opts.Flag("seed", "0", "seed of the first episode (episode k uses seed + k)");
+  opts.Flag("policy", "random", "random (uniform over valid actions) | idle");
+  opts.Flag("preset", "", "highway only: highway-v0 | highway-fast-v0 (stock configurations)");
+  opts.Flag("config", "", "highway-env config keys, \"key=value;key=value\"");
+  opts.Flag("render", "", "write the first episode as an SVG strip of frames");
+  opts.Switch("json", "one JSON object per episode, then a summary object");
+  opts.Epilog("Example:\n  rbs sim run --task merge --episodes 5 --seed 1 --render merge.svg");
+  if (!opts.Parse(argc, argv, 2)) return kOk;
+  const std::string task = opts.GetChoice("task", kTaskChoices);
+  if (opts.Has("preset")) opts.GetChoice("preset", {"highway-v0", "highway-fast-v0"});
+  const int episodes = static_cast<int>(opts.GetInt("episodes", 1, 1000000));
+  const std::uint64_t seed = opts.GetSeed("seed");
+  const bool idle = opts.GetChoice("policy", {"random", "idle"}) == "idle";
+  const bool json = opts.Has("json");
+  sim::World world = MakeWorld(opts, task);
+  sim::Rng policy_rng(seed ^ 0x5eedull);
+  std::vector<sim::World> frames;
+  double sum_return = 0, sum_length = 0;
+  int crashes = 0;
+  for (int e = 0; e < episodes; ++e) {
+    world.Reset(seed + e);
+    if (e == 0 && opts.Has("render")) frames.push_back(world);
+    double ret = 0;
+    sim::StepResult r;
+    while (true) {
+      int a = static_cast<int>(sim::Action::kIdle);
+      if (!idle) {
+        do {
+          a = policy_rng.UniformInt(sim::kActionCount);
+        } while (!(world.ValidActions() & (1u << a)));
+      }
+      r = world.Step(static_cast<sim::Action>(a));
+      ret += r.reward;
+      if (e == 0 && opts.Has("render")) frames.push_back(world);
+      if (r.terminated || r.truncated) break;
+    }
+    const std::string task_name(sim::TaskName(world.task()));
+    if (json) {
+      std::printf("{\"episode\": %d, \"seed\": %llu, \"task\": \"%s\", \"return\": %.6f, "
+                  "\"length\": %d, \"crash\": %d}\n",
+                  e, static_cast<unsigned long long>(seed + e), task_name.c_str(), ret,
+                  world.episode_step(), r.crashed ? 1 : 0);
+    } else {
+      std::printf("episode %d  seed %llu  task %-12s  return %8.3f  length %4d  crash %d\n", e,
+                  static_cast<unsigned long long>(seed + e), task_name.c_str(), ret,
+                  world.episode_step(), r.crashed ? 1 : 0);
+    }
+    sum_return += ret;
+    sum_length += world.episode_step();
+    crashes += r.crashed;
+  }
+  if (json) {
+    std::printf("{\"episodes\": %d, \"mean_return\": %.6f, \"mean_length\": %.3f, "
+                "\"crash_rate\": %.4f}\n",
+                episodes, sum_return / episodes, sum_length / episodes, double(crashes) / episodes);
+  } else {
+    std::printf("summary: %d episodes  mean return %.3f  mean length %.2f  crashes %d (%.1f%%)\n",
+                episodes, sum_return / episodes, sum_length / episodes, crashes,
+                100.0 * crashes / episodes);
+  }
+  if (opts.Has("render")) WriteFile(opts.Get("render"), sim::RenderEpisodeSvg(frames));
+  return kOk;
+}
+
+int SimReplay(int argc, char** argv) {
+  Options opts("rbs sim replay", "replay a scene file and write its trace (scene-format.md)");
+  opts.Positional("SCENE", "scene file (JSON)");
+  opts.Flag("trace", "", "write the trace CSV here (step,index,role,x,y,heading,speed,...)");
+  opts.Switch("frames", "one trace block per simulation frame instead of per policy step");
+  opts.Flag("render", "", "write an SVG strip of the policy steps");
+  opts.Epilog("Errors in the scene name the JSON path, e.g. \"$.vehicles[1].speed: must be a "
+              "number\" (exit 2).");
+  if (!opts.Parse(argc, argv, 2)) return kOk;
+  const std::string path = opts.Positional(0);
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw UsageError("cannot read scene file " + path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  sim::Scene scene;
+  std::string error;
+  if (!sim::ParseScene(ss.str(), &scene, &error)) throw UsageError(path + ": " + error);
+  std::string csv = sim::TraceHeader();
+  std::vector<sim::World> frames;
+  const bool render = opts.Has("render");
+  sim::ReplayScene(&scene, opts.Has("frames"), [&](int step, const sim::World& w) {
+    csv += sim::TraceRows(scene, step, w);
+    if (render && (!opts.Has("frames") || step == 0 ||
+                   w.road().frame_count() % (scene.config.simulation_frequency /
+                                             scene.config.policy_frequency) == 0)) {
+      frames.push_back(w);
+    }
+  });
+  if (opts.Has("trace")) WriteFile(opts.Get("trace"), csv);
+  if (render) WriteFile(opts.Get("render"), sim::RenderEpisodeSvg(frames));
+  const sim::Vehicle& ego = scene.world.ego();
+  std::printf("replayed %s: scenario %s, %zu vehicles, %zu steps, ego at (%.3f, %.3f) %.3f m/s%s\n",
+              path.c_str(), scene.scenario.c_str(), scene.vehicles.size(), scene.actions.size(),
+              ego.position.x, ego.position.y, ego.speed, ego.crashed ? ", crashed" : "");
+  return kOk;
+}
+
+int SimBench(int argc, char** argv) {
+  Options opts("rbs sim bench", "policy steps/s per task, random policy, 1 thread and K threads");
+  opts.Flag("task", "all", "all | a case name (highway-v0, highway-fast-v0, merge-v0, ...) | a task");
+  opts.Flag("steps", "20000", "policy steps per case and thread count");
+  opts.Flag("threads", "2", "K for the multi-thread column");
+  opts.Epilog("Python highway-env and envpool figures are the reference measurements on this\n"
+              "machine type (2-core Xeon); ratios are against them. Resets are included.");
+  if (!opts.Parse(argc, argv, 2)) return kOk;
+  const long steps = static_cast<long>(opts.GetInt("steps", 1, 100000000));
+  const int threads = static_cast<int>(opts.GetInt("threads", 1, 256));
+  const std::string which = opts.Get("task");
+  std::vector<sim::BenchCase> cases;
+  for (const sim::BenchCase& c : sim::StandardBenchCases()) {
+    if (which == "all" || c.name == which || c.name == which + " (paper task)") cases.push_back(c);
+  }
+  if (cases.empty()) throw UsageError("--task: unknown case \"" + which + "\"");
+  std::printf("%-26s %10s %10s %8s %7s %9s %9s %8s %10s %7s\n", "task", "steps/s", "frames/s",
+              "ep.len", "crash%", "xPython", "xEnvpool", "target", "steps/s@K", "scale");
+  for (const sim::BenchCase& c : cases) {
+    const sim::BenchResult one = sim::RunBenchmark(c, steps, 1);
+    const sim::BenchResult many = sim::RunBenchmark(c, steps, threads);
+    std::printf("%-26s %10.0f %10.0f %8.1f %7.1f %9.0f %9.2f %8.0f %10.0f %7.2f\n",
+                c.name.c_str(), one.steps_per_second, one.frames_per_second,
+                one.mean_episode_length, 100 * one.crash_fraction,
+                c.python > 0 ? one.steps_per_second / c.python : 0.0,
+                c.envpool > 0 ? one.steps_per_second / c.envpool : 0.0, c.target,
+                many.steps_per_second, many.steps_per_second / one.steps_per_second);
+    std::fflush(stdout);
+  }
+  std::printf("(K = %d threads)\n", threads);
+  return kOk;
+}
+
+}  // namespace
+
+int RunSim(int argc, char** argv) {
+  const std::string sub = argc > 1 ? argv[1] : "";
+  if (sub == "run") return SimRun(argc, argv);
+  if (sub == "replay") return SimReplay(argc, argv);
+  if (sub == "bench") return SimBench(argc, argv);
+  Options opts("rbs sim", "the driving simulator: run, replay, bench");
+  opts.Positional("SUBCOMMAND", "run | replay | bench");
+  opts.Epilog(
+      "subcommands:\n"
+      "  run     run episodes of a task (return, length, crash; --render FILE.svg)\n"
+      "  replay  replay a scene file, write its trace (--trace OUT.csv, --frames)\n"
+      "  bench   policy steps/s per task, 1 and K threads\n"
+      "See rbs sim <subcommand> --help.");
+  if (!opts.Parse(argc, argv)) return kOk;
+  if (sub.empty()) throw UsageError("rbs sim needs a subcommand: run, replay or bench");
+  throw UsageError("unknown subcommand \"" + sub + "\" for 'rbs sim' (run, replay, bench)");
+}
+
+}  // namespace rbs::cli

@@ -1,0 +1,23 @@
+#pragma once
+// Top-down SVG pictures of a world: lanes (with their edges), vehicles as rotated 5 x 2 m
+// rectangles with a heading tick, the ego highlighted, crashed vehicles marked (red, with a
+// cross), obstacles in grey. Pure functions returning the SVG text.
+#include <span>
+#include <string>
+
+#include "sim/world.h"
+
+namespace rbs::sim {
+
+struct RenderOptions {
+  double view_length = 200.0;  // m of road shown around the ego (x and y), > 0
+  double scale = 4.0;          // pixels per metre, > 0
+  bool labels = true;          // vehicle labels and a caption (task, step, speed)
+};
+
+// One state.
+std::string RenderSvg(const World& world, const RenderOptions& options = {});
+// An episode: the frames stacked vertically (a strip), each with its caption.
+std::string RenderEpisodeSvg(std::span<const World> frames, const RenderOptions& options = {});
+
+}  // namespace rbs::sim

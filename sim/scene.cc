@@ -1,0 +1,285 @@
+// Scene files, traces and episode re-simulation (scene-format.md).
+#include "sim/scene.h"
+
+#include <cmath>
+#include <cstdio>
+
+namespace rbs::sim {
+namespace {
+
+struct SceneError {
+  std::string message;
+};
+
+[[noreturn]] void Fail(const std::string& path, const std::string& what) {
+  throw SceneError{path + ": " + what};
+}
+
+std::string Got(const JsonValue& v) { return std::string("got ") + std::string(v.TypeName()); }
+
+double Number(const JsonValue& v, const std::string& path) {
+  if (!v.is_number()) Fail(path, "must be a number, " + Got(v));
+  return v.number();
+}
+
+void CheckKeys(const JsonValue& obj, const std::string& path,
+               const std::vector<std::string>& known) {
+  for (const auto& [key, value] : obj.object()) {
+    bool ok = false;
+    for (const std::string& k : known) ok |= (k == key);
+    if (!ok) {
+      std::string all;
+      for (const std::string& k : known) all += (all.empty() ? "" : ", ") + k;
+      Fail(path + "." + key, "unknown key (known: " + all + ")");
+    }
+  }
+}
+
+Config SceneDefaults(const std::string& scenario) {
+  if (scenario == "straight" || scenario == "highway") return HighwayV0Config();
+  Config c = DefaultConfig(*ParseTask(scenario));
+  c.randomize = false;
+  return c;
+}
+
+TaskId SceneTask(const std::string& scenario) {
+  if (scenario == "straight") return TaskId::kHighway;
+  return *ParseTask(scenario);
+}
+
+LaneIndex ParseLane(const JsonValue& v, const std::string& path, const RoadNetwork& net,
+                    const std::string& scenario) {
+  if (!v.is_array() || v.array().size() != 3 || !v.array()[0].is_string() ||
+      !v.array()[1].is_string() || !v.array()[2].is_number()) {
+    Fail(path, "must be [from, to, id] (two node names and a lane id), " + Got(v));
+  }
+  const std::string& from = v.array()[0].string();
+  const std::string& to = v.array()[1].string();
+  const double id = v.array()[2].number();
+  const LaneIndex li{net.Node(from), net.Node(to), static_cast<int>(id)};
+  if (id != std::floor(id) || net.Flat(li) < 0 || li.from < 0 || li.to < 0) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%g", id);
+    Fail(path, "unknown lane [\"" + from + "\", \"" + to + "\", " + buf + "] on scenario " +
+                   scenario);
+  }
+  return li;
+}
+
+Vehicle ParseVehicle(const JsonValue& v, const std::string& path, const Road& road,
+                     const Config& config, const std::string& scenario) {
+  if (!v.is_object()) Fail(path, "must be an object, " + Got(v));
+  CheckKeys(v, path,
+            {"role", "lane", "s", "speed", "heading", "target_speeds", "target_speed", "delta",
+             "timer", "enable_lane_change", "route", "check_collisions"});
+  const JsonValue* role = v.Find("role");
+  if (role == nullptr) Fail(path, "missing key \"role\" (ego, idm or obstacle)");
+  if (!role->is_string() ||
+      (role->string() != "ego" && role->string() != "idm" && role->string() != "obstacle")) {
+    Fail(path + ".role", "must be \"ego\", \"idm\" or \"obstacle\"");
+  }
+  const std::string r = role->string();
+  const JsonValue* lane_v = v.Find("lane");
+  if (lane_v == nullptr) Fail(path, "missing key \"lane\"");
+  const RoadNetwork& net = road.network();
+  const LaneIndex li = ParseLane(*lane_v, path + ".lane", net, scenario);
+  const Lane& lane = net.GetLane(li);
+  const double s = v.Find("s") ? Number(*v.Find("s"), path + ".s") : 0.0;
+  if (r == "obstacle") return road.MakeObstacle(lane.Position(s, 0.0));
+  const JsonValue* speed_v = v.Find("speed");
+  if (speed_v == nullptr) Fail(path, "missing key \"speed\"");
+  const double speed = Number(*speed_v, path + ".speed");
+  double heading = lane.HeadingAt(s);
+  if (const JsonValue* h = v.Find("heading"); h != nullptr && !h->is_null()) {
+    heading = Number(*h, path + ".heading");
+  }
+  Vehicle x = road.MakeVehicle(r == "ego" ? VehicleKind::kEgo : VehicleKind::kIdm,
+                               lane.Position(s, 0.0), heading, speed);
+  x.timer = 0.0;
+  if (const JsonValue* t = v.Find("target_speed")) x.target_speed = Number(*t, path + ".target_speed");
+  if (const JsonValue* d = v.Find("delta")) x.delta = Number(*d, path + ".delta");
+  if (const JsonValue* t = v.Find("timer")) x.timer = Number(*t, path + ".timer");
+  if (const JsonValue* e = v.Find("enable_lane_change")) {
+    if (!e->is_bool()) Fail(path + ".enable_lane_change", "must be true or false, " + Got(*e));
+    x.enable_lane_change = e->boolean();
+  }
+  if (const JsonValue* c = v.Find("check_collisions")) {
+    if (!c->is_bool()) Fail(path + ".check_collisions", "must be true or false, " + Got(*c));
+    x.check_collisions = c->boolean();
+  }
+  if (const JsonValue* route = v.Find("route"); route != nullptr && !route->is_null()) {
+    if (!route->is_array() || route->array().size() < 2) {
+      Fail(path + ".route", "must be a list of at least 2 node names, " + Got(*route));
+    }
+    std::vector<int> nodes;
+    for (size_t k = 0; k < route->array().size(); ++k) {
+      const JsonValue& n = route->array()[k];
+      const std::string p = path + ".route[" + std::to_string(k) + "]";
+      if (!n.is_string()) Fail(p, "must be a node name, " + Got(n));
+      if (net.Node(n.string()) < 0) Fail(p, "unknown node \"" + n.string() + "\"");
+      nodes.push_back(net.Node(n.string()));
+    }
+    x.route.clear();
+    for (size_t k = 0; k + 1 < nodes.size(); ++k) {
+      if (net.EdgeLaneCount(nodes[k], nodes[k + 1]) == 0) {
+        Fail(path + ".route", "no road from \"" + net.NodeName(nodes[k]) + "\" to \"" +
+                                  net.NodeName(nodes[k + 1]) + "\"");
+      }
+      x.route.push_back({nodes[k], nodes[k + 1], -1});
+    }
+    x.has_route = true;
+  }
+  if (r == "ego") {
+    std::vector<double> speeds = config.target_speeds;
+    if (const JsonValue* ts = v.Find("target_speeds")) {
+      Config probe = config;
+      const std::string err = SetConfigKey(&probe, "target_speeds", *ts);
+      if (!err.empty()) Fail(path + ".target_speeds", "must be an array of numbers");
+      speeds = probe.target_speeds;
+      bool ok = speeds.size() >= 2 && speeds.size() <= 16;
+      for (size_t k = 1; ok && k < speeds.size(); ++k) ok = speeds[k] > speeds[k - 1];
+      if (!ok) Fail(path + ".target_speeds", "must be 2 to 16 increasing speeds");
+    }
+    TargetSpeeds t;
+    t.count = static_cast<int>(speeds.size());
+    for (int k = 0; k < t.count; ++k) t.values[k] = speeds[k];
+    road.InitMdp(&x, t);
+  }
+  return x;
+}
+
+void Parse(const JsonValue& doc, Scene* scene) {
+  if (!doc.is_object()) Fail("$", "must be an object, " + Got(doc));
+  CheckKeys(doc, "$", {"scenario", "config", "vehicles", "actions"});
+  const JsonValue* sc = doc.Find("scenario");
+  if (sc == nullptr) Fail("$", "missing key \"scenario\"");
+  const std::vector<std::string> scenarios = {"straight", "highway", "merge", "ego_merge",
+                                              "intersection", "two_way", "u_turn"};
+  bool known = false;
+  for (const std::string& s : scenarios) known |= sc->is_string() && sc->string() == s;
+  if (!known) {
+    Fail("$.scenario", "must be one of straight, highway, merge, ego_merge, intersection, "
+                       "two_way, u_turn");
+  }
+  scene->scenario = sc->string();
+  Config config = SceneDefaults(scene->scenario);
+  if (const JsonValue* cfg = doc.Find("config")) {
+    if (!cfg->is_object()) Fail("$.config", "must be an object, " + Got(*cfg));
+    for (const auto& [key, value] : cfg->object()) {
+      const std::string err = SetConfigKey(&config, key, value);
+      if (!err.empty()) Fail("$.config." + key, err);
+    }
+    const std::vector<std::string> problems = config.Validate();
+    if (!problems.empty()) Fail("$.config", problems.front());
+  }
+  scene->config = config;
+  World world(SceneTask(scene->scenario), config);
+  Road road(world.road().network_ptr(), ScenarioIdm(scene->scenario),
+            scene->scenario == "intersection");
+  const JsonValue* vs = doc.Find("vehicles");
+  if (vs == nullptr) Fail("$", "missing key \"vehicles\"");
+  if (!vs->is_array()) Fail("$.vehicles", "must be an array, " + Got(*vs));
+  scene->vehicles.clear();
+  int egos = 0;
+  for (size_t k = 0; k < vs->array().size(); ++k) {
+    const std::string path = "$.vehicles[" + std::to_string(k) + "]";
+    const Vehicle v = ParseVehicle(vs->array()[k], path, road, config, scene->scenario);
+    if (v.kind == VehicleKind::kEgo && ++egos > 1) {
+      Fail(path + ".role", "a second \"ego\" (exactly one vehicle must be the ego)");
+    }
+    if (v.is_obstacle()) {
+      road.AddObject(v);
+      scene->vehicles.push_back({v.kind, true, static_cast<int>(road.objects().size()) - 1});
+    } else {
+      const int i = road.AddVehicle(v);
+      scene->vehicles.push_back({v.kind, false, i});
+    }
+  }
+  if (egos == 0) Fail("$.vehicles", "no vehicle has role \"ego\" (exactly one must)");
+  scene->actions.clear();
+  if (const JsonValue* as = doc.Find("actions")) {
+    if (!as->is_array()) Fail("$.actions", "must be an array of action names, " + Got(*as));
+    for (size_t k = 0; k < as->array().size(); ++k) {
+      const JsonValue& a = as->array()[k];
+      const std::string path = "$.actions[" + std::to_string(k) + "]";
+      const std::optional<Action> act = a.is_string() ? ParseAction(a.string()) : std::nullopt;
+      if (!act) Fail(path, "must be LANE_LEFT, IDLE, LANE_RIGHT, FASTER or SLOWER");
+      scene->actions.push_back(*act);
+    }
+  }
+  world.LoadScene(std::move(road));
+  scene->world = std::move(world);
+}
+
+}  // namespace
+
+bool ParseScene(std::string_view json_text, Scene* scene, std::string* error) {
+  JsonValue doc;
+  if (!ParseJson(json_text, &doc, error)) return false;
+  Scene out;
+  try {
+    Parse(doc, &out);
+  } catch (const SceneError& e) {
+    *error = e.message;
+    return false;
+  }
+  *scene = std::move(out);
+  return true;
+}
+
+void ReplayScene(Scene* scene, bool frames,
+                 const std::function<void(int step, const World& world)>& on_state) {
+  World& w = scene->world;
+  on_state(0, w);
+  int frame_count = 0;
+  for (size_t k = 0; k < scene->actions.size(); ++k) {
+    if (frames) {
+      w.StepWithFrames(scene->actions[k], [&](int) { on_state(++frame_count, w); });
+    } else {
+      w.Step(scene->actions[k]);
+      on_state(static_cast<int>(k) + 1, w);
+    }
+  }
+}
+
+std::string TraceHeader() {
+  return "step,index,role,x,y,heading,speed,lane_from,lane_to,lane_id,crashed\n";
+}
+
+std::string TraceRows(const Scene& scene, int step, const World& world) {
+  std::string out;
+  const Road& road = world.road();
+  const RoadNetwork& net = road.network();
+  char buf[256];
+  for (size_t k = 0; k < scene.vehicles.size(); ++k) {
+    const SceneVehicle& sv = scene.vehicles[k];
+    const Vehicle& v = sv.is_object ? road.objects()[sv.index] : road.vehicles()[sv.index];
+    const char* role = v.kind == VehicleKind::kEgo ? "ego"
+                       : v.kind == VehicleKind::kIdm ? "idm"
+                                                     : "obstacle";
+    std::snprintf(buf, sizeof buf, "%d,%zu,%s,%.6f,%.6f,%.6f,%.6f,%s,%s,%d,%d\n", step, k, role,
+                  v.position.x, v.position.y, v.heading, v.speed,
+                  net.NodeName(v.lane_index.from).c_str(), net.NodeName(v.lane_index.to).c_str(),
+                  v.lane_index.id, v.crashed ? 1 : 0);
+    out += buf;
+  }
+  return out;
+}
+
+EpisodeReplay ReplayEpisode(World world, std::uint64_t seed, std::span<const Action> actions) {
+  EpisodeReplay out;
+  world.Reset(seed);
+  for (const Action a : actions) {
+    const StepResult r = world.Step(a);
+    out.steps.push_back(r);
+    if (r.crashed && !out.crashed) {
+      out.crashed = true;
+      out.crash_step = static_cast<int>(out.steps.size());
+    }
+    if (r.terminated || r.truncated) break;
+  }
+  out.final_digest = world.Digest();
+  return out;
+}
+
+}  // namespace rbs::sim
