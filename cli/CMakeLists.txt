@@ -11,6 +11,11 @@ add_executable(rbs
   sim_env.cc
   training_session.cc
   cmd_version.cc
+  cmd_rule.cc
+  cmd_rule_common.cc
+  cmd_rule_review.cc
+  cmd_log.cc
+  cmd_shield.cc
 )
 target_include_directories(rbs PRIVATE ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/generated)
 target_link_libraries(rbs PRIVATE rbs_sim rbs_rulebase rbs_solver rbs_rl rbs_audit Threads::Threads)

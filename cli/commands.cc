@@ -10,6 +10,9 @@ std::span<const Command> Commands() {
       {"eval", "run episodes of a saved policy", RunEval},
       {"sim", "the driving simulator: run episodes, replay scene files, benchmark", RunSim},
       {"schema", "print the observation's feature schema (--json for the file format)", RunSchema},
+      {"rule", "add, check, list, show, retire, export rules of the rule base", RunRule},
+      {"log", "import and count logged safe transitions", RunLog},
+      {"shield", "evaluate the shield on observations from a CSV file", RunShield},
       {"version", "print the versions of rbs, Z3, SQLite and Eigen", RunVersion},
   };
   return kCommands;

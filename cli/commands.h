@@ -22,6 +22,9 @@ int RunTrain(int argc, char** argv);
 int RunSchema(int argc, char** argv);
 int RunSim(int argc, char** argv);
 int RunVersion(int argc, char** argv);
+int RunRule(int argc, char** argv);    // cli/cmd_rule.cc
+int RunLog(int argc, char** argv);     // cli/cmd_log.cc
+int RunShield(int argc, char** argv);  // cli/cmd_shield.cc
 
 // Versions of the project and of the linked libraries, one per line.
 std::string VersionText();

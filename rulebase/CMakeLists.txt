@@ -5,6 +5,7 @@ add_library(rbs_rulebase STATIC
   eval_exact.cc
   exact.cc
   json.cc
+  obs_csv.cc
   parser.cc
   printer.cc
   rule_gen.cc

@@ -1,0 +1,119 @@
+// `rbs log import FILE.csv`, `rbs log stats` (rules.md section 5).
+#include <cstdio>
+#include <map>
+
+#include "cli/args.h"
+#include "cli/cmd_rule_common.h"
+#include "cli/commands.h"
+#include "rulebase/json.h"
+#include "rulebase/obs_csv.h"
+#include "rulebase/schema_json.h"
+
+namespace rbs::cli {
+namespace {
+
+int LogImport(int argc, char** argv) {
+  Options opts("rbs log import", "add logged safe transitions from a CSV file");
+  opts.Positional("FILE", "CSV: header 'action,<feature>,...' (optional task, episode, step)");
+  AddStoreOptions(&opts);
+  opts.Flag("run", "import", "the run id stored with the transitions");
+  opts.Epilog("Columns are the schema's feature names (ego.x, vehicles.0.x, lane_left_exists,\n"
+              "...); missing feature columns are 0. The whole file is checked before anything\n"
+              "is written.");
+  if (!opts.Parse(argc, argv, 2)) return kOk;
+  const rulebase::Schema schema = SchemaFromOptions(opts);
+  std::string error;
+  std::optional<std::string> text = rulebase::ReadTextFile(opts.Positional(0), &error);
+  if (!text) throw UsageError(error);
+  std::optional<rulebase::ObservationTable> t =
+      rulebase::ParseObservationCsv(*text, opts.Positional(0), schema, true, &error);
+  if (!t) throw UsageError(error);
+  auto store = OpenStore(opts, schema, false, false);
+  std::map<std::string, rulebase::TransitionRows> by_task;
+  const std::size_t dim = static_cast<std::size_t>(schema.size());
+  for (int i = 0; i < t->rows; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    rulebase::TransitionRows& r = by_task[t->tasks[k]];
+    r.run_id = opts.Get("run");
+    r.task = t->tasks[k];
+    r.observations.insert(r.observations.end(), t->observations.begin() + k * dim,
+                          t->observations.begin() + (k + 1) * dim);
+    r.actions.push_back(t->actions[k]);
+    r.episodes.push_back(t->episodes[k]);
+    r.steps.push_back(t->steps[k]);
+  }
+  for (const auto& [task, rows] : by_task) {
+    try {
+      const std::int64_t kept = store->AppendTransitions(rows);
+      std::printf("task %s: %zu transitions read, %lld stored or sampled in\n", task.c_str(),
+                  rows.actions.size(), static_cast<long long>(kept));
+    } catch (const rulebase::StoreError& e) {
+      throw UsageError(e.what());
+    }
+  }
+  std::printf("imported %d transitions into %s\n", t->rows, store->path().c_str());
+  return kOk;
+}
+
+int LogStats(int argc, char** argv) {
+  Options opts("rbs log stats", "count the logged safe transitions per task and action");
+  AddStoreOptions(&opts);
+  opts.Switch("json", "print JSON");
+  if (!opts.Parse(argc, argv, 2)) return kOk;
+  const rulebase::Schema schema = SchemaFromOptions(opts);
+  auto store = OpenStore(opts, schema, true, true);
+  const rulebase::TransitionStats st = store->GetTransitionStats();
+  if (opts.Has("json")) {
+    using rulebase::Json;
+    Json tasks = Json::Array();
+    for (const auto& t : st.tasks) {
+      Json o = Json::Object();
+      o.Set("task", Json::String(t.task));
+      o.Set("seen", Json::Number(static_cast<double>(t.seen)));
+      o.Set("stored", Json::Number(static_cast<double>(t.stored)));
+      Json per = Json::Object();
+      for (std::size_t a = 0; a < t.per_action.size(); ++a) {
+        per.Set(schema.actions()[a], Json::Number(static_cast<double>(t.per_action[a])));
+      }
+      o.Set("per_action", per);
+      tasks.Push(o);
+    }
+    Json doc = Json::Object();
+    doc.Set("tasks", tasks);
+    doc.Set("chunks", Json::Number(static_cast<double>(st.chunks)));
+    doc.Set("bytes", Json::Number(static_cast<double>(st.bytes)));
+    std::printf("%s\n", doc.Dump().c_str());
+    return kOk;
+  }
+  std::printf("%-14s %10s %10s", "task", "seen", "stored");
+  for (const std::string& a : schema.actions()) std::printf(" %10s", a.c_str());
+  std::printf("\n");
+  std::int64_t total = 0;
+  for (const auto& t : st.tasks) {
+    std::printf("%-14s %10lld %10lld", t.task.c_str(), static_cast<long long>(t.seen),
+                static_cast<long long>(t.stored));
+    for (std::int64_t n : t.per_action) std::printf(" %10lld", static_cast<long long>(n));
+    std::printf("\n");
+    total += t.stored;
+  }
+  std::printf("%lld transitions stored in %lld chunks (%.1f MB of observations)\n",
+              static_cast<long long>(total), static_cast<long long>(st.chunks),
+              static_cast<double>(st.bytes) / 1e6);
+  return kOk;
+}
+
+}  // namespace
+
+int RunLog(int argc, char** argv) {
+  const std::string sub = argc >= 2 ? argv[1] : "";
+  if (sub == "import") return LogImport(argc, argv);
+  if (sub == "stats") return LogStats(argc, argv);
+  if (sub == "--help" || sub == "-h") {
+    std::puts("usage: rbs log <import|stats> [options]   (--help on each)");
+    return kOk;
+  }
+  throw UsageError(sub.empty() ? "rbs log needs a subcommand: import, stats"
+                               : "unknown subcommand 'log " + sub + "' (import, stats)");
+}
+
+}  // namespace rbs::cli

@@ -1,0 +1,245 @@
+// `rbs rule add|check|list|show|retire|export` (rules.md sections 2, 4 and 6).
+#include <cstdio>
+#include <map>
+#include <set>
+
+#include "cli/args.h"
+#include "cli/cmd_rule_common.h"
+#include "cli/commands.h"
+#include "rulebase/json.h"
+#include "rulebase/printer.h"
+#include "rulebase/rules.h"
+
+namespace rbs::cli {
+namespace {
+
+using rulebase::Json;
+
+const char* const kRuleUsage =
+    "usage: rbs rule <add|check|list|show|retire|export> [options]   (--help on each)\n";
+
+int RuleCheckOrAdd(int argc, char** argv, bool add) {
+  Options opts(add ? "rbs rule add" : "rbs rule check",
+               add ? "check the rules of FILE and commit the accepted ones in one transaction"
+                   : "check the rules of FILE against the rule base; changes nothing");
+  opts.Positional("FILE", "a .rules file");
+  AddStoreOptions(&opts);
+  opts.Switch("json", "print the report as JSON (rules.md section 4)");
+  if (add) {
+    opts.Flag("author", "", "who submits the rules (default: $USER)");
+    opts.Flag("incident", "", "the incident the rules answer (an id in the database)");
+    opts.Flag("note", "", "a note stored with the new rule set");
+  }
+  opts.Epilog("exit status: 0 every rule accepted, 1 some rule rejected or needs review,\n"
+              "2 usage, syntax or input errors (nothing is changed)");
+  if (!opts.Parse(argc, argv, 2)) return kOk;
+  const rulebase::Schema schema = SchemaFromOptions(opts);
+  std::vector<rulebase::Rule> rules;
+  if (!ReadRuleFile(opts.Positional(0), schema, &rules)) return kUsage;
+  std::unique_ptr<rulebase::Store> store;
+  std::vector<rulebase::RuleRecord> active;
+  if (add || StoreExists(opts)) {
+    store = OpenStore(opts, schema, /*read_only=*/!add, /*must_exist=*/false);
+    active = store->ActiveRules();
+  }
+  std::optional<std::int64_t> incident;
+  if (add && opts.Has("incident")) {
+    incident = opts.GetInt("incident", 1, INT64_MAX);
+    if (!store->GetIncident(*incident)) {
+      throw UsageError("--incident " + std::to_string(*incident) + ": no such incident in " +
+                       store->path());
+    }
+  }
+  const std::vector<RuleReview> reviews = ReviewRules(schema, active, rules);
+  bool all_accepted = true;
+  std::vector<rulebase::NewRule> accepted;
+  const char* user = std::getenv("USER");
+  const std::string author = opts.Has("author") ? opts.Get("author")
+                             : (user != nullptr && *user != '\0') ? user : "rbs";
+  for (const RuleReview& r : reviews) {
+    if (r.verdict != "accept") {
+      all_accepted = false;
+      continue;
+    }
+    rulebase::NewRule n;
+    n.rule = r.rule;
+    n.author = author;
+    n.incident_id = incident;
+    n.checks = r.checks;
+    accepted.push_back(std::move(n));
+  }
+  if (add) {
+    for (const RuleReview& r : reviews) {
+      if (r.verdict == "accept") continue;
+      Json payload = Json::Object();
+      payload.Set("name", Json::String(r.rule.name));
+      payload.Set("verdict", Json::String(r.verdict));
+      Json reasons = Json::Array();
+      for (const std::string& why : r.reasons) reasons.Push(Json::String(why));
+      payload.Set("reasons", reasons);
+      store->RecordDecision(r.verdict == "reject" ? "rule_rejected" : "rule_needs_review",
+                            payload.Dump());
+    }
+    if (!accepted.empty()) {
+      try {
+        store->AddRules(accepted, opts.Has("note") ? opts.Get("note")
+                                                   : "rbs rule add " + opts.Positional(0));
+      } catch (const rulebase::StoreError& e) {
+        throw UsageError(e.what());
+      }
+    }
+  }
+  if (opts.Has("json")) {
+    std::fputs(ReviewJson(reviews, schema).c_str(), stdout);
+  } else {
+    std::fputs(ReviewText(reviews, schema).c_str(), stdout);
+    if (add) {
+      std::printf("committed %zu of %zu rules to %s\n", accepted.size(), reviews.size(),
+                  store->path().c_str());
+    }
+  }
+  return all_accepted ? kOk : kNo;
+}
+
+int RuleList(int argc, char** argv) {
+  Options opts("rbs rule list", "list the active rules (with --all also retired ones)");
+  AddStoreOptions(&opts);
+  opts.Switch("all", "include retired rules");
+  opts.Switch("json", "print a JSON array");
+  if (!opts.Parse(argc, argv, 2)) return kOk;
+  const rulebase::Schema schema = SchemaFromOptions(opts);
+  auto store = OpenStore(opts, schema, true, true);
+  const std::vector<rulebase::RuleRecord> rules = store->ListRules(opts.Has("all"));
+  if (opts.Has("json")) {
+    Json arr = Json::Array();
+    for (const rulebase::RuleRecord& r : rules) {
+      Json o = Json::Object();
+      o.Set("name", Json::String(r.name));
+      o.Set("version", Json::Number(r.version));
+      Json actions = Json::Array();
+      for (const std::string& a : r.actions) actions.Push(Json::String(a));
+      o.Set("actions", actions);
+      o.Set("class", Json::String(r.mistake_class));
+      o.Set("doc", Json::String(r.doc));
+      o.Set("active", Json::Bool(r.active));
+      o.Set("author", Json::String(r.author));
+      o.Set("created_at", Json::String(r.created_at));
+      if (!r.active) o.Set("retired_why", Json::String(r.retired_why));
+      arr.Push(o);
+    }
+    std::printf("%s\n", arr.Dump().c_str());
+    return kOk;
+  }
+  std::printf("%-28s %-3s %-8s %-24s %-18s %s\n", "name", "v", "status", "forbids", "class",
+              "doc");
+  for (const rulebase::RuleRecord& r : rules) {
+    std::string actions;
+    for (const std::string& a : r.actions) actions += (actions.empty() ? "" : ",") + a;
+    std::printf("%-28s %-3d %-8s %-24s %-18s %s\n", r.name.c_str(), r.version,
+                r.active ? "active" : "retired", actions.c_str(), r.mistake_class.c_str(),
+                r.doc.c_str());
+  }
+  std::printf("%zu rule%s\n", rules.size(), rules.size() == 1 ? "" : "s");
+  return kOk;
+}
+
+int RuleShow(int argc, char** argv) {
+  Options opts("rbs rule show", "print a rule's canonical text (it parses back to itself)");
+  opts.Positional("NAME", "the rule name");
+  AddStoreOptions(&opts);
+  if (!opts.Parse(argc, argv, 2)) return kOk;
+  auto store = OpenStore(opts, SchemaFromOptions(opts), true, true);
+  const std::string name = opts.Positional(0);
+  std::optional<rulebase::RuleRecord> r = store->FindRule(name);
+  if (!r) {
+    std::string hint;
+    int best = 4;
+    for (const rulebase::RuleRecord& x : store->ListRules(true)) {
+      const int d = rulebase::EditDistance(x.name, name);
+      if (d < best) {
+        best = d;
+        hint = " (did you mean '" + x.name + "'?)";
+      }
+    }
+    throw UsageError("no rule named '" + name + "' in " + store->path() + hint);
+  }
+  std::fputs(r->canonical.c_str(), stdout);
+  return kOk;
+}
+
+int RuleRetire(int argc, char** argv) {
+  Options opts("rbs rule retire", "remove an active rule from the rule base (kept in history)");
+  opts.Positional("NAME", "the rule name");
+  opts.Required("why", "the reason, recorded in the audit log");
+  AddStoreOptions(&opts);
+  if (!opts.Parse(argc, argv, 2)) return kOk;
+  auto store = OpenStore(opts, SchemaFromOptions(opts), false, true);
+  try {
+    store->RetireRule(opts.Positional(0), opts.Get("why"));
+  } catch (const rulebase::StoreError& e) {
+    throw UsageError(e.what());
+  }
+  std::printf("retired %s\n", opts.Positional(0).c_str());
+  return kOk;
+}
+
+// All active rules as one .rules file that `rbs rule add` reads back: shared consts and defs
+// are printed once.
+int RuleExport(int argc, char** argv) {
+  Options opts("rbs rule export", "print the active rules as one rule file");
+  AddStoreOptions(&opts);
+  if (!opts.Parse(argc, argv, 2)) return kOk;
+  auto store = OpenStore(opts, SchemaFromOptions(opts), true, true);
+  std::map<std::string, std::string> decl_text;  // const/def name -> printed declaration
+  std::map<std::string, std::string> decl_owner;
+  std::string decls, rules;
+  for (const rulebase::RuleRecord& rec : store->ActiveRules()) {
+    std::vector<rulebase::Diagnostic> diags;
+    rulebase::SynFile f = rulebase::ParseSyntax(rec.canonical, rec.name, &diags);
+    if (!diags.empty() || f.rules.size() != 1) {
+      throw std::runtime_error("stored rule '" + rec.name + "' does not parse");
+    }
+    for (const auto& [kind, index] : f.order) {
+      if (kind == 2) continue;
+      const auto i = static_cast<std::size_t>(index);
+      const std::string name = kind == 0 ? f.consts[i].name : f.defs[i].name;
+      const std::string text = kind == 0 ? rulebase::PrintConst(f.consts[i])
+                                         : rulebase::PrintDef(f.defs[i]);
+      auto it = decl_text.find(name);
+      if (it == decl_text.end()) {
+        decl_text[name] = text;
+        decl_owner[name] = rec.name;
+        decls += text + "\n";
+      } else if (it->second != text) {
+        throw UsageError("cannot export as one file: '" + name + "' is defined differently by "
+                         "rules '" + decl_owner[name] + "' and '" + rec.name +
+                         "' (use rbs rule show NAME for each)");
+      }
+    }
+    rules.append("\n").append(rulebase::PrintRule(f.rules[0], rec.actions));
+  }
+  std::fputs((decls + rules).c_str(), stdout);
+  return kOk;
+}
+
+}  // namespace
+
+int RunRule(int argc, char** argv) {
+  const std::string sub = argc >= 2 ? argv[1] : "";
+  if (sub == "add") return RuleCheckOrAdd(argc, argv, true);
+  if (sub == "check") return RuleCheckOrAdd(argc, argv, false);
+  if (sub == "list") return RuleList(argc, argv);
+  if (sub == "show") return RuleShow(argc, argv);
+  if (sub == "retire") return RuleRetire(argc, argv);
+  if (sub == "export") return RuleExport(argc, argv);
+  if (sub == "--help" || sub == "-h") {
+    std::fputs(kRuleUsage, stdout);
+    return kOk;
+  }
+  throw UsageError(sub.empty() ? "rbs rule needs a subcommand: add, check, list, show, retire, "
+                                 "export"
+                               : "unknown subcommand 'rule " + sub + "' (add, check, list, show, "
+                                 "retire, export)");
+}
+
+}  // namespace rbs::cli

@@ -1,0 +1,57 @@
+#pragma once
+// Shared by `rbs rule`, `rbs log` and `rbs shield`: the --db and --schema options, opening the
+// store, reading rule files and the active rules.
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "cli/args.h"
+#include "rulebase/expr.h"
+#include "rulebase/schema.h"
+#include "rulebase/store.h"
+
+namespace rbs::cli {
+
+// Adds --db PATH (default ./rbs.db) and --schema FILE (default: the built-in highway schema).
+void AddStoreOptions(Options* opts);
+
+// The schema of --schema, or the built-in highway schema. Throws UsageError for a bad file.
+rulebase::Schema SchemaFromOptions(const Options& opts);
+
+// Opens --db for `schema`. A missing file is created unless `must_exist`; errors of the store
+// (foreign, newer, other schema) become UsageError.
+std::unique_ptr<rulebase::Store> OpenStore(const Options& opts, const rulebase::Schema& schema,
+                                           bool read_only, bool must_exist);
+
+// True when --db names an existing file.
+bool StoreExists(const Options& opts);
+
+// Parses and checks a rule file. On errors prints every diagnostic (FILE:LINE:COL: error: ...)
+// to stderr and returns false.
+bool ReadRuleFile(const std::string& path, const rulebase::Schema& schema,
+                  std::vector<rulebase::Rule>* rules);
+
+// The active rules of the store, parsed from their stored canonical text.
+std::vector<rulebase::Rule> LoadActiveRules(const rulebase::Store& store);
+
+// Space-separated action names of a rule, in schema order.
+std::string ActionNames(const rulebase::Rule& rule, const rulebase::Schema& schema);
+
+// The review of submitted rules before `rule check` reports and `rule add` commits. This build
+// runs the duplicate check (name and condition against the active rules and earlier rules of
+// the same file); the verification report (solver checks, rules.md section 4) plugs in here by
+// filling `checks`, `reasons` and `verdict` for each rule.
+struct RuleReview {
+  rulebase::Rule rule;
+  std::string verdict = "accept";        // accept | review | reject
+  std::vector<std::string> reasons;      // why not accepted
+  std::vector<rulebase::CheckRecord> checks;
+};
+std::vector<RuleReview> ReviewRules(const rulebase::Schema& schema,
+                                    const std::vector<rulebase::RuleRecord>& active,
+                                    const std::vector<rulebase::Rule>& candidates);
+// Text (one line per rule, reasons indented) and the JSON report shape of rules.md section 4.
+std::string ReviewText(const std::vector<RuleReview>& reviews, const rulebase::Schema& schema);
+std::string ReviewJson(const std::vector<RuleReview>& reviews, const rulebase::Schema& schema);
+
+}  // namespace rbs::cli

@@ -1,0 +1,87 @@
+// `rbs shield eval OBS.csv [--json]`: the compiled shield on observations from a file
+// (rules.md section 6).
+#include <algorithm>
+#include <cstdio>
+
+#include "cli/args.h"
+#include "cli/cmd_rule_common.h"
+#include "cli/commands.h"
+#include "rulebase/compiled.h"
+#include "rulebase/json.h"
+#include "rulebase/obs_csv.h"
+#include "rulebase/schema_json.h"
+
+namespace rbs::cli {
+namespace {
+
+int ShieldEval(int argc, char** argv) {
+  Options opts("rbs shield eval", "print the forbidden actions and fired rules per observation");
+  opts.Positional("OBS", "CSV of observations, as for 'rbs log import' (action column optional)");
+  AddStoreOptions(&opts);
+  opts.Flag("rules", "", "evaluate the rules of this file instead of the database's");
+  opts.Switch("json", "one JSON array with an object per row");
+  if (!opts.Parse(argc, argv, 2)) return kOk;
+  const rulebase::Schema schema = SchemaFromOptions(opts);
+  std::vector<rulebase::Rule> rules;
+  if (opts.Has("rules")) {
+    if (!ReadRuleFile(opts.Get("rules"), schema, &rules)) return kUsage;
+  } else {
+    rules = LoadActiveRules(*OpenStore(opts, schema, true, true));
+  }
+  std::string error;
+  std::optional<std::string> text = rulebase::ReadTextFile(opts.Positional(0), &error);
+  if (!text) throw UsageError(error);
+  std::optional<rulebase::ObservationTable> t =
+      rulebase::ParseObservationCsv(*text, opts.Positional(0), schema, false, &error);
+  if (!t) throw UsageError(error);
+  rulebase::ShieldEvaluator eval(rulebase::CompiledShield::Compile(schema, rules));
+  const std::size_t dim = static_cast<std::size_t>(schema.size());
+  rulebase::Json out = rulebase::Json::Array();
+  for (int i = 0; i < t->rows; ++i) {
+    const std::span<const double> obs(t->observations.data() + static_cast<std::size_t>(i) * dim,
+                                      dim);
+    const rulebase::ShieldResult r = eval.Evaluate(obs, true);
+    std::vector<std::string> forbidden, fired;
+    for (int a = 0; a < schema.action_count(); ++a) {
+      if (r.forbidden & (1u << a)) forbidden.push_back(schema.actions()[static_cast<std::size_t>(a)]);
+    }
+    for (int k : r.fired) fired.push_back(rules[static_cast<std::size_t>(k)].name);
+    std::sort(fired.begin(), fired.end());
+    if (opts.Has("json")) {
+      rulebase::Json o = rulebase::Json::Object();
+      o.Set("row", rulebase::Json::Number(i));
+      rulebase::Json f = rulebase::Json::Array(), g = rulebase::Json::Array();
+      for (const std::string& a : forbidden) f.Push(rulebase::Json::String(a));
+      for (const std::string& n : fired) g.Push(rulebase::Json::String(n));
+      o.Set("forbidden", f);
+      o.Set("fired", g);
+      out.Push(o);
+      continue;
+    }
+    std::string line = "row " + std::to_string(i) + ": forbidden";
+    if (forbidden.empty()) line += " (none)";
+    for (const std::string& a : forbidden) line += " " + a;
+    if (!fired.empty()) {
+      line += "; fired";
+      for (const std::string& n : fired) line += " " + n;
+    }
+    std::printf("%s\n", line.c_str());
+  }
+  if (opts.Has("json")) std::printf("%s\n", out.Dump().c_str());
+  return kOk;
+}
+
+}  // namespace
+
+int RunShield(int argc, char** argv) {
+  const std::string sub = argc >= 2 ? argv[1] : "";
+  if (sub == "eval") return ShieldEval(argc, argv);
+  if (sub == "--help" || sub == "-h") {
+    std::puts("usage: rbs shield eval OBS.csv [--json] [--db PATH] [--schema FILE]");
+    return kOk;
+  }
+  throw UsageError(sub.empty() ? "rbs shield needs a subcommand: eval"
+                               : "unknown subcommand 'shield " + sub + "' (eval)");
+}
+
+}  // namespace rbs::cli

@@ -1,0 +1,183 @@
+#include "rulebase/obs_csv.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+
+#include "rulebase/rules.h"
+
+namespace rbs::rulebase {
+namespace {
+
+std::vector<std::string> SplitCsvLine(const std::string& line) {
+  std::vector<std::string> out;
+  std::string cur;
+  for (const char c : line) {
+    if (c == ',') {
+      out.push_back(cur);
+      cur.clear();
+    } else if (c != '\r') {
+      cur.push_back(c);
+    }
+  }
+  out.push_back(cur);
+  for (std::string& s : out) {  // trim spaces
+    const auto b = s.find_first_not_of(" \t");
+    const auto e = s.find_last_not_of(" \t");
+    s = b == std::string::npos ? "" : s.substr(b, e - b + 1);
+  }
+  return out;
+}
+
+std::string Closest(const std::string& name, const Schema& schema) {
+  std::string best;
+  int best_d = 4;
+  for (const FlatFeature& f : schema.flat()) {
+    const int d = EditDistance(name, f.name);
+    if (d < best_d) {
+      best_d = d;
+      best = f.name;
+    }
+  }
+  return best.empty() ? "" : " (did you mean '" + best + "'?)";
+}
+
+std::string Range(const FlatFeature& f) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "[%g, %g]", f.lo, f.hi);
+  return buf;
+}
+
+enum ColumnKind { kFeatureCol, kActionCol, kTaskCol, kEpisodeCol, kStepCol };
+struct Column {
+  ColumnKind kind = kFeatureCol;
+  int index = -1;
+};
+
+}  // namespace
+
+std::optional<ObservationTable> ParseObservationCsv(const std::string& text,
+                                                    const std::string& file_name,
+                                                    const Schema& schema, bool require_action,
+                                                    std::string* error) {
+  auto fail = [&](int line, const std::string& message) {
+    if (error != nullptr) *error = file_name + ":" + std::to_string(line) + ": " + message;
+    return std::nullopt;
+  };
+  std::vector<std::string> lines;
+  {
+    std::string cur;
+    for (const char c : text) {
+      if (c == '\n') {
+        lines.push_back(cur);
+        cur.clear();
+      } else {
+        cur.push_back(c);
+      }
+    }
+    if (!cur.empty()) lines.push_back(cur);
+  }
+  if (lines.empty()) return fail(1, "empty file: expected a header row naming the columns");
+  std::vector<Column> cols;
+  std::vector<bool> seen(static_cast<std::size_t>(schema.size()), false);
+  ObservationTable t;
+  bool have[5] = {false, false, false, false, false};
+  for (const std::string& name : SplitCsvLine(lines[0])) {
+    Column c;
+    if (name == "action") c.kind = kActionCol;
+    else if (name == "task") c.kind = kTaskCol;
+    else if (name == "episode") c.kind = kEpisodeCol;
+    else if (name == "step") c.kind = kStepCol;
+    else {
+      c.index = schema.FlatIndex(name);
+      if (c.index < 0) {
+        return fail(1, "unknown column '" + name + "'" + Closest(name, schema) +
+                           ": columns are the schema's feature names, action, task, episode, "
+                           "step");
+      }
+      if (seen[static_cast<std::size_t>(c.index)]) {
+        return fail(1, "column '" + name + "' appears twice");
+      }
+      seen[static_cast<std::size_t>(c.index)] = true;
+    }
+    if (c.kind != kFeatureCol) {
+      if (have[c.kind]) return fail(1, "column '" + name + "' appears twice");
+      have[c.kind] = true;
+    }
+    cols.push_back(c);
+  }
+  t.has_action = have[kActionCol];
+  if (require_action && !t.has_action) {
+    return fail(1, "no 'action' column: every row needs the action taken, by name (" +
+                       [&] {
+                         std::string a;
+                         for (const std::string& n : schema.actions()) a += (a.empty() ? "" : " ") + n;
+                         return a;
+                       }() + ")");
+  }
+  const std::size_t dim = static_cast<std::size_t>(schema.size());
+  for (std::size_t ln = 1; ln < lines.size(); ++ln) {
+    const int line = static_cast<int>(ln) + 1;
+    if (lines[ln].find_first_not_of(" \t\r") == std::string::npos) continue;
+    const std::vector<std::string> cells = SplitCsvLine(lines[ln]);
+    if (cells.size() != cols.size()) {
+      return fail(line, "expected " + std::to_string(cols.size()) + " fields (as in the header), "
+                        "got " + std::to_string(cells.size()));
+    }
+    t.observations.resize(t.observations.size() + dim, 0.0);
+    double* row = t.observations.data() + t.observations.size() - dim;
+    int action = -1;
+    std::string task = "imported";
+    std::int64_t episode = 0, step = 0;
+    for (std::size_t k = 0; k < cols.size(); ++k) {
+      const std::string& v = cells[k];
+      const Column& c = cols[k];
+      if (c.kind == kActionCol) {
+        action = schema.ActionIndex(v);
+        if (action < 0) {
+          std::string names;
+          for (const std::string& n : schema.actions()) names += (names.empty() ? "" : ", ") + n;
+          return fail(line, "column 'action': '" + v + "' is not an action (" + names + ")");
+        }
+        continue;
+      }
+      if (c.kind == kTaskCol) {
+        if (v.empty()) return fail(line, "column 'task' is empty");
+        task = v;
+        continue;
+      }
+      char* end = nullptr;
+      errno = 0;
+      if (c.kind == kEpisodeCol || c.kind == kStepCol) {
+        const long long n = std::strtoll(v.c_str(), &end, 10);
+        if (v.empty() || *end != '\0' || errno != 0 || n < 0) {
+          return fail(line, std::string("column '") + (c.kind == kStepCol ? "step" : "episode") +
+                                "': '" + v + "' is not a non-negative integer");
+        }
+        (c.kind == kStepCol ? step : episode) = n;
+        continue;
+      }
+      const FlatFeature& f = schema.flat()[static_cast<std::size_t>(c.index)];
+      const double d = std::strtod(v.c_str(), &end);
+      if (v.empty() || *end != '\0' || !std::isfinite(d)) {
+        return fail(line, "column '" + f.name + "': '" + v + "' is not a number");
+      }
+      if (f.type == FeatureType::kBool && d != 0.0 && d != 1.0) {
+        return fail(line, "column '" + f.name + "': " + v + " is not 0 or 1 (a bool feature)");
+      }
+      if (d < f.lo || d > f.hi) {
+        return fail(line, "column '" + f.name + "': " + v + " is outside the feature's range " +
+                              Range(f));
+      }
+      row[c.index] = d;
+    }
+    t.actions.push_back(action);
+    t.tasks.push_back(task);
+    t.episodes.push_back(episode);
+    t.steps.push_back(step);
+    ++t.rows;
+  }
+  return t;
+}
+
+}  // namespace rbs::rulebase
