@@ -20,6 +20,7 @@ rbs_add_test_binary(tests_sim rbs_sim
   sim_dynamics_test.cc
   sim_merge_trace_test.cc
   sim_neighbour_test.cc
+  sim_scene_test.cc
   sim_world_test.cc
 )
 rbs_add_test_binary(tests_rulebase rbs_rulebase
@@ -53,6 +54,7 @@ rbs_add_test_binary(tests_audit rbs_audit
 # End-to-end tests of the command line: they run the built `rbs`.
 rbs_add_test_binary(tests_cli rbs_sim
   cli_test.cc
+  cli_sim_test.cc
   cli_rl_test.cc
   cli_run.cc
 )

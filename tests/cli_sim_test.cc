@@ -1,0 +1,105 @@
+// End-to-end tests of `rbs sim ...` and `rbs schema`.
+#include <catch2/catch.hpp>
+
+#include <fstream>
+#include <sstream>
+
+#include "sim/json.h"
+#include "tests/cli_run.h"
+
+using rbs::test::FreshTempDir;
+using rbs::test::RunRbs;
+
+namespace {
+
+std::string ReadFile(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+void WriteFile(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
+
+}  // namespace
+
+TEST_CASE("rbs schema --json reproduces the features of examples/schemas/highway.json") {
+  const auto r = RunRbs("schema --json");
+  REQUIRE(r.exit_code == 0);
+  rbs::sim::JsonValue ours, file;
+  std::string error;
+  REQUIRE(rbs::sim::ParseJson(r.out, &ours, &error));
+  REQUIRE(rbs::sim::ParseJson(ReadFile(std::string(RBS_SOURCE_DIR) + "/examples/schemas/highway.json"),
+                              &file, &error));
+  const auto& a = ours.Find("features")->array();
+  const auto& b = file.Find("features")->array();
+  REQUIRE(a.size() == b.size());
+  for (size_t i = 0; i < a.size(); ++i) {
+    INFO(b[i].Find("name")->string());
+    for (const char* key : {"name", "group", "type", "unit"}) {
+      CHECK(a[i].Find(key)->string() == b[i].Find(key)->string());
+    }
+    CHECK(a[i].Find("lo")->number() == b[i].Find("lo")->number());
+    CHECK(a[i].Find("hi")->number() == b[i].Find("hi")->number());
+  }
+}
+
+TEST_CASE("rbs schema prints the table; --task shows the valid actions") {
+  const auto r = RunRbs("schema --task intersection");
+  CHECK(r.exit_code == 0);
+  CHECK(r.out.find("valid actions idle faster slower") != std::string::npos);
+  CHECK(r.out.find("vehicles.9.sin_h") != std::string::npos);
+  CHECK(RunRbs("schema --task moon").exit_code == 2);
+}
+
+TEST_CASE("rbs sim run prints episodes and a summary, deterministically") {
+  const auto a = RunRbs("sim run --task merge --episodes 3 --seed 5");
+  REQUIRE(a.exit_code == 0);
+  CHECK(a.out.find("episode 2  seed 7  task merge") != std::string::npos);
+  CHECK(a.out.find("summary: 3 episodes") != std::string::npos);
+  CHECK(RunRbs("sim run --task merge --episodes 3 --seed 5").out == a.out);
+  const std::string dir = FreshTempDir("cli_sim_run");
+  const auto j = RunRbs("sim run --task multi_task --episodes 2 --json --render " + dir + "/e.svg");
+  CHECK(j.exit_code == 0);
+  CHECK(j.out.find("\"crash_rate\"") != std::string::npos);
+  CHECK(ReadFile(dir + "/e.svg").rfind("<svg", 0) == 0);
+  const auto bad = RunRbs("sim run --task moon");
+  CHECK(bad.exit_code == 2);
+  CHECK(bad.err.rfind("error: --task must be one of", 0) == 0);
+  const auto cfg = RunRbs("sim run --task highway --config \"lanes_count=9\"");
+  CHECK(cfg.exit_code == 2);
+  CHECK(cfg.err == "error: --config: lanes_count must be in [1, 8], got 9\n");
+}
+
+TEST_CASE("rbs sim replay writes the trace; bad scenes exit 2 naming the JSON path") {
+  const std::string dir = FreshTempDir("cli_sim_replay");
+  WriteFile(dir + "/s.json", R"({"scenario": "straight", "config": {"lanes_count": 2},
+    "vehicles": [{"role": "ego", "lane": ["0", "1", 0], "s": 0, "speed": 20},
+                 {"role": "obstacle", "lane": ["0", "1", 0], "s": 60}],
+    "actions": ["IDLE", "IDLE", "IDLE"]})");
+  const auto r = RunRbs("sim replay " + dir + "/s.json --trace " + dir + "/t.csv --render " + dir +
+                        "/t.svg");
+  REQUIRE(r.exit_code == 0);
+  const std::string csv = ReadFile(dir + "/t.csv");
+  CHECK(csv.rfind("step,index,role,x,y,heading,speed,lane_from,lane_to,lane_id,crashed\n"
+                  "0,0,ego,0.000000,0.000000,0.000000,20.000000,0,1,0,0\n", 0) == 0);
+  CHECK(csv.find("\n3,0,ego,") != std::string::npos);
+  CHECK(csv.find(",1\n") != std::string::npos);  // the ego hits the obstacle and stays crashed
+  CHECK(r.out.find("crashed") != std::string::npos);
+  WriteFile(dir + "/bad.json", R"({"scenario": "straight", "vehicles": [
+    {"role": "ego", "lane": ["0", "1", 0], "speed": 20},
+    {"role": "idm", "lane": ["0", "1", 0], "speed": "fast"}]})");
+  const auto bad = RunRbs("sim replay " + dir + "/bad.json");
+  CHECK(bad.exit_code == 2);
+  CHECK(bad.err == "error: " + dir + "/bad.json: $.vehicles[1].speed: must be a number, got a string\n");
+  CHECK(RunRbs("sim replay " + dir + "/missing.json").exit_code == 2);
+}
+
+TEST_CASE("rbs sim bench prints a row per case") {
+  const auto r = RunRbs("sim bench --task two-way-v0 --steps 300 --threads 2");
+  CHECK(r.exit_code == 0);
+  CHECK(r.out.find("two-way-v0") != std::string::npos);
+  CHECK(r.out.find("steps/s") != std::string::npos);
+  CHECK(RunRbs("sim bench --task nothing").exit_code == 2);
+  CHECK(RunRbs("sim fly").exit_code == 2);
+}
