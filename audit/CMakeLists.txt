@@ -6,6 +6,7 @@ add_library(rbs_audit STATIC
   library_analyst.cc
   base_audit.cc
   audit_format.cc
+  store_bridge.cc
 )
 target_include_directories(rbs_audit PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(rbs_audit PUBLIC rbs_rulebase rbs_solver)

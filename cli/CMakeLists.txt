@@ -16,6 +16,7 @@ add_executable(rbs
   cmd_rule_review.cc
   cmd_log.cc
   cmd_shield.cc
+  cmd_audit.cc
 )
 target_include_directories(rbs PRIVATE ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/generated)
 target_link_libraries(rbs PRIVATE rbs_sim rbs_rulebase rbs_solver rbs_rl rbs_audit Threads::Threads)

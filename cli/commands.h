@@ -25,6 +25,7 @@ int RunVersion(int argc, char** argv);
 int RunRule(int argc, char** argv);    // cli/cmd_rule.cc
 int RunLog(int argc, char** argv);     // cli/cmd_log.cc
 int RunShield(int argc, char** argv);  // cli/cmd_shield.cc
+int RunAudit(int argc, char** argv);   // cli/cmd_audit.cc
 
 // Versions of the project and of the linked libraries, one per line.
 std::string VersionText();
