@@ -5,6 +5,7 @@
 
 #include "cli/args.h"
 #include "cli/cmd_rule_common.h"
+#include "cli/cmd_rule_verify.h"
 #include "cli/commands.h"
 #include "rulebase/json.h"
 #include "rulebase/printer.h"
@@ -29,6 +30,8 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
     opts.Flag("author", "", "who submits the rules (default: $USER)");
     opts.Flag("incident", "", "the incident the rules answer (an id in the database)");
     opts.Flag("note", "", "a note stored with the new rule set");
+    opts.Switch("force", "also commit rules that need review or were rejected (recorded as an "
+                         "override with the author; name or condition clashes stay refused)");
   }
   opts.Epilog("exit status: 0 every rule accepted, 1 some rule rejected or needs review,\n"
               "2 usage, syntax or input errors (nothing is changed)");
@@ -50,7 +53,9 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
                        store->path());
     }
   }
-  const std::vector<RuleReview> reviews = ReviewRules(schema, active, rules);
+  const RuleVerification verification = VerifyRules(schema, store.get(), active, rules, incident);
+  const std::vector<RuleReview>& reviews = verification.reviews;
+  const bool force = add && opts.Has("force");
   bool all_accepted = true;
   std::vector<rulebase::NewRule> accepted;
   const char* user = std::getenv("USER");
@@ -59,7 +64,7 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
   for (const RuleReview& r : reviews) {
     if (r.verdict != "accept") {
       all_accepted = false;
-      continue;
+      if (!force || !Forceable(r)) continue;
     }
     rulebase::NewRule n;
     n.rule = r.rule;
@@ -71,13 +76,17 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
   if (add) {
     for (const RuleReview& r : reviews) {
       if (r.verdict == "accept") continue;
+      const bool forced = force && Forceable(r);
       Json payload = Json::Object();
+      if (forced) payload.Set("author", Json::String(author));
       payload.Set("name", Json::String(r.rule.name));
       payload.Set("verdict", Json::String(r.verdict));
       Json reasons = Json::Array();
       for (const std::string& why : r.reasons) reasons.Push(Json::String(why));
       payload.Set("reasons", reasons);
-      store->RecordDecision(r.verdict == "reject" ? "rule_rejected" : "rule_needs_review",
+      store->RecordDecision(forced                 ? "rule_forced"
+                            : r.verdict == "reject" ? "rule_rejected"
+                                                    : "rule_needs_review",
                             payload.Dump());
     }
     if (!accepted.empty()) {
@@ -90,9 +99,9 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
     }
   }
   if (opts.Has("json")) {
-    std::fputs(ReviewJson(reviews, schema).c_str(), stdout);
+    std::fputs(verification.json.c_str(), stdout);
   } else {
-    std::fputs(ReviewText(reviews, schema).c_str(), stdout);
+    std::fputs(verification.text.c_str(), stdout);
     if (add) {
       std::printf("committed %zu of %zu rules to %s\n", accepted.size(), reviews.size(),
                   store->path().c_str());
