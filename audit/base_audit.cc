@@ -62,6 +62,8 @@ BaseAudit AuditBase(const rulebase::Schema& schema, solver::Checker& checker,
   for (const auto& ra : audit.rules) {
     if (ra.redundant.result == solver::Result::kFail) candidates.push_back(&ra);
   }
+  // Newest first; among equal times, the one listed later first.
+  std::reverse(candidates.begin(), candidates.end());
   std::stable_sort(
       candidates.begin(), candidates.end(),
       [](const RuleAudit* a, const RuleAudit* b) { return a->meta.added > b->meta.added; });

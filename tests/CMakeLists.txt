@@ -56,6 +56,7 @@ rbs_add_test_binary(tests_cli rbs_sim
   cli_test.cc
   cli_sim_test.cc
   cli_rl_test.cc
+  cli_audit_test.cc
   cli_run.cc
 )
 target_compile_definitions(tests_cli PRIVATE RBS_BINARY="$<TARGET_FILE:rbs>")

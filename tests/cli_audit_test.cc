@@ -1,0 +1,65 @@
+// End-to-end: `rbs rule check|add` with the verification report, and `rbs audit`.
+#include <catch2/catch.hpp>
+#include <fstream>
+
+#include "tests/cli_run.h"
+
+namespace {
+
+using rbs::test::FreshTempDir;
+using rbs::test::RunRbs;
+
+void Write(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
+
+const char* kBase = R"(
+rule origin: forbid faster when exists v in vehicles: v.x > 0 and v.x < 30 and abs(v.y) < 2
+  class rear_end
+)";
+
+TEST_CASE("rbs rule check prints the verification report; exit codes follow rules.md 4") {
+  const std::string dir = FreshTempDir("cli_audit_check");
+  Write(dir + "/base.rules", kBase);
+  Write(dir + "/tight.rules",
+        "rule tight: forbid faster when exists v in vehicles: v.x > 5 and v.x < 20 and "
+        "abs(v.y) < 1\n");
+  Write(dir + "/vac.rules", "rule vac: forbid slower when ego.vx > 5 and ego.vx < 3\n");
+  REQUIRE(RunRbs("rule add base.rules --db t.db", dir).exit_code == 0);
+  auto r = RunRbs("rule check tight.rules --db t.db", dir);
+  CHECK(r.exit_code == 1);
+  CHECK(r.out.find("rule tight (forbid faster): reject") != std::string::npos);
+  CHECK(r.out.find("implied by origin") != std::string::npos);
+  r = RunRbs("rule check tight.rules --db t.db --json", dir);
+  CHECK(r.exit_code == 1);
+  CHECK(r.out.find("\"implied_by\": [\"origin\"]") != std::string::npos);
+  CHECK(r.out.find("\"z3_version\": \"4.") != std::string::npos);
+  r = RunRbs("rule check vac.rules", dir);  // no database: nothing active
+  CHECK(r.exit_code == 1);
+  CHECK(r.out.find("vacuous          fail") != std::string::npos);
+  // --force commits a rejected rule and records the override.
+  r = RunRbs("rule add vac.rules --db t.db --force --author eve", dir);
+  CHECK(r.exit_code == 1);
+  CHECK(r.out.find("committed 1 of 1 rules") != std::string::npos);
+  CHECK(RunRbs("rule list --db t.db", dir).out.find("vac") != std::string::npos);
+}
+
+TEST_CASE("rbs audit reports redundancy and writes a self-contained HTML page") {
+  const std::string dir = FreshTempDir("cli_audit_base");
+  Write(dir + "/base.rules", std::string(kBase) + R"(
+rule twin: forbid faster when
+  exists v in vehicles: v.x > 0 and v.x < 30 and abs(v.y) < 2 and ego.vx >= -40
+)");
+  REQUIRE(RunRbs("rule add base.rules --db t.db --force", dir).exit_code == 1);
+  auto r = RunRbs("audit --db t.db --html audit.html", dir);
+  CHECK(r.exit_code == 1);  // twin and origin imply each other
+  CHECK(r.out.find("could be retired together: twin") != std::string::npos);
+  std::ifstream html(dir + "/audit.html");
+  const std::string page((std::istreambuf_iterator<char>(html)), {});
+  CHECK(page.find("<h1>Rule-base audit</h1>") != std::string::npos);
+  r = RunRbs("audit --db t.db --json", dir);
+  CHECK(r.out.find("\"retirable\": [\"twin\"]") != std::string::npos);
+  r = RunRbs("audit --db missing.db", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err.rfind("error: ", 0) == 0);
+}
+
+}  // namespace
