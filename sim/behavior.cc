@@ -43,6 +43,8 @@ double Road::SteeringControl(const Vehicle& v, LaneIndex target) const {
   const LaneCoordinates c = lane.LocalCoordinates(v.position);
   const double s_next = c.s + v.speed * kTauPursuit;
   const double future_heading = lane.HeadingAt(s_next);
+  // On the centre line with the lane's heading every term below is exactly zero.
+  if (c.r == 0.0 && future_heading == v.heading) return 0.0;
   const double lateral_speed_command = -kKpLateral * c.r;
   const double heading_command =
       std::asin(Clip(lateral_speed_command / NotZero(v.speed), -1.0, 1.0));
@@ -102,8 +104,17 @@ double Road::IdmAcceleration(int self, int ego, int front) const {
   const Vehicle& e = Object(ego);
   if (e.is_obstacle()) return 0.0;
   const double target = NotZero(e.target_speed);
-  double acc = idm_.comfort_acc_max *
-               (1.0 - std::pow(std::max(e.speed, 0.0) / std::fabs(target), vehicles_[self].delta));
+  const double delta = vehicles_[self].delta;
+  // The free-road term; pow is the costliest call here, so identical inputs reuse it.
+  double acc;
+  FreeTerm& cache = free_cache_[ego < static_cast<int>(free_cache_.size()) ? ego : 0];
+  if (ego < static_cast<int>(free_cache_.size()) && cache.speed == e.speed &&
+      cache.target == target && cache.delta == delta) {
+    acc = cache.value;
+  } else {
+    acc = idm_.comfort_acc_max * (1.0 - std::pow(std::max(e.speed, 0.0) / std::fabs(target), delta));
+    if (ego < static_cast<int>(free_cache_.size())) cache = {e.speed, target, delta, acc};
+  }
   if (front >= 0) {
     const double d = LaneDistance(e, Object(front));
     const double ratio = DesiredGap(self, ego, front) / NotZero(d);
@@ -200,19 +211,21 @@ void Road::PositionHeadingAlongRoute(const Vehicle& v, double s, Vec2* p, double
   *h = lane.HeadingAt(s);
 }
 
-// RegulatedRoad.is_conflict_possible: 11 constant-speed samples at t = 0.25 .. 2.75 s.
-bool Road::ConflictPossible(const Vehicle& a, const Vehicle& b) const {
-  const double sa = network_->lane(a.lane).LocalCoordinates(a.position).s;
-  const double sb = network_->lane(b.lane).LocalCoordinates(b.position).s;
-  for (int k = 1; k <= 11; ++k) {
-    const double t = 0.25 * k;
-    Vec2 pa, pb;
-    double ha, hb;
-    PositionHeadingAlongRoute(a, sa + a.speed * t, &pa, &ha);
-    PositionHeadingAlongRoute(b, sb + b.speed * t, &pb, &hb);
-    if (Norm(pb - pa) > a.length) continue;
-    if (RotatedRectanglesIntersect(pa, 1.5 * a.length, 0.9 * a.width, ha, pb, 1.5 * b.length,
-                                   0.9 * b.width, hb)) {
+// ControlledVehicle.predict_trajectory_constant_speed at t = 0.25 .. 2.75 s (11 samples).
+void Road::PredictTrajectory(const Vehicle& v, Prediction* out) const {
+  const double s0 = network_->lane(v.lane).LocalCoordinates(v.position).s;
+  for (int k = 0; k < kPredictionSamples; ++k) {
+    PositionHeadingAlongRoute(v, s0 + v.speed * (0.25 * (k + 1)), &out->p[k], &out->h[k]);
+  }
+}
+
+// RegulatedRoad.is_conflict_possible on precomputed trajectories.
+bool Road::ConflictPossible(const Vehicle& a, const Prediction& pa, const Vehicle& b,
+                            const Prediction& pb) const {
+  for (int k = 0; k < kPredictionSamples; ++k) {
+    if (Norm(pb.p[k] - pa.p[k]) > a.length) continue;
+    if (RotatedRectanglesIntersect(pa.p[k], 1.5 * a.length, 0.9 * a.width, pa.h[k], pb.p[k],
+                                   1.5 * b.length, 0.9 * b.width, pb.h[k])) {
       return true;
     }
   }
@@ -231,11 +244,13 @@ void Road::EnforceRoadRules() {
     }
   }
   const int n = static_cast<int>(vehicles_.size());
+  predictions_.resize(n);
+  for (int i = 0; i < n; ++i) PredictTrajectory(vehicles_[i], &predictions_[i]);
   for (int i = 0; i + 1 < n; ++i) {
     for (int j = i + 1; j < n; ++j) {
       Vehicle& a = vehicles_[i];
       Vehicle& b = vehicles_[j];
-      if (!ConflictPossible(a, b)) continue;
+      if (!ConflictPossible(a, predictions_[i], b, predictions_[j])) continue;
       Vehicle* yielding;
       const int pa = network_->lane(a.lane).priority(), pb = network_->lane(b.lane).priority();
       if (pa > pb) {

@@ -1,6 +1,7 @@
 #include "sim/benchmark.h"
 
 #include <chrono>
+#include <ctime>
 #include <thread>
 
 namespace rbs::sim {
@@ -70,6 +71,7 @@ BenchResult RunBenchmark(const BenchCase& c, long steps, int threads, std::uint6
   if (threads < 1) threads = 1;
   std::vector<Counts> counts(threads);
   const auto t0 = std::chrono::steady_clock::now();
+  const std::clock_t c0 = std::clock();
   if (threads == 1) {
     counts[0] = Loop(c, steps, seed);
   } else {
@@ -80,6 +82,7 @@ BenchResult RunBenchmark(const BenchCase& c, long steps, int threads, std::uint6
     for (std::thread& t : pool) t.join();
   }
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double cpu = double(std::clock() - c0) / CLOCKS_PER_SEC;
   Counts total;
   for (const Counts& n : counts) {
     total.steps += n.steps;
@@ -91,6 +94,7 @@ BenchResult RunBenchmark(const BenchCase& c, long steps, int threads, std::uint6
   r.steps = total.steps;
   r.episodes = total.episodes;
   r.steps_per_second = total.steps / secs;
+  r.steps_per_cpu_second = cpu > 0 ? total.steps / cpu : 0;
   r.frames_per_second = total.frames / secs;
   r.mean_episode_length = total.episodes ? double(total.steps) / total.episodes : 0;
   r.crash_fraction = total.episodes ? double(total.crashes) / total.episodes : 0;

@@ -23,6 +23,8 @@ std::vector<BenchCase> StandardBenchCases();
 
 struct BenchResult {
   double steps_per_second = 0;   // policy steps / wall second, over all threads
+  double steps_per_cpu_second = 0;  // policy steps / CPU second of the process (std::clock);
+                                    // robust when other jobs share the machine
   double frames_per_second = 0;  // simulation frames / wall second
   double mean_episode_length = 0;
   double crash_fraction = 0;

@@ -16,7 +16,8 @@ inline Vec2 operator-(Vec2 a, Vec2 b) { return {a.x - b.x, a.y - b.y}; }
 inline Vec2 operator*(double k, Vec2 a) { return {k * a.x, k * a.y}; }
 inline Vec2 operator*(Vec2 a, double k) { return {a.x * k, a.y * k}; }
 inline double Dot(Vec2 a, Vec2 b) { return a.x * b.x + a.y * b.y; }
-inline double Norm(Vec2 a) { return std::hypot(a.x, a.y); }
+// np.linalg.norm of a 2-vector: sqrt(x*x + y*y) (not hypot), as numpy computes it.
+inline double Norm(Vec2 a) { return std::sqrt(a.x * a.x + a.y * a.y); }
 
 // utils.wrap_to_pi: ((x + pi) % (2 pi)) - pi with Python's modulo (result has the sign of the
 // divisor, so the value before the shift is in [0, 2 pi)). C's fmod would differ for x < -pi.

@@ -40,6 +40,13 @@ class Lane {
     return CurvedLocalCoordinates(p);
   }
   double WidthAt(double /*s*/) const { return width_; }
+  // |r| of LocalCoordinates(p) for straight and circular lanes, computed without atan2 (the
+  // same floating-point value); 0 for sine lanes (no cheap bound). Used to skip lanes early.
+  double AbsLateral(Vec2 p) const {
+    if (kind_ == LaneKind::kStraight) return std::fabs(Dot(p - start_, dir_lat_));
+    if (kind_ == LaneKind::kCircular) return std::fabs(circle_dir_ * (radius_ - Norm(p - start_)));
+    return 0.0;
+  }
 
   // on_lane: |r| <= width/2 + margin and -5 <= s < length + 5.
   bool OnLane(LaneCoordinates c, double margin = 0.0) const {

@@ -134,6 +134,7 @@ Vehicle& Road::Mut(int combined) {
 // positions change little between frames.
 void Road::SortOrder(bool full) {
   const int n = Combined();
+  if (static_cast<int>(free_cache_.size()) != n) free_cache_.assign(n, FreeTerm{});
   if (full || static_cast<int>(order_.size()) != n) {
     order_.resize(n);
     for (int i = 0; i < n; ++i) order_[i] = i;
@@ -162,7 +163,10 @@ const std::vector<Road::Entry>& Road::LaneList(int flat) {
   lane_stamp_[flat] = stamp_;
   list.clear();
   const Lane& lane = network_->lane(flat);
+  const double max_r = lane.width() / 2.0 + 1.0;
+  const bool circular = lane.kind() == LaneKind::kCircular;
   for (int idx : order_) {
+    if (circular && lane.AbsLateral(Object(idx).position) > max_r) continue;  // not on_lane
     const LaneCoordinates c = lane.LocalCoordinates(Object(idx).position);
     if (lane.OnLane(c, 1.0)) list.push_back({c.s, idx});
   }

@@ -110,7 +110,14 @@ class Road {
   void Collide(int a, int b, double dt);
   void HandleCollisions(double dt);
   void EnforceRoadRules();
-  bool ConflictPossible(const Vehicle& a, const Vehicle& b) const;
+  static constexpr int kPredictionSamples = 11;
+  struct Prediction {
+    Vec2 p[kPredictionSamples];
+    double h[kPredictionSamples];
+  };
+  void PredictTrajectory(const Vehicle& v, Prediction* out) const;
+  bool ConflictPossible(const Vehicle& a, const Prediction& pa, const Vehicle& b,
+                        const Prediction& pb) const;
   void PositionHeadingAlongRoute(const Vehicle& v, double s, Vec2* p, double* h) const;
   const std::vector<Entry>& LaneList(int flat);
   void Invalidate() { ++stamp_; }
@@ -133,6 +140,11 @@ class Road {
   std::vector<std::pair<int, int>> pairs_;
   int next_label_ = 0;
   bool dirty_ = false;
+  struct FreeTerm {
+    double speed = -1e300, target = 0, delta = 0, value = 0;
+  };
+  mutable std::vector<FreeTerm> free_cache_;
+  std::vector<Prediction> predictions_;  // regulation scratch  // per combined index: IDM free-road term
 };
 
 }  // namespace rbs::sim

@@ -75,8 +75,13 @@ int RoadNetwork::ClosestLane(Vec2 position, double heading, bool use_heading) co
   // Straight lanes have one heading: the angle term is computed once per distinct heading.
   double cached_lane_heading = 0.0, cached_angle = 0.0;
   bool cached = false;
+  // Every term of the distance is >= 0, so a lane whose |r| alone is not below the best
+  // distance so far cannot win (ties keep the earlier lane): skip its curve maths.
   for (int i = 0; i < LaneCount(); ++i) {
     const Lane& lane = lanes_[i];
+    if (i > 0 && lane.kind() == LaneKind::kCircular && lane.AbsLateral(position) >= best_d) {
+      continue;
+    }
     double d;
     if (!use_heading) {
       d = lane.Distance(position);
