@@ -15,3 +15,9 @@ target_link_libraries(sim_bench PRIVATE rbs_sim)
 add_executable(solver_fp_bench solver_fp_bench.cc)
 target_link_libraries(solver_fp_bench PRIVATE rbs_audit rbs_rulebase)
 target_compile_definitions(solver_fp_bench PRIVATE RBS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# rulebase: compiled shield per observation (expert library, 1,000 generated rules, batch),
+# safe-transition scan rows/s, against a 64-64 MLP forward pass.
+add_executable(rulebase_bench rulebase_bench.cc)
+target_link_libraries(rulebase_bench PRIVATE rbs_rulebase)
+target_compile_definitions(rulebase_bench PRIVATE RBS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -83,6 +83,7 @@ class ShieldCompiler {
       if (SingleVariable(*r.when, &vars)) {
         cr.root = Lower(*r.when, true);
         cr.cost = c_.nodes_[static_cast<std::size_t>(cr.root)].cost;
+        FindGuard(&cr);
       } else {
         cr.slow = r.when.get();
         cr.cost = 1 << 20;
@@ -103,6 +104,7 @@ class ShieldCompiler {
                c_.compiled_[static_cast<std::size_t>(y)].cost;
       });
     }
+    BuildGroups();
     // Scratch: loaded features, then every computed number node's values.
     int next = static_cast<int>(c_.load_from_.size());
     for (CompiledShield::Node& n : c_.nodes_) {
@@ -185,6 +187,8 @@ class ShieldCompiler {
   const Bound& BoundOf(int id) const { return bounds_[static_cast<std::size_t>(id)]; }
 
   int Lower(const Expr& e, bool relax);
+  void FindGuard(CompiledShield::CompiledRule* cr) const;
+  void BuildGroups();
   Bound NumberBound(Op op, const std::vector<int>& args, int exponent) const;
   Bound SlowBound(const Expr& e);
   void SlowMargins(const Expr& e);
@@ -298,6 +302,45 @@ int ShieldCompiler::Lower(const Expr& e, bool relax) {
   }
   if (n.condition) return Intern(n, {});
   return Intern(n, NumberBound(e.op, n.args, e.exponent));
+}
+
+void ShieldCompiler::FindGuard(CompiledShield::CompiledRule* cr) const {
+  const CompiledShield::Node* n = &c_.nodes_[static_cast<std::size_t>(cr->root)];
+  int row = -1;
+  if (n->op == Op::kExists && n->scope < 0) {
+    row = n->load;
+    n = &c_.nodes_[static_cast<std::size_t>(n->args[0])];
+    if (n->op != Op::kAnd) {  // the whole body is the guard
+      cr->guard = c_.nodes_[static_cast<std::size_t>(cr->root)].args[0];
+      cr->guard_row = row;
+      return;
+    }
+  } else if (n->op != Op::kAnd) {
+    return;
+  }
+  const int first = n->args[0];
+  const int scope = c_.nodes_[static_cast<std::size_t>(first)].scope;
+  if (scope >= 0 && scope != row) return;  // depends on a variable not bound here
+  cr->guard = first;
+  cr->guard_row = scope >= 0 ? row : -1;
+}
+
+void ShieldCompiler::BuildGroups() {
+  c_.groups_.assign(c_.by_action_.size(), {});
+  for (std::size_t a = 0; a < c_.by_action_.size(); ++a) {
+    std::vector<CompiledShield::Group>& groups = c_.groups_[a];
+    for (int r : c_.by_action_[a]) {
+      const CompiledShield::CompiledRule& cr = c_.compiled_[static_cast<std::size_t>(r)];
+      auto it = std::find_if(groups.begin(), groups.end(), [&](const CompiledShield::Group& g) {
+        return g.guard == cr.guard && g.guard_row == cr.guard_row;
+      });
+      if (it == groups.end()) {
+        groups.push_back({cr.guard, cr.guard_row, {}});
+        it = groups.end() - 1;
+      }
+      it->rules.push_back(r);  // by_action_ is cheapest first, so groups are too
+    }
+  }
 }
 
 // Slow path: bounds computed directly on the tree (no sharing), margins keyed by node.

@@ -13,7 +13,9 @@
 //    nodes are computed for all slots at once over a structure-of-arrays copy of the group
 //    (loops the compiler vectorizes), and conditions over slots are 32-bit slot masks, so
 //    and/or/not are bitwise and `exists` is `(mask & present) != 0`;
-//  * rules are indexed by action, cheapest first; an action is skipped once forbidden;
+//  * rules are indexed by action and grouped by their leading conjunct (a guard such as "a
+//    vehicle in the same lane"): a failing guard skips its whole group; an action is skipped
+//    once forbidden;
 //  * each comparison a < b is tested as fl(a) - fl(b) < eps (or < -eps under `not`), where
 //    eps is a static forward-error bound from the schema's ranges, so the compiled shield never
 //    forbids less than the exact semantics (it may forbid more within eps of a boundary).
@@ -71,6 +73,16 @@ class CompiledShield {
     int root = -1;              // fast path: the condition node
     const Expr* slow = nullptr; // slow path: evaluate this tree (rules_[i].when)
     int cost = 0;
+    // A necessary condition: the first conjunct of the condition (global: its mask must be
+    // non-zero) or of an `exists` body (over `guard_row`: it must hold on a present slot).
+    int guard = -1;
+    int guard_row = -1;
+  };
+  // Rules of one action that share a guard: when the guard fails, all of them are skipped.
+  struct Group {
+    int guard = -1;
+    int guard_row = -1;
+    std::vector<int> rules;     // cheapest first
   };
 
   Schema schema_;
@@ -78,6 +90,7 @@ class CompiledShield {
   std::vector<Node> nodes_;
   std::vector<CompiledRule> compiled_;
   std::vector<std::vector<int>> by_action_;  // rule indices per action, cheapest first
+  std::vector<std::vector<Group>> groups_;   // per action: rules grouped by guard
   std::vector<int> load_from_;               // loaded buffer index -> observation index
   std::vector<int> present_load_;            // per row: load index of slot 0's `present`, or -1
   std::vector<int> row_slots_;               // per row
@@ -116,6 +129,7 @@ class ShieldEvaluator {
  private:
   void Load(std::span<const double> obs);
   bool Fires(int rule);
+  bool GuardHolds(int guard, int guard_row);
   std::uint32_t Mask(int node);
   const double* Values(int node);
   bool SlowCond(const Expr& e, bool relax);

@@ -240,17 +240,27 @@ bool ShieldEvaluator::Fires(int rule) {
   return Mask(cr.root) != 0;
 }
 
+bool ShieldEvaluator::GuardHolds(int guard, int guard_row) {
+  if (guard < 0) return true;
+  const std::uint32_t m = Mask(guard);
+  return guard_row < 0 ? m != 0 : (m & present_[static_cast<std::size_t>(guard_row)]) != 0;
+}
+
 std::uint32_t ShieldEvaluator::Forbidden(std::span<const double> obs) {
   Load(obs);
   std::uint32_t mask = 0;
-  const int actions = static_cast<int>(s_->by_action_.size());
+  const int actions = static_cast<int>(s_->groups_.size());
   for (int a = 0; a < actions; ++a) {
-    for (int r : s_->by_action_[static_cast<std::size_t>(a)]) {
-      if (Fires(r)) {
-        mask |= 1u << a;
-        break;
+    for (const CompiledShield::Group& g : s_->groups_[static_cast<std::size_t>(a)]) {
+      if (!GuardHolds(g.guard, g.guard_row)) continue;
+      for (int r : g.rules) {
+        if (Fires(r)) {
+          mask |= 1u << a;
+          goto next_action;
+        }
       }
     }
+  next_action:;
   }
   return mask;
 }
@@ -259,22 +269,27 @@ ShieldResult ShieldEvaluator::Evaluate(std::span<const double> obs, bool all_rul
   ShieldResult out;
   if (!all_rules) {
     Load(obs);
-    const int actions = static_cast<int>(s_->by_action_.size());
+    const int actions = static_cast<int>(s_->groups_.size());
     for (int a = 0; a < actions; ++a) {
-      for (int r : s_->by_action_[static_cast<std::size_t>(a)]) {
-        if (!Fires(r)) continue;
-        out.forbidden |= 1u << a;
-        if (std::find(out.fired.begin(), out.fired.end(), r) == out.fired.end()) {
-          out.fired.push_back(r);
+      for (const CompiledShield::Group& g : s_->groups_[static_cast<std::size_t>(a)]) {
+        if (!GuardHolds(g.guard, g.guard_row)) continue;
+        for (int r : g.rules) {
+          if (!Fires(r)) continue;
+          out.forbidden |= 1u << a;
+          if (std::find(out.fired.begin(), out.fired.end(), r) == out.fired.end()) {
+            out.fired.push_back(r);
+          }
+          goto next_action;
         }
-        break;
       }
+    next_action:;
     }
     return out;
   }
   Load(obs);
   for (int r = 0; r < static_cast<int>(s_->rules_.size()); ++r) {
-    if (!Fires(r)) continue;
+    const auto& cr = s_->compiled_[static_cast<std::size_t>(r)];
+    if (!GuardHolds(cr.guard, cr.guard_row) || !Fires(r)) continue;
     out.fired.push_back(r);
     for (int a : s_->rules_[static_cast<std::size_t>(r)].actions) out.forbidden |= 1u << a;
   }

@@ -62,7 +62,21 @@ class Generator {
       (f.type == FeatureType::kReal ? global_specs_ : bool_specs_).push_back(&f);
     }
     if (group_ < 0) throw std::invalid_argument("GenerateRuleText: no group with a real field");
-    for (int k = 0; k < o.shared_atoms; ++k) pool_.push_back(SlotAtom("v"));
+    for (int k = 0; o.selective && k < o.shared_atoms / 2 && !globals_.empty(); ++k) {
+      const FieldSpec* spec = nullptr;
+      const std::string g = Global(&spec);
+      global_pool_.push_back("abs(" + g + " - " + Const(In(*spec)) + ") < " +
+                             Num((spec->hi - spec->lo) * 0.03));
+    }
+    for (int k = 0; k < o.shared_atoms; ++k) {
+      if (o.selective) {
+        const FieldSpec& f = SlotField();
+        pool_.push_back("abs(v." + f.name + " - " + Const(In(f)) + ") < " +
+                        Num((f.hi - f.lo) * 0.02));
+      } else {
+        pool_.push_back(SlotAtom("v"));
+      }
+    }
   }
 
   std::string Run() {
@@ -111,6 +125,10 @@ class Generator {
   }
 
   std::string GlobalAtom() {
+    if (o_.selective && !global_pool_.empty()) {  // a shared narrow window
+      return global_pool_[static_cast<std::size_t>(
+          UniformInt(rng_, static_cast<int>(global_pool_.size())))];
+    }
     if (!bools_.empty() && Chance(rng_, 0.3)) {
       const std::string& b = bools_[static_cast<std::size_t>(
           UniformInt(rng_, static_cast<int>(bools_.size())))];
@@ -123,10 +141,16 @@ class Generator {
   }
 
   std::string Body(const std::string& v) {
-    std::string body = !pool_.empty() && Chance(rng_, 0.8)
+    std::string body = !pool_.empty() && (o_.selective || Chance(rng_, 0.8))
                            ? pool_[static_cast<std::size_t>(UniformInt(
                                  rng_, static_cast<int>(pool_.size())))]
                            : SlotAtom(v);
+    if (o_.selective && pool_.size() >= 2) {
+      const std::size_t j = static_cast<std::size_t>(UniformInt(
+          rng_, static_cast<int>(pool_.size())));
+      const std::string& second = pool_[j];
+      if (second != body) body += " and " + second;
+    }
     if (v != "v") {  // pool atoms are written with `v`
       for (std::size_t p = 0; (p = body.find("v.", p)) != std::string::npos; p += v.size()) {
         body.replace(p, 1, v);
@@ -176,7 +200,7 @@ class Generator {
   std::mt19937_64 rng_;
   int group_ = -1;
   std::vector<const FieldSpec*> slot_fields_, global_specs_, bool_specs_;
-  std::vector<std::string> globals_, bools_, pool_;
+  std::vector<std::string> globals_, bools_, pool_, global_pool_;
 };
 
 }  // namespace

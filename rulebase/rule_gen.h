@@ -16,6 +16,10 @@ struct RuleGenOptions {
   int shared_atoms = 8;        // size of the pool of slot predicates rules share (0: none)
   double pair_fraction = 0.0;  // fraction of rules over pairs of slots (slow path)
   std::string name_prefix = "gen";
+  // Realistic selectivity (benchmarks): shared atoms are narrow windows (2% of a field's range)
+  // and every slot rule starts with two of them, so a rule fires on few observations, as in a
+  // base an agent can live with. Default: rules fire often (differential tests want hits).
+  bool selective = false;
 };
 
 // A rule file over `schema` (needs at least one group with a real field). Rules mix slot

@@ -170,6 +170,8 @@ void SqliteStore::OpenFile() {
   }
   CheckIdentity(app_id == 0);
   Exec(db_, "PRAGMA foreign_keys = ON");
+  // Scans of logged transitions read through a memory map instead of a read() per page.
+  Exec(db_, "PRAGMA mmap_size = 1073741824");
   if (!options_.read_only) Exec(db_, "PRAGMA synchronous = NORMAL");
   Changed();  // remember the current data_version
 }
@@ -179,6 +181,9 @@ void SqliteStore::CheckIdentity(bool fresh) {
     if (options_.read_only) {
       throw StoreError("'" + path_ + "' is empty: create it first (rbs rule add)");
     }
+    // Large pages keep the 360 KB observation BLOBs of a transition chunk in short overflow
+    // chains (set before the first table exists).
+    Exec(db_, "PRAGMA page_size = 65536");
     Exec(db_, "PRAGMA journal_mode = WAL");
     Migrate(0);
     return;

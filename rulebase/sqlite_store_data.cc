@@ -1,5 +1,6 @@
 // The SQLite store: incidents, runs, firing counts, logged safe transitions.
 #include <algorithm>
+#include <cstring>
 #include <map>
 #include <random>
 
@@ -355,16 +356,43 @@ void SqliteStore::ForEachTransitionChunk(
                       "ORDER BY task, slot0");
   st.Bind(1, static_cast<std::int64_t>(action_filter))
       .Bind(2, static_cast<std::int64_t>(action_filter));
+  const std::size_t dim = static_cast<std::size_t>(schema_.size());
   TransitionChunk c;
   while (st.Step()) {
     c.task = st.Text(0);
     c.run_id = st.Text(1);
-    c.rows = static_cast<int>(st.Int(2));
+    const int stored = static_cast<int>(st.Int(2));
     c.action_mask = static_cast<std::uint32_t>(st.Int(3));
-    c.observations = sqlite::DecodeFloat32(st.Blob(4));
-    c.actions = DecodeActions(st.Blob(5));
-    c.episodes = sqlite::DecodeInt64(st.Blob(6));
-    c.steps = sqlite::DecodeInt64(st.Blob(7));
+    const std::string_view obs = st.BlobView(4), acts = st.BlobView(5);
+    const std::string_view eps = st.BlobView(6), steps = st.BlobView(7);
+    if (obs.size() != static_cast<std::size_t>(stored) * dim * 4 ||
+        acts.size() != static_cast<std::size_t>(stored)) {
+      throw StoreError("transition chunk of task '" + c.task + "' has a bad size (corrupt)");
+    }
+    c.rows = 0;
+    c.observations.resize(static_cast<std::size_t>(stored) * dim);
+    c.actions.resize(static_cast<std::size_t>(stored));
+    c.episodes.resize(static_cast<std::size_t>(stored));
+    c.steps.resize(static_cast<std::size_t>(stored));
+    for (int i = 0; i < stored; ++i) {
+      const int a = static_cast<unsigned char>(acts[static_cast<std::size_t>(i)]);
+      if (action_filter != 0 && !((action_filter >> a) & 1u)) continue;  // skip undecoded
+      const std::size_t k = static_cast<std::size_t>(c.rows++);
+      const char* src = obs.data() + static_cast<std::size_t>(i) * dim * 4;
+      double* dst = c.observations.data() + k * dim;
+      for (std::size_t j = 0; j < dim; ++j) {
+        float f;
+        std::memcpy(&f, src + j * 4, 4);
+        dst[j] = f;
+      }
+      c.actions[k] = a;
+      std::memcpy(&c.episodes[k], eps.data() + static_cast<std::size_t>(i) * 8, 8);
+      std::memcpy(&c.steps[k], steps.data() + static_cast<std::size_t>(i) * 8, 8);
+    }
+    c.observations.resize(static_cast<std::size_t>(c.rows) * dim);
+    c.actions.resize(static_cast<std::size_t>(c.rows));
+    c.episodes.resize(static_cast<std::size_t>(c.rows));
+    c.steps.resize(static_cast<std::size_t>(c.rows));
     visit(c);
   }
   st.Reset();

@@ -36,6 +36,13 @@ class Stmt {
   bool IsNull(int col) const { return sqlite3_column_type(stmt_, col) == SQLITE_NULL; }
   std::string Text(int col) const;
   std::string Blob(int col) const;
+  // The column's bytes without a copy; valid until the next Step() or Reset().
+  std::string_view BlobView(int col) const {
+    const void* b = sqlite3_column_blob(stmt_, col);
+    const int n = sqlite3_column_bytes(stmt_, col);
+    return b == nullptr ? std::string_view() : std::string_view(static_cast<const char*>(b),
+                                                                static_cast<std::size_t>(n));
+  }
 
  private:
   sqlite3* db_ = nullptr;

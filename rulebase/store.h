@@ -205,7 +205,8 @@ class Store {
   // Appends rows (one transaction): kept while the task is under the cap, then reservoir
   // sampled. Returns the rows stored or replaced.
   virtual std::int64_t AppendTransitions(const TransitionRows& rows) = 0;
-  // Visits every stored chunk; with action_filter != 0, only chunks having such an action.
+  // Visits every stored chunk. With action_filter != 0 (bit a: action a) only chunks holding
+  // such an action, and only those rows are decoded: the chunk then holds just them.
   virtual void ForEachTransitionChunk(std::uint32_t action_filter,
                                       const std::function<void(const TransitionChunk&)>& visit)
       const = 0;

@@ -26,6 +26,7 @@ rbs_add_test_binary(tests_sim rbs_sim
 rbs_add_test_binary(tests_rulebase rbs_rulebase
   rulebase_info_test.cc
   rulebase_compiled_test.cc
+  rulebase_csv_test.cc
   rulebase_lang_test.cc
   rulebase_library_test.cc
   rulebase_schema_test.cc
@@ -57,6 +58,7 @@ rbs_add_test_binary(tests_cli rbs_sim
   cli_test.cc
   cli_sim_test.cc
   cli_rl_test.cc
+  cli_rulebase_test.cc
   cli_audit_test.cc
   cli_run.cc
 )

@@ -1,0 +1,138 @@
+// End-to-end tests of `rbs rule`, `rbs log` and `rbs shield`.
+#include <catch2/catch.hpp>
+
+#include <fstream>
+
+#include "tests/cli_run.h"
+
+using rbs::test::FreshTempDir;
+using rbs::test::RunRbs;
+
+namespace {
+
+const std::string kLibrary = std::string(RBS_SOURCE_DIR) + "/examples/rules/highway.rules";
+
+void Write(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
+
+// One observation: ego at 25 m/s heading +x, a vehicle 30 m ahead in its lane at 25 m/s.
+const char* kObsCsv =
+    "action,ego.present,ego.vx,ego.cos_h,vehicles.0.present,vehicles.0.x,vehicles.0.cos_h,"
+    "lane_left_exists,lane_right_exists\n"
+    "faster,1,25,1,1,30,1,1,1\n"
+    "idle,1,25,1,0,0,0,1,0\n";
+
+}  // namespace
+
+// The library has states where every action is forbidden (the verifier's deadlock check says
+// so, verdict "review"), so adding it takes --force and exits 1.
+TEST_CASE("rbs rule add commits the library; list, show, retire, export work") {
+  const std::string dir = FreshTempDir("cli_rule");
+  auto r = RunRbs("rule add " + kLibrary + " --force", dir);
+  INFO(r.err);
+  REQUIRE(r.exit_code == 1);
+  CHECK(r.out.find("committed 17 of 17 rules to ./rbs.db") != std::string::npos);
+
+  r = RunRbs("rule list --json", dir);
+  CHECK(r.exit_code == 0);
+  CHECK(r.out.find("\"name\": \"rear_end.faster\"") != std::string::npos);
+
+  // Adding the same file again: every rule is a duplicate, exit 1, nothing committed.
+  r = RunRbs("rule add " + kLibrary + " --json", dir);
+  CHECK(r.exit_code == 1);
+  CHECK(r.out.find("\"verdict\": \"reject\"") != std::string::npos);
+  CHECK(r.out.find("\"duplicate\": {\"result\": \"fail\"") != std::string::npos);
+
+  // show prints canonical text that parses back to itself.
+  r = RunRbs("rule show rear_end.faster", dir);
+  CHECK(r.exit_code == 0);
+  Write(dir + "/shown.rules", r.out);
+  const auto again = RunRbs("rule check shown.rules --db fresh.db", dir);
+  CHECK(again.exit_code == 0);
+  CHECK(again.out.find("rule rear_end.faster (forbid faster): accept") == 0);
+
+  r = RunRbs("rule show rear_end.fastr", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "error: no rule named 'rear_end.fastr' in ./rbs.db (did you mean "
+                 "'rear_end.faster'?)\n");
+
+  r = RunRbs("rule retire rear_end.idle --why \"too strict\"", dir);
+  CHECK(r.exit_code == 0);
+  r = RunRbs("rule list", dir);
+  CHECK(r.out.find("rear_end.idle") == std::string::npos);
+  CHECK(r.out.find("16 rules") != std::string::npos);
+  r = RunRbs("rule list --all", dir);
+  CHECK(r.out.find("rear_end.idle                1   retired") != std::string::npos);
+
+  // export -> add into a new database gives the same active set.
+  r = RunRbs("rule export", dir);
+  REQUIRE(r.exit_code == 0);
+  Write(dir + "/exported.rules", r.out);
+  r = RunRbs("rule add exported.rules --db copy.db --force", dir);
+  CHECK(r.exit_code == 1);
+  CHECK(r.out.find("committed 16 of 16 rules to copy.db") != std::string::npos);
+}
+
+TEST_CASE("rbs rule check reports errors as FILE:LINE:COL and changes nothing") {
+  const std::string dir = FreshTempDir("cli_rule_errors");
+  Write(dir + "/bad.rules", "rule a: forbid fastr when ego.cosh > 1\n");
+  auto r = RunRbs("rule add bad.rules", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err ==
+        "bad.rules:1:16: error: unknown action 'fastr' (did you mean 'faster'?) (actions: "
+        "lane_left, idle, lane_right, faster, slower)\n"
+        "bad.rules:1:31: error: unknown feature 'ego.cosh' (did you mean 'cos_h'?)\n");
+  CHECK(r.out.empty());
+  // Nothing was created.
+  CHECK(RunRbs("rule list", dir).err ==
+        "error: no rule database at './rbs.db' (create one with 'rbs rule add FILE', or pass "
+        "--db PATH)\n");
+  // A foreign file as --db.
+  Write(dir + "/notes.db", "not a database, just text long enough to be read as a header...\n");
+  Write(dir + "/ok.rules", "rule a: forbid idle when ego.vx > 1\n");
+  r = RunRbs("rule add ok.rules --db notes.db", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "error: --db: 'notes.db' is not an rbs database (file is not a database)\n");
+  r = RunRbs("rule retire a", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "error: --why is required\n");
+}
+
+TEST_CASE("rbs shield eval prints forbidden actions and fired rules per row") {
+  const std::string dir = FreshTempDir("cli_shield");
+  REQUIRE(RunRbs("rule add " + kLibrary + " --force", dir).exit_code == 1);
+  Write(dir + "/obs.csv", kObsCsv);
+  auto r = RunRbs("shield eval obs.csv --json", dir);
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK(r.out == "[{\"row\": 0, \"forbidden\": [\"idle\", \"faster\"], \"fired\": "
+                 "[\"rear_end.faster\", \"rear_end.idle\"]}, {\"row\": 1, \"forbidden\": "
+                 "[\"lane_right\"], \"fired\": [\"no_lane.right\"]}]\n");
+  r = RunRbs("shield eval obs.csv", dir);
+  CHECK(r.out == "row 0: forbidden idle faster; fired rear_end.faster rear_end.idle\n"
+                 "row 1: forbidden lane_right; fired no_lane.right\n");
+  // The same with the rule file directly, no database.
+  r = RunRbs("shield eval obs.csv --rules " + kLibrary + " --db none.db", dir);
+  CHECK(r.exit_code == 0);
+  CHECK(r.out.find("row 0: forbidden idle faster") == 0);
+}
+
+TEST_CASE("rbs log import and stats; import errors change nothing") {
+  const std::string dir = FreshTempDir("cli_log");
+  Write(dir + "/obs.csv", kObsCsv);
+  auto r = RunRbs("log import obs.csv --run r7", dir);
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK(r.out.find("imported 2 transitions into ./rbs.db") != std::string::npos);
+  r = RunRbs("log stats --json", dir);
+  CHECK(r.exit_code == 0);
+  CHECK(r.out == "{\"tasks\": [{\"task\": \"imported\", \"seen\": 2, \"stored\": 2, "
+                 "\"per_action\": {\"lane_left\": 0, \"idle\": 1, \"lane_right\": 0, "
+                 "\"faster\": 1, \"slower\": 0}}], \"chunks\": 1, \"bytes\": 704}\n");
+  Write(dir + "/bad.csv", "action,ego.vx\nfaster,10\nfaster,100\n");
+  r = RunRbs("log import bad.csv", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "error: bad.csv:3: column 'ego.vx': 100 is outside the feature's range "
+                 "[-40, 40]\n");
+  r = RunRbs("log stats", dir);
+  CHECK(r.out.find("2 transitions stored in 1 chunks") != std::string::npos);
+}
