@@ -7,6 +7,7 @@ add_executable(rbs
   cmd_sim.cc
   cmd_eval.cc
   cmd_train.cc
+  library_mae.cc
   rule_shield.cc
   sim_env.cc
   training_session.cc
@@ -18,6 +19,7 @@ add_executable(rbs
   cmd_log.cc
   cmd_shield.cc
   cmd_audit.cc
+  cmd_incident.cc
 )
 target_include_directories(rbs PRIVATE ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/generated)
 target_link_libraries(rbs PRIVATE rbs_sim rbs_rulebase rbs_solver rbs_rl rbs_audit Threads::Threads)

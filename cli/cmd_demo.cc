@@ -14,24 +14,6 @@
 namespace rbs::cli {
 namespace {
 
-// The expert library: --library, else ./examples/rules/highway.rules, else relative to the
-// binary (build/cli/rbs -> ../../examples/...). "" when not found.
-std::string FindLibrary(const std::string& flag) {
-  if (!flag.empty()) return flag;
-  namespace fs = std::filesystem;
-  if (fs::exists("examples/rules/highway.rules")) return "examples/rules/highway.rules";
-  std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) {
-    for (fs::path dir = exe.parent_path(); !dir.empty() && dir != dir.root_path();
-         dir = dir.parent_path()) {
-      const fs::path p = dir / "examples/rules/highway.rules";
-      if (fs::exists(p)) return p.string();
-    }
-  }
-  return "";
-}
-
 // Plots crash rate (moving average over 50 episodes) and active rules against steps from
 // <dir>/progress.csv into <dir>/training.png. Returns a note for the summary.
 std::string Plot(const std::string& dir) {
@@ -99,12 +81,12 @@ int RunDemo(int argc, char** argv) {
   std::error_code ec;
   std::filesystem::remove_all(o.out, ec);
   std::fputs(VersionText().c_str(), stdout);
-  o.mae = "none";
-  o.rules_file = library;
+  o.mae = "library";
+  o.library_file = library;
   std::printf(
       "demo: PPO-RS on multi_task for %lld steps, seed %llu, output in %s/.\n"
-      "      The library mistake analyst is not wired into training yet, so the shield starts\n"
-      "      with every rule of %s and learns none (a fixed rule base).\n",
+      "      The shield starts empty; on every crash the library analyst finds the root cause\n"
+      "      in %s and submits the rules that explain it to the Z3 verifier.\n",
       static_cast<long long>(o.steps), static_cast<unsigned long long>(o.seed), o.out.c_str(),
       library.c_str());
   std::fflush(stdout);

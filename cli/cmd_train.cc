@@ -17,6 +17,9 @@ int RunTrain(int argc, char** argv) {
   opts.Flag("envs", "4", "vectorized environments");
   opts.Flag("db", "", "rule database for ppo-rs (default: <out>/rbs.db)");
   opts.Flag("mae", "library", "mistake analyst for ppo-rs: library | human | none");
+  opts.Flag("library", "", "--mae library: the rule library (default examples/rules/highway.rules)");
+  opts.Flag("review", "force", "--mae library, verdict review: force (expert) | skip");
+  opts.Flag("verify-timeout", "10000", "--mae library: Z3 timeout per check, ms");
   opts.Flag("rules", "", "ppo-rs: a .rules file added to the base before training");
   opts.Flag("out", "runs/latest", "output directory");
   opts.Flag("config", "", "file of \"key = value\" PPO settings (see <out>/config.txt)");
@@ -38,6 +41,14 @@ int RunTrain(int argc, char** argv) {
   o.out = opts.Get("out");
   o.config_file = opts.Get("config");
   o.rules_file = opts.Get("rules");
+  o.review = opts.GetChoice("review", {"force", "skip"});
+  o.verify_timeout_ms = static_cast<unsigned>(opts.GetInt("verify-timeout", 100, 600000));
+  if (o.algo == "ppo-rs" && o.mae == "library") {
+    o.library_file = FindLibrary(opts.Get("library"));
+    if (o.library_file.empty()) {
+      throw UsageError("--mae library: examples/rules/highway.rules was not found; pass --library");
+    }
+  }
   o.quiet = opts.Has("quiet");
   for (int i = 0; i < argc; ++i) o.command_line += std::string(i ? " " : "rbs ") + argv[i];
   const TrainSummary s = RunTraining(o);

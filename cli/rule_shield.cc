@@ -35,6 +35,7 @@ void SafeTransitionLog::AddEpisode(const rl::Incident& t, bool catastrophe) {
     s.action = t.actions[k];
     s.task = t.task;
     s.episode_seed = t.episode_seed;
+    s.episode = t.episode;
     s.step = k;
     Add(std::move(s));
   }
@@ -100,10 +101,11 @@ int RuleShield::OnIncident(const rl::Incident& incident) {
   if (!outcome.explained) ++stats_.unexplained;
   for (const RuleVerdict& v : outcome.verdicts) {
     stats_.verdicts.push_back(v);
-    if (v.verdict == "accept") {
+    if (v.verdict == "accept" || v.verdict == "forced") {
       ++stats_.accepted;
+      if (v.verdict == "forced") ++stats_.forced;
       ++stats_.accepted_by_class[v.mistake_class];
-    } else if (v.verdict != "skip") {
+    } else {
       ++stats_.rejected;
       ++stats_.rejected_by_class[v.mistake_class];
     }

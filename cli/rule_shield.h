@@ -24,6 +24,7 @@ struct SafeTransition {
   int action = 0;
   int task = 0;
   std::uint64_t episode_seed = 0;
+  std::int64_t episode = 0;  // episode index of its environment
   int step = 0;
 };
 
@@ -53,7 +54,8 @@ class SafeTransitionLog {
 struct RuleVerdict {
   std::string rule;            // rule name
   std::string mistake_class;   // the rule's class
-  std::string verdict;         // "accept", "review", "reject", "skip"
+  std::string verdict;         // "accept", "forced" (a review verdict overridden), "review",
+                               // "reject"
   std::string reason;          // one line
 };
 
@@ -78,7 +80,9 @@ class MistakeAnalyst {
 };
 
 struct RuleShieldStats {
-  int incidents = 0, unexplained = 0, accepted = 0, rejected = 0;  // rejected: not accepted
+  // accepted counts clean accepts and forced ones; forced counts the latter; rejected counts
+  // every submitted rule that did not enter (reject or review).
+  int incidents = 0, unexplained = 0, accepted = 0, forced = 0, rejected = 0;
   std::map<std::string, int> accepted_by_class, rejected_by_class;
   std::vector<RuleVerdict> verdicts;  // in order
 };

@@ -13,6 +13,7 @@
 
 #include "cli/args.h"
 #include "cli/commands.h"
+#include "cli/library_mae.h"
 #include "cli/rule_shield.h"
 #include "cli/sim_env.h"
 #include "rl/episode_log.h"
@@ -193,9 +194,20 @@ ShieldParts MakeRuleShield(const TrainOptions& o) {
     rules = std::move(parsed.rules);
   }
   ShieldParts p;
-  if (o.mae == "library" || o.mae == "human") {
-    throw UsageError("--mae " + o.mae + ": this analyst is not wired into training yet; use "
-                     "--mae none (a fixed rule base, optionally from --rules FILE)");
+  if (o.mae == "human") {
+    throw UsageError("--mae human is not built yet; use --mae library or --mae none");
+  }
+  if (o.mae == "library") {
+    if (o.library_file.empty()) throw UsageError("--mae library needs the rule library (--library)");
+    auto mae = std::make_unique<LibraryMae>(
+        schema, o.library_file, o.algo + "-" + std::to_string(o.seed),
+        o.review == "skip" ? ReviewPolicy::kSkip : ReviewPolicy::kForce,
+        [env = o.env](int task) { return TaskName(env, task); },
+        solver::VerifierOptions{.timeout_ms = o.verify_timeout_ms});
+    std::error_code ec;
+    std::filesystem::create_directories(o.out, ec);
+    if (!mae->OpenLog(o.out + "/mae.log")) throw UsageError("--out: cannot write " + o.out);
+    p.analyst = std::move(mae);
   }
   p.safe_log = std::make_unique<SafeTransitionLog>(5, 20000, rl::MixSeed(o.seed, 55));
   p.shield = std::make_unique<RuleShield>(schema, RuleShield::MakeHolder(schema, std::move(rules)),
@@ -211,6 +223,22 @@ std::string Timestamp() {
 }
 
 }  // namespace
+
+std::string FindLibrary(const std::string& flag) {
+  if (!flag.empty()) return flag;
+  namespace fs = std::filesystem;
+  if (fs::exists("examples/rules/highway.rules")) return "examples/rules/highway.rules";
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    for (fs::path dir = exe.parent_path(); !dir.empty() && dir != dir.root_path();
+         dir = dir.parent_path()) {
+      const fs::path p = dir / "examples/rules/highway.rules";
+      if (fs::exists(p)) return p.string();
+    }
+  }
+  return "";
+}
 
 TrainSummary RunTraining(const TrainOptions& o) {
   if (o.algo != "ppo" && o.algo != "ppo-rs") {
@@ -243,7 +271,9 @@ TrainSummary RunTraining(const TrainOptions& o) {
     const RuleShieldStats& rs = parts.shield->stats();
     sum.active_rules = parts.shield->ActiveRuleCount();
     sum.rules_accepted = rs.accepted;
+    sum.rules_forced = rs.forced;
     sum.rules_rejected = rs.rejected;
+    sum.incidents = rs.incidents;
     sum.incidents_unexplained = rs.unexplained;
     sum.accepted_by_class = rs.accepted_by_class;
     sum.rejected_by_class = rs.rejected_by_class;
@@ -273,8 +303,9 @@ TrainSummary RunTraining(const TrainOptions& o) {
       << "\ncrash_rate.last_fifth = " << sum.last_fifth_crash_rate
       << "\nreturn.last_fifth = " << sum.last_fifth_return
       << "\nreturn.last_100 = " << sum.last100_return << "\nrules.active = " << sum.active_rules
-      << "\nrules.accepted = " << sum.rules_accepted << "\nrules.rejected = "
-      << sum.rules_rejected << "\n";
+      << "\nrules.accepted = " << sum.rules_accepted << "\nrules.forced = " << sum.rules_forced
+      << "\nrules.not_accepted = " << sum.rules_rejected << "\nincidents = " << sum.incidents
+      << "\nincidents.unexplained = " << sum.incidents_unexplained << "\n";
   rl::WriteTextFile(o.out + "/run.txt", run.str());
   return sum;
 }
@@ -307,8 +338,11 @@ std::string FormatSummary(const TrainSummary& s) {
                        s.mean_return, s.first_fifth_return, s.last_fifth_return,
                        s.last100_return));
   if (s.algo == "ppo-rs") {
-    row("rules", f("%d active, %d accepted, %d rejected, %d incidents unexplained",
-                   s.active_rules, s.rules_accepted, s.rules_rejected, s.incidents_unexplained));
+    row("rules", f("%d active; %d accepted (%d of them forced past a review verdict), "
+                   "%d not accepted", s.active_rules, s.rules_accepted, s.rules_forced,
+                   s.rules_rejected));
+    row("incidents", f("%d, %d unexplained by the library", s.incidents,
+                       s.incidents_unexplained));
     for (const auto& [cls, n] : s.accepted_by_class) row("  accepted", f("%d %s", n, cls.c_str()));
     for (const auto& [cls, n] : s.rejected_by_class) row("  rejected", f("%d %s", n, cls.c_str()));
     row("shield", f("forbade a valid action on %lld steps; all valid forbidden on %lld",
@@ -318,7 +352,8 @@ std::string FormatSummary(const TrainSummary& s) {
       row("  fired", f("%lld %s", static_cast<long long>(n), rule.c_str()));
     }
   }
-  row("files", s.out_dir + "/{episodes.csv,progress.csv,config.txt,run.txt,policy.bin}");
+  row("files", s.out_dir + "/{episodes.csv,progress.csv,config.txt,run.txt,policy.bin" +
+                   (s.algo == "ppo-rs" ? ",mae.log}" : "}"));
   if (!s.audit_path.empty()) row("audit", s.audit_path);
   for (const std::string& n : s.notes) o << "note: " << n << "\n";
   return o.str();

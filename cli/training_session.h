@@ -28,6 +28,9 @@ struct TrainOptions {
   std::string out = "runs/latest";
   std::string config_file;         // "key = value" PPO settings on top of the defaults
   std::string rules_file;          // ppo-rs: a .rules file loaded into the base before training
+  std::string library_file;        // ppo-rs --mae library: the expert library (.rules)
+  std::string review = "force";    // --mae library, verdict review: force | skip (library_mae.h)
+  unsigned verify_timeout_ms = 10000;  // Z3's soft timeout per solver call (unknown -> review)
   bool quiet = false;              // no progress line and no summary table
   std::string command_line;        // for run.txt
 };
@@ -43,13 +46,18 @@ struct TrainSummary {
   double first_fifth_crash_rate = 0, last_fifth_crash_rate = 0;
   double first_fifth_return = 0, last_fifth_return = 0, mean_return = 0;
   double last100_return = 0;  // mean return of the last 100 episodes (CleanRL's figure)
-  int active_rules = 0, rules_accepted = 0, rules_rejected = 0, incidents_unexplained = 0;
+  int active_rules = 0, rules_accepted = 0, rules_forced = 0, rules_rejected = 0;
+  int incidents = 0, incidents_unexplained = 0;
   std::map<std::string, int> accepted_by_class, rejected_by_class;
   std::int64_t shield_interventions = 0, shield_fallbacks = 0;
   std::vector<std::pair<std::string, std::int64_t>> block_counts;  // rule -> times it fired
   std::string out_dir, audit_path;  // audit_path "" when no audit was written
   std::vector<std::string> notes;   // plain statements about what was (not) done
 };
+
+// The expert rule library: `flag` when non-empty, else ./examples/rules/highway.rules, else
+// examples/rules/highway.rules in a parent directory of the binary. "" when not found.
+std::string FindLibrary(const std::string& flag);
 
 // Runs the training. Bad options throw UsageError (nothing written); I/O failures throw
 // std::runtime_error.

@@ -1,0 +1,164 @@
+#include "cli/library_mae.h"
+
+#include <algorithm>
+#include <chrono>
+
+#include "cli/args.h"
+
+namespace rbs::cli {
+
+SafeLogView::SafeLogView(const SafeTransitionLog& log, int observation_size, std::string run_id,
+                         const std::function<std::string(int)>* task_name)
+    : log_(log),
+      observation_size_(observation_size),
+      run_id_(std::move(run_id)),
+      task_name_(task_name) {}
+
+std::int64_t SafeLogView::size() const {
+  return static_cast<std::int64_t>(log_.transitions().size());
+}
+
+void SafeLogView::ForEachBatch(
+    const std::function<void(const audit::TransitionBatch&)>& visit) const {
+  constexpr int kRows = 4096;
+  const auto& rows = log_.transitions();
+  std::vector<double> obs;
+  std::vector<int> actions;
+  for (size_t start = 0; start < rows.size(); start += kRows) {
+    const size_t end = std::min(rows.size(), start + kRows);
+    obs.clear();
+    actions.clear();
+    for (size_t i = start; i < end; ++i) {
+      obs.insert(obs.end(), rows[i].observation.begin(), rows[i].observation.end());
+      actions.push_back(rows[i].action);
+    }
+    audit::TransitionBatch batch;
+    batch.count = static_cast<int>(end - start);
+    batch.observations = obs;
+    batch.actions = actions;
+    batch.ref = [this, start, &rows](int i) {
+      const SafeTransition& t = rows[start + static_cast<size_t>(i)];
+      return audit::TransitionRef{
+          .run = run_id_, .episode = t.episode, .step = t.step,
+          .task = task_name_ != nullptr && *task_name_ ? (*task_name_)(t.task)
+                                                       : "task" + std::to_string(t.task)};
+    };
+    visit(batch);
+  }
+}
+
+LibraryMae::LibraryMae(const rulebase::Schema& schema, const std::string& library_path,
+                       std::string run_id, ReviewPolicy review,
+                       std::function<std::string(int)> task_name,
+                       solver::VerifierOptions verifier)
+    : schema_(schema),
+      review_(review),
+      task_name_(std::move(task_name)),
+      run_id_(std::move(run_id)) {
+  std::string error;
+  std::optional<audit::LibraryAnalyst> a = audit::LibraryAnalyst::Load(schema, library_path, &error);
+  if (!a) throw UsageError("rule library " + library_path + ": " + error);
+  analyst_ = std::make_unique<audit::LibraryAnalyst>(std::move(*a));
+  solver::SupervisorOptions supervisor;
+  supervisor.watchdog_ms = std::max(30'000u, 3 * verifier.timeout_ms);
+  checker_ = std::make_unique<solver::SupervisedVerifier>(schema, verifier, supervisor);
+}
+
+bool LibraryMae::AllReviewedAgainst(const audit::RootCause& cause,
+                                    const std::vector<std::string>& base) const {
+  if (cause.rules.empty()) return false;
+  for (const std::string& rule : cause.rules) {
+    auto it = reviewed_against_.find(rule);
+    const bool active = std::find(base.begin(), base.end(), rule) != base.end();
+    if (!active && (it == reviewed_against_.end() || it->second != base)) return false;
+  }
+  return true;
+}
+
+LibraryMae::~LibraryMae() {
+  if (log_ != nullptr) std::fclose(log_);
+}
+
+bool LibraryMae::OpenLog(const std::string& path) {
+  if (log_ != nullptr) std::fclose(log_);
+  log_ = std::fopen(path.c_str(), "w");
+  return log_ != nullptr;
+}
+
+AnalysisOutcome LibraryMae::Analyze(const rl::Incident& incident,
+                                    const std::vector<rulebase::Rule>& active,
+                                    const SafeTransitionLog& safe) {
+  ++incidents_;
+  const auto start = std::chrono::steady_clock::now();
+  AnalysisOutcome out;
+  audit::Trajectory trajectory{.observations = incident.observations, .actions = incident.actions};
+  const audit::RootCause cause = analyst_->Analyze(trajectory);
+  out.explained = cause.explained;
+  out.mistake_class = cause.mistake_class;
+  out.root_cause_step = cause.step;
+  if (!cause.explained) {
+    if (log_ != nullptr) {
+      std::fprintf(log_, "incident %lld task %d seed %llu steps %zu: unexplained\n",
+                   static_cast<long long>(incidents_), incident.task,
+                   static_cast<unsigned long long>(incident.episode_seed),
+                   incident.actions.size());
+      std::fflush(log_);
+    }
+    return out;
+  }
+  // Keep the verifier's base equal to the shield's (another agent may have added rules).
+  std::vector<std::string> names;
+  for (const auto& r : active) names.push_back(r.name);
+  if (names != base_names_) {
+    checker_->SetBase(active);
+    base_names_ = names;
+  }
+  if (review_ == ReviewPolicy::kSkip && AllReviewedAgainst(cause, names)) {
+    if (log_ != nullptr) {
+      std::fprintf(log_, "incident %lld task %d: root cause step %d class %s, rules already "
+                   "sent to review against this base (not resubmitted)\n",
+                   static_cast<long long>(incidents_), incident.task, cause.step,
+                   cause.mistake_class.c_str());
+    }
+    return out;
+  }
+  const SafeLogView log(safe, schema_.size(), run_id_, &task_name_);
+  audit::SubmissionOptions options;
+  options.log = &log;
+  audit::AnalystSubmission s = analyst_->Submit(cause, incidents_, *checker_, active, options);
+  for (const audit::RuleReport& r : s.report.rules) {
+    std::string verdict = audit::VerdictName(r.verdict);
+    if (r.verdict == audit::Verdict::kReview && review_ == ReviewPolicy::kForce) {
+      verdict = "forced";
+      checker_->AddRule(r.rule);
+      s.accepted.push_back(r.rule);
+    } else if (r.verdict == audit::Verdict::kReview) {
+      reviewed_against_[r.rule.name] = names;
+    }
+    out.verdicts.push_back({.rule = r.rule.name, .mistake_class = r.rule.mistake_class,
+                            .verdict = verdict,
+                            .reason = r.reasons.empty() ? "" : r.reasons.front()});
+  }
+  if (!s.report.rules.empty()) reports_.push_back(audit::ReportText(s.report, schema_));
+  if (log_ != nullptr) {
+    const double ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+            .count();
+    std::fprintf(log_, "incident %lld task %d seed %llu steps %zu: root cause step %d class %s,",
+                 static_cast<long long>(incidents_), incident.task,
+                 static_cast<unsigned long long>(incident.episode_seed), incident.actions.size(),
+                 cause.step, cause.mistake_class.c_str());
+    for (const RuleVerdict& v : out.verdicts) {
+      std::fprintf(log_, " %s=%s", v.rule.c_str(), v.verdict.c_str());
+    }
+    for (const std::string& a : s.already_active) std::fprintf(log_, " %s=active", a.c_str());
+    std::fprintf(log_, " (%.0f ms)\n", ms);
+    if (!s.report.rules.empty()) std::fputs(reports_.back().c_str(), log_);
+    std::fflush(log_);
+  }
+  for (const auto& r : s.accepted) base_names_.push_back(r.name);  // Submit added them
+  out.accepted = std::move(s.accepted);
+  return out;
+}
+
+}  // namespace rbs::cli

@@ -1,0 +1,82 @@
+#pragma once
+// The `library` mistake analyst of audit/ (audit::LibraryAnalyst: walk back from the crash to
+// the latest step a library rule forbids, submit those rules through the verifier with the
+// incident) behind the rule shield's MistakeAnalyst interface. Verification runs in the
+// supervised Z3 worker; false positives are checked against the run's safe-transition log.
+#include <cstdio>
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "audit/library_analyst.h"
+#include "audit/transitions.h"
+#include "cli/rule_shield.h"
+#include "solver/supervised.h"
+
+namespace rbs::cli {
+
+// SafeTransitionLog as the audit's TransitionLog (float rows widened to double in batches).
+class SafeLogView : public audit::TransitionLog {
+ public:
+  SafeLogView(const SafeTransitionLog& log, int observation_size, std::string run_id,
+              const std::function<std::string(int)>* task_name);
+  void ForEachBatch(const std::function<void(const audit::TransitionBatch&)>& visit) const override;
+  std::int64_t size() const override;
+
+ private:
+  const SafeTransitionLog& log_;
+  int observation_size_;
+  std::string run_id_;
+  const std::function<std::string(int)>* task_name_;
+};
+
+// What the automated analyst does with a rule the verifier sends to review (a deadlock witness,
+// false positives on the safe log, or an unknown). The library plays the paper's domain expert
+// (section 5: an expert's false positives "can be tolerated"), so by default it forces them in,
+// as a human would with `rbs rule add --force`; kSkip keeps only clean accepts. Rejected rules
+// (duplicate, vacuous, tautology, not covering the incident, redundant) never enter.
+enum class ReviewPolicy { kForce, kSkip };
+
+class LibraryMae : public MistakeAnalyst {
+ public:
+  // `library_path`: a .rules file over `schema`. Throws UsageError when it does not parse.
+  // `task_name` names task ids in false-positive examples.
+  LibraryMae(const rulebase::Schema& schema, const std::string& library_path, std::string run_id,
+             ReviewPolicy review = ReviewPolicy::kForce,
+             std::function<std::string(int)> task_name = nullptr,
+             solver::VerifierOptions verifier = {});
+  ~LibraryMae() override;
+
+  // Appends one line per incident (root cause, verdicts, milliseconds) and the submission
+  // reports to `path` (the run's mae.log). Returns false when it cannot be opened.
+  bool OpenLog(const std::string& path);
+
+  AnalysisOutcome Analyze(const rl::Incident& incident,
+                          const std::vector<rulebase::Rule>& active,
+                          const SafeTransitionLog& safe) override;
+
+  int library_size() const { return static_cast<int>(analyst_->library().size()); }
+  // The text reports of every submission, in order (for the run's log).
+  const std::vector<std::string>& reports() const { return reports_; }
+
+ private:
+  bool AllReviewedAgainst(const audit::RootCause& cause,
+                          const std::vector<std::string>& base) const;
+
+  const rulebase::Schema& schema_;
+  std::unique_ptr<audit::LibraryAnalyst> analyst_;
+  std::unique_ptr<solver::SupervisedVerifier> checker_;
+  ReviewPolicy review_;
+  std::function<std::string(int)> task_name_;
+  std::vector<std::string> base_names_;  // the checker's base, to resync when it differs
+  // kSkip: rule -> base it was last sent to review against (not resubmitted until it changes).
+  std::map<std::string, std::vector<std::string>> reviewed_against_;
+  std::string run_id_;
+  std::int64_t incidents_ = 0;
+  std::vector<std::string> reports_;
+  std::FILE* log_ = nullptr;
+};
+
+}  // namespace rbs::cli
