@@ -42,7 +42,10 @@ bool HasCornerInside(Vec2 c1, double l1, double w1, double a1, Vec2 c2, double l
 }  // namespace
 
 std::array<Vec2, 4> RectangleCorners(Vec2 center, double length, double width, double heading) {
-  const double c = std::cos(heading), s = std::sin(heading);
+  return RectangleCorners(center, length, width, std::cos(heading), std::sin(heading));
+}
+
+std::array<Vec2, 4> RectangleCorners(Vec2 center, double length, double width, double c, double s) {
   const std::array<Vec2, 4> local = {Vec2{-length / 2, -width / 2}, Vec2{-length / 2, width / 2},
                                      Vec2{length / 2, width / 2}, Vec2{length / 2, -width / 2}};
   std::array<Vec2, 4> out;

@@ -9,6 +9,8 @@ namespace rbs::sim {
 // The four corners of a length x width rectangle centred at `center` with heading `heading`,
 // in RoadObject.polygon() order: (-l/2,-w/2), (-l/2,+w/2), (+l/2,+w/2), (+l/2,-w/2), rotated.
 std::array<Vec2, 4> RectangleCorners(Vec2 center, double length, double width, double heading);
+// The same with cos(heading), sin(heading) given.
+std::array<Vec2, 4> RectangleCorners(Vec2 center, double length, double width, double c, double s);
 
 struct SatResult {
   bool intersecting = false;    // the polygons overlap now

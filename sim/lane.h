@@ -40,6 +40,11 @@ class Lane {
     return CurvedLocalCoordinates(p);
   }
   double WidthAt(double /*s*/) const { return width_; }
+  // LocalCoordinates of a circular lane given atan2(p - centre) (shared by concentric lanes).
+  LaneCoordinates CircularCoordinates(Vec2 p, double atan_phi) const {
+    const double phi = start_phase_ + WrapToPi(atan_phi - start_phase_);
+    return {circle_dir_ * (phi - start_phase_) * radius_, circle_dir_ * (radius_ - Norm(p - start_))};
+  }
   // |r| of LocalCoordinates(p) for straight and circular lanes, computed without atan2 (the
   // same floating-point value); 0 for sine lanes (no cheap bound). Used to skip lanes early.
   double AbsLateral(Vec2 p) const {

@@ -17,7 +17,7 @@ Road::Road(std::shared_ptr<const RoadNetwork> network, IdmParams idm, bool regul
 }
 
 void Road::UpdateLane(Vehicle* v) const {
-  v->lane = network_->ClosestLane(v->position, v->heading, !v->is_obstacle());
+  v->lane = network_->ClosestLane(v->position, v->heading, !v->is_obstacle(), v->lane);
   v->lane_index = network_->IndexOf(v->lane);
 }
 
@@ -274,8 +274,8 @@ void Road::Collide(int a, int b, double dt) {
     return;
   }
   const SatResult r = PolygonsIntersect(
-      RectangleCorners(self.position, self.length, self.width, self.heading),
-      RectangleCorners(other.position, other.length, other.width, other.heading),
+      RectangleCorners(self.position, self.length, self.width, self.cos_h, self.sin_h),
+      RectangleCorners(other.position, other.length, other.width, other.cos_h, other.sin_h),
       self.velocity() * dt, other.velocity() * dt);
   if (r.will_intersect && self.solid && other.solid) {
     if (other.is_obstacle()) {

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <deque>
+#include <limits>
 
 namespace rbs::sim {
 
@@ -69,18 +70,26 @@ const Lane& RoadNetwork::GetLane(LaneIndex index) const {
   return lanes_[flat];
 }
 
-int RoadNetwork::ClosestLane(Vec2 position, double heading, bool use_heading) const {
+int RoadNetwork::ClosestLane(Vec2 position, double heading, bool use_heading, int hint) const {
   int best = 0;
   double best_d = 0.0;
+  double bound = std::numeric_limits<double>::infinity();
+  if (use_heading && hint >= 0 && hint < LaneCount()) {
+    bound = lanes_[hint].DistanceWithHeading(position, heading);
+  }
   // Straight lanes have one heading: the angle term is computed once per distinct heading.
   double cached_lane_heading = 0.0, cached_angle = 0.0;
   bool cached = false;
+  Vec2 atan_delta;  // concentric circular lanes share atan2(p - centre)
+  double atan_value = 0.0;
+  bool have_atan = false;
   // Every term of the distance is >= 0, so a lane whose |r| alone is not below the best
   // distance so far cannot win (ties keep the earlier lane): skip its curve maths.
   for (int i = 0; i < LaneCount(); ++i) {
     const Lane& lane = lanes_[i];
-    if (i > 0 && lane.kind() == LaneKind::kCircular && lane.AbsLateral(position) >= best_d) {
-      continue;
+    if (lane.kind() == LaneKind::kCircular) {
+      const double lb = lane.AbsLateral(position);
+      if ((i > 0 && lb >= best_d) || lb > bound) continue;
     }
     double d;
     if (!use_heading) {
@@ -95,6 +104,16 @@ int RoadNetwork::ClosestLane(Vec2 position, double heading, bool use_heading) co
       }
       d = std::fabs(c.r) + std::max(c.s - lane.length(), 0.0) + std::max(0.0 - c.s, 0.0) +
           cached_angle;
+    } else if (lane.kind() == LaneKind::kCircular) {
+      const Vec2 delta = position - lane.center();
+      if (!have_atan || delta.x != atan_delta.x || delta.y != atan_delta.y) {
+        atan_delta = delta;
+        atan_value = std::atan2(delta.y, delta.x);
+        have_atan = true;
+      }
+      const LaneCoordinates c = lane.CircularCoordinates(position, atan_value);
+      const double angle = std::fabs(WrapToPi(heading - lane.HeadingAt(c.s)));
+      d = std::fabs(c.r) + std::max(c.s - lane.length(), 0.0) + std::max(0.0 - c.s, 0.0) + angle;
     } else {
       d = lane.DistanceWithHeading(position, heading);
     }

@@ -61,7 +61,9 @@ class RoadNetwork {
 
   // get_closest_lane_index: argmin over all lanes, in highway-env's graph order, of
   // distance_with_heading (or distance when !use_heading). Returns the flat lane number.
-  int ClosestLane(Vec2 position, double heading, bool use_heading = true) const;
+  // `hint` (a flat lane, e.g. the previous one, or -1) only speeds the search up: it gives an
+  // early bound; the result is the same.
+  int ClosestLane(Vec2 position, double heading, bool use_heading = true, int hint = -1) const;
 
   // Roads leaving node `node`, in insertion order.
   const std::vector<int>& NextNodes(int node) const { return next_nodes_[node]; }
