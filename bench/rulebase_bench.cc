@@ -9,6 +9,7 @@
 // Observations are random highway scenes inside the schema's ranges (rule_gen.h); a real
 // driving stream is temporally correlated and evaluates at least as fast.
 #include <chrono>
+#include <ctime>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -32,17 +33,30 @@ double Seconds(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double>(b - a).count();
 }
 
-// Runs `body(i)` for i = 0, 1, ... until at least `min_s` seconds passed; ns per call.
+double ThreadCpuSeconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+// Wall-clock figures of the last NsPerCall, for the report (the machine may be shared, so the
+// main figures are thread CPU time).
+double g_last_wall_ns = 0;
+
+// Runs `body(i)` for i = 0, 1, ... until at least `min_s` seconds of thread CPU time passed;
+// CPU ns per call (wall ns in g_last_wall_ns).
 template <class F>
 double NsPerCall(double min_s, F body) {
   long n = 0;
   const auto start = Clock::now();
-  auto now = start;
+  const double cpu0 = ThreadCpuSeconds();
+  double cpu = cpu0;
   do {
     for (int k = 0; k < 256; ++k) body(n++);
-    now = Clock::now();
-  } while (Seconds(start, now) < min_s);
-  return Seconds(start, now) * 1e9 / static_cast<double>(n);
+    cpu = ThreadCpuSeconds();
+  } while (cpu - cpu0 < min_s);
+  g_last_wall_ns = Seconds(start, Clock::now()) * 1e9 / static_cast<double>(n);
+  return (cpu - cpu0) * 1e9 / static_cast<double>(n);
 }
 
 // A plain C++ MLP 88 -> 64 -> 64 -> 5 with tanh (the policy's shape), float weights.
@@ -91,7 +105,7 @@ std::vector<double> Observations(const Schema& s, int count, std::uint64_t seed)
 }
 
 struct ShieldFigures {
-  double single_ns, batch_ns, all_fired_ns, fired_per_obs;
+  double single_ns, single_wall_ns, batch_ns, all_fired_ns, fired_per_obs;
 };
 
 ShieldFigures MeasureShield(const Schema& s, const std::vector<Rule>& rules,
@@ -103,6 +117,7 @@ ShieldFigures MeasureShield(const Schema& s, const std::vector<Rule>& rules,
   f.single_ns = NsPerCall(min_s, [&](long i) {
     sink ^= eval.Forbidden(std::span<const double>(obs.data() + (i % count) * dim, dim));
   });
+  f.single_wall_ns = g_last_wall_ns;
   const int batch = 64;
   std::vector<std::uint32_t> out(batch);
   const double per_batch = NsPerCall(min_s, [&](long i) {
@@ -125,9 +140,9 @@ ShieldFigures MeasureShield(const Schema& s, const std::vector<Rule>& rules,
 }
 
 void PrintShield(const char* what, const ShieldFigures& f, double mlp_ns) {
-  std::printf("%-34s single %8.1f ns  batch(64) %8.1f ns/obs  all-fired %8.1f ns  "
-              "(%.2f rules fire/obs)  single/MLP = %.2f\n",
-              what, f.single_ns, f.batch_ns, f.all_fired_ns, f.fired_per_obs,
+  std::printf("%-34s single %8.1f ns (wall %8.1f)  batch(64) %8.1f ns/obs  all-fired %8.1f ns"
+              "  (%.2f rules fire/obs)  single/MLP = %.2f\n",
+              what, f.single_ns, f.single_wall_ns, f.batch_ns, f.all_fired_ns, f.fired_per_obs,
               f.single_ns / mlp_ns);
 }
 
@@ -160,6 +175,7 @@ void MeasureScan(const Schema& s, const Rule& rule, int rows, const std::string&
   for (int pass = 0; pass < 2; ++pass) {  // the first pass warms the page cache
     long evaluated = 0, hits = 0;
     const auto t1 = Clock::now();
+    const double c1 = ThreadCpuSeconds();
     // Rows of other actions are skipped undecoded (the false-positive check needs only these).
     store->ForEachTransitionChunk(1u << action, [&](const TransitionChunk& c) {
       for (int i = 0; i < c.rows; ++i) {
@@ -168,13 +184,16 @@ void MeasureScan(const Schema& s, const Rule& rule, int rows, const std::string&
                 0;
       }
     });
-    const double scan_s = Seconds(t1, Clock::now());
+    const double scan_wall_s = Seconds(t1, Clock::now());
+    const double scan_s = ThreadCpuSeconds() - c1;
     const long scanned = rows;
     if (pass == 1) {
-      std::printf("safe-transition scan, one rule:    %ld rows in %.3f s = %.2f M rows/s "
+      std::printf("safe-transition scan, one rule:    %ld rows in %.3f s CPU (%.3f s wall) = "
+                  "%.2f M rows/s "
                   "(%ld with its action decoded and evaluated, %ld forbidden); insert %.2f M rows/s, "
                   "%.1f MB\n",
-                  scanned, scan_s, static_cast<double>(scanned) / scan_s / 1e6, evaluated, hits,
+                  scanned, scan_s, scan_wall_s, static_cast<double>(scanned) / scan_s / 1e6,
+                  evaluated, hits,
                   rows / insert_s / 1e6,
                   static_cast<double>(std::filesystem::file_size(path) +
                                       (std::filesystem::exists(path + "-wal")
@@ -222,8 +241,10 @@ int main(int argc, char** argv) {
     mlp.Forward(obs.data() + (i % count) * dim, out);
     acc += out[0];
   });
-  std::printf("MLP %d-64-64-5 tanh forward (plain C++, float): %.1f ns%s\n", schema->size(),
-              mlp_ns, acc == 12345.f ? " " : "");
+  std::printf("times are thread CPU time per call (wall time in parentheses; the machine may "
+              "be shared)\n");
+  std::printf("MLP %d-64-64-5 tanh forward (plain C++, float): %.1f ns (wall %.1f)%s\n",
+              schema->size(), mlp_ns, g_last_wall_ns, acc == 12345.f ? " " : "");
 
   const auto lib = CompiledShield::Compile(*schema, library.rules);
   const auto big = CompiledShield::Compile(*schema, generated.rules);

@@ -113,6 +113,22 @@ class ShieldCompiler {
       next += n.width;
     }
     c_.value_count_ = next;
+    for (const CompiledShield::Node& n : c_.nodes_) {
+      CompiledShield::Hot h;
+      h.op = n.op;
+      h.relax = n.relax;
+      h.width = static_cast<std::int16_t>(n.width);
+      h.scope = n.scope;
+      h.load = n.load;
+      h.value_base = n.value_base;
+      h.arg_begin = static_cast<int>(c_.hot_args_.size());
+      h.arg_count = static_cast<int>(n.args.size());
+      h.exponent = n.exponent;
+      h.eps = n.eps;
+      h.constant = n.constant;
+      c_.hot_args_.insert(c_.hot_args_.end(), n.args.begin(), n.args.end());
+      c_.hot_.push_back(h);
+    }
   }
 
  private:

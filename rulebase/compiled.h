@@ -69,6 +69,23 @@ class CompiledShield {
   friend class ShieldCompiler;
   CompiledShield() = default;
 
+  // The evaluator's compact copy of a node (the graph above is for compilation and reports).
+ public:
+  struct Hot {
+    Op op = Op::kConst;
+    bool relax = true;
+    std::int16_t width = 1;
+    int scope = -1;
+    int load = -1;
+    int value_base = -1;
+    int arg_begin = 0;          // into hot_args_
+    int arg_count = 0;
+    int exponent = 0;
+    double eps = 0.0;
+    double constant = 0.0;
+  };
+
+ private:
   struct CompiledRule {
     int root = -1;              // fast path: the condition node
     const Expr* slow = nullptr; // slow path: evaluate this tree (rules_[i].when)
@@ -88,6 +105,8 @@ class CompiledShield {
   Schema schema_;
   std::vector<Rule> rules_;
   std::vector<Node> nodes_;
+  std::vector<Hot> hot_;
+  std::vector<int> hot_args_;
   std::vector<CompiledRule> compiled_;
   std::vector<std::vector<int>> by_action_;  // rule indices per action, cheapest first
   std::vector<std::vector<Group>> groups_;   // per action: rules grouped by guard

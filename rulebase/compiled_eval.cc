@@ -9,7 +9,7 @@ namespace rbs::rulebase {
 
 namespace {
 
-using Node = CompiledShield::Node;
+using Hot = CompiledShield::Hot;
 
 // out[i] = f(a[i or 0], b[i or 0]) for i < w; a width-1 argument is broadcast.
 template <class F>
@@ -33,18 +33,24 @@ template <class P>
 inline std::uint32_t Bits(const double* a, int wa, const double* b, int wb, int w, P pred) {
   if (w == 1) return pred(a[0], b[0]) ? ~0u : 0u;
   std::uint32_t m = 0;
-  const int sa = wa == w ? 1 : 0, sb = wb == w ? 1 : 0;
-  for (int i = 0; i < w; ++i) m |= static_cast<std::uint32_t>(pred(a[i * sa], b[i * sb])) << i;
+  if (wa == w && wb == w) {
+    for (int i = 0; i < w; ++i) m |= static_cast<std::uint32_t>(pred(a[i], b[i])) << i;
+  } else if (wa == w) {
+    const double y = b[0];
+    for (int i = 0; i < w; ++i) m |= static_cast<std::uint32_t>(pred(a[i], y)) << i;
+  } else {
+    const double x = a[0];
+    for (int i = 0; i < w; ++i) m |= static_cast<std::uint32_t>(pred(x, b[i])) << i;
+  }
   return m;
 }
 
 // a OP b with the node's margin: relax over-approximates (true whenever the exact comparison
 // could be true), !relax under-approximates.
 template <class Sink>
-inline auto Compare(const Node& n, Sink sink) {
-  const double eps = n.eps;
-  const double t = n.relax ? eps : -eps;
-  switch (n.op) {
+inline auto Compare(Op op, double eps, bool relax, Sink sink) {
+  const double t = relax ? eps : -eps;
+  switch (op) {
     case Op::kLt:
       if (eps == 0) return sink([](double x, double y) { return x < y; });
       return sink([t](double x, double y) { return x - y < t; });
@@ -59,11 +65,11 @@ inline auto Compare(const Node& n, Sink sink) {
       return sink([t](double x, double y) { return y - x <= t; });
     case Op::kEq:
       if (eps == 0) return sink([](double x, double y) { return x == y; });
-      if (n.relax) return sink([eps](double x, double y) { return std::fabs(x - y) <= eps; });
+      if (relax) return sink([eps](double x, double y) { return std::fabs(x - y) <= eps; });
       return sink([](double, double) { return false; });
     default:  // kNe
       if (eps == 0) return sink([](double x, double y) { return x != y; });
-      if (n.relax) return sink([](double, double) { return true; });
+      if (relax) return sink([](double, double) { return true; });
       return sink([eps](double x, double y) { return std::fabs(x - y) > eps; });
   }
 }
@@ -86,7 +92,7 @@ void ShieldEvaluator::Reset(std::shared_ptr<const CompiledShield> shield) {
   for (const Rule& r : s_->rules_) max_vars = std::max(max_vars, r.var_count);
   slot_.assign(static_cast<std::size_t>(max_vars), 0);
   epoch_ = 0;
-  for (const Node& n : s_->nodes_) {
+  for (const Hot& n : s_->hot_) {
     if (n.op == Op::kConst) values_[static_cast<std::size_t>(n.value_base)] = n.constant;
   }
 }
@@ -116,15 +122,17 @@ void ShieldEvaluator::Load(std::span<const double> obs) {
 }
 
 const double* ShieldEvaluator::Values(int id) {
-  const Node& n = s_->nodes_[static_cast<std::size_t>(id)];
+  const Hot& n = s_->hot_[static_cast<std::size_t>(id)];
   double* out = values_.data() + n.value_base;
-  if (n.op == Op::kConst || n.op == Op::kFeature || n.op == Op::kSlotField) return out;
   std::uint32_t& stamp = stamp_[static_cast<std::size_t>(id)];
-  if (stamp == epoch_) return out;
+  if (stamp == epoch_ || n.op == Op::kConst || n.op == Op::kFeature || n.op == Op::kSlotField) {
+    return out;
+  }
   const int w = n.width;
+  const int* args = s_->hot_args_.data() + n.arg_begin;
   auto arg = [&](int i, int* width) {
-    const int a = n.args[static_cast<std::size_t>(i)];
-    *width = s_->nodes_[static_cast<std::size_t>(a)].width;
+    const int a = args[i];
+    *width = s_->hot_[static_cast<std::size_t>(a)].width;
     return Values(a);
   };
   int wa = 1, wb = 1;
@@ -162,8 +170,8 @@ const double* ShieldEvaluator::Values(int id) {
     case Op::kMin: case Op::kMax: {
       const double* a = arg(0, &wa);
       for (int i = 0; i < w; ++i) out[i] = a[wa == w ? i : 0];
-      for (std::size_t j = 1; j < n.args.size(); ++j) {
-        const double* b = arg(static_cast<int>(j), &wb);
+      for (int j = 1; j < n.arg_count; ++j) {
+        const double* b = arg(j, &wb);
         if (n.op == Op::kMin) {
           for (int i = 0; i < w; ++i) out[i] = std::fmin(out[i], b[wb == w ? i : 0]);
         } else {
@@ -179,10 +187,11 @@ const double* ShieldEvaluator::Values(int id) {
 }
 
 std::uint32_t ShieldEvaluator::Mask(int id) {
-  const Node& n = s_->nodes_[static_cast<std::size_t>(id)];
   std::uint32_t& stamp = stamp_[static_cast<std::size_t>(id)];
   std::uint32_t& memo = masks_[static_cast<std::size_t>(id)];
   if (stamp == epoch_) return memo;
+  const Hot& n = s_->hot_[static_cast<std::size_t>(id)];
+  const int* args = s_->hot_args_.data() + n.arg_begin;
   const int w = n.width;
   // Slots that still matter for an early exit (absent slots never do).
   const std::uint32_t live = n.scope < 0 ? ~0u : present_[static_cast<std::size_t>(n.scope)];
@@ -195,23 +204,23 @@ std::uint32_t ShieldEvaluator::Mask(int id) {
       for (int i = 0; i < w; ++i) m |= static_cast<std::uint32_t>(v[i] > 0.5) << i;
       break;
     }
-    case Op::kNot: m = ~Mask(n.args[0]); break;
+    case Op::kNot: m = ~Mask(args[0]); break;
     case Op::kAnd:
       m = ~0u;
-      for (int a : n.args) {
-        m &= Mask(a);
+      for (int k = 0; k < n.arg_count; ++k) {
+        m &= Mask(args[k]);
         if ((m & live) == 0) break;
       }
       break;
     case Op::kOr:
-      for (int a : n.args) {
-        m |= Mask(a);
+      for (int k = 0; k < n.arg_count; ++k) {
+        m |= Mask(args[k]);
         if ((~m & live) == 0) break;
       }
       break;
     case Op::kExists: case Op::kForall: {
       const std::uint32_t present = present_[static_cast<std::size_t>(n.load)];
-      const std::uint32_t body = Mask(n.args[0]);
+      const std::uint32_t body = Mask(args[0]);
       const bool exists = n.op == Op::kExists;
       if (n.scope < 0) {
         m = (exists ? (body & present) != 0 : (~body & present) == 0) ? ~0u : 0u;
@@ -221,11 +230,11 @@ std::uint32_t ShieldEvaluator::Mask(int id) {
       break;
     }
     default: {  // comparisons
-      int wa = s_->nodes_[static_cast<std::size_t>(n.args[0])].width;
-      int wb = s_->nodes_[static_cast<std::size_t>(n.args[1])].width;
-      const double* a = Values(n.args[0]);
-      const double* b = Values(n.args[1]);
-      m = Compare(n, [&](auto pred) { return Bits(a, wa, b, wb, w, pred); });
+      const int wa = s_->hot_[static_cast<std::size_t>(args[0])].width;
+      const int wb = s_->hot_[static_cast<std::size_t>(args[1])].width;
+      const double* a = Values(args[0]);
+      const double* b = Values(args[1]);
+      m = Compare(n.op, n.eps, n.relax, [&](auto pred) { return Bits(a, wa, b, wb, w, pred); });
       break;
     }
   }
@@ -381,12 +390,8 @@ bool ShieldEvaluator::SlowCond(const Expr& e, bool relax) {
       return result;
     }
     default: {
-      Node n;
-      n.op = e.op;
-      n.relax = relax;
-      n.eps = SlowEps(&e);
       const double a = SlowNum(*e.args[0]), b = SlowNum(*e.args[1]);
-      return Compare(n, [&](auto pred) { return pred(a, b); });
+      return Compare(e.op, SlowEps(&e), relax, [&](auto pred) { return pred(a, b); });
     }
   }
 }
