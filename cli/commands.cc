@@ -13,6 +13,7 @@ std::span<const Command> Commands() {
       {"rule", "add, check, list, show, retire, export rules of the rule base", RunRule},
       {"log", "import and count logged safe transitions", RunLog},
       {"shield", "evaluate the shield on observations from a CSV file", RunShield},
+      {"incident", "list, show, replay and render stored incidents", RunIncident},
       {"audit", "audit the whole rule base: redundancy, deadlock, incidents (--html)", RunAudit},
       {"version", "print the versions of rbs, Z3, SQLite and Eigen", RunVersion},
   };

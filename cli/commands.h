@@ -26,6 +26,7 @@ int RunRule(int argc, char** argv);    // cli/cmd_rule.cc
 int RunLog(int argc, char** argv);     // cli/cmd_log.cc
 int RunShield(int argc, char** argv);  // cli/cmd_shield.cc
 int RunAudit(int argc, char** argv);   // cli/cmd_audit.cc
+int RunIncident(int argc, char** argv);  // cli/cmd_incident.cc
 
 // Versions of the project and of the linked libraries, one per line.
 std::string VersionText();

@@ -1,0 +1,207 @@
+// `rbs incident list|show|replay|render` (rules.md section 6): an incident's trajectory, its
+// root cause (stored, or found by the library analyst), a replay that re-simulates it from its
+// scenario, seed and actions and confirms the crash, and an SVG picture of its last steps.
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+
+#include "audit/library_analyst.h"
+#include "cli/args.h"
+#include "cli/cmd_rule_common.h"
+#include "cli/commands.h"
+#include "cli/training_session.h"
+#include "rulebase/json.h"
+#include "sim/render.h"
+#include "sim/scene.h"
+#include "sim/world.h"
+
+namespace rbs::cli {
+namespace {
+
+const char* const kIncidentUsage =
+    "usage: rbs incident <list|show|replay|render> [options]   (--help on each)\n";
+
+rulebase::IncidentRecord LoadIncident(const Options& opts, const rulebase::Schema& schema) {
+  const auto store = OpenStore(opts, schema, /*read_only=*/true, /*must_exist=*/true);
+  const std::string text = opts.Positional(0);
+  char* end = nullptr;
+  const long long id = std::strtoll(text.c_str(), &end, 10);
+  if (text.empty() || *end != '\0' || id < 1) {
+    throw UsageError("incident id N must be a positive integer, got \"" + text + "\"");
+  }
+  std::optional<rulebase::IncidentRecord> incident = store->GetIncident(id);
+  if (!incident) {
+    throw UsageError("incident " + std::to_string(id) + ": no such incident in " + store->path());
+  }
+  return *incident;
+}
+
+std::string ActionName(const rulebase::Schema& schema, int a) {
+  if (a >= 0 && a < schema.action_count()) return schema.actions()[a];
+  return std::string("action ").append(std::to_string(a));
+}
+
+// The world of the incident's scenario, or a UsageError naming it.
+sim::World ScenarioWorld(const rulebase::IncidentRecord& incident) {
+  std::string error;
+  std::optional<sim::World> world = sim::World::Create(incident.scenario, std::nullopt, &error);
+  if (!world)
+    throw UsageError("incident " + std::to_string(incident.id) + ": scenario '" +
+                     incident.scenario + "': " + error);
+  return *world;
+}
+
+std::vector<sim::Action> SimActions(const rulebase::IncidentRecord& incident) {
+  std::vector<sim::Action> actions;
+  for (int a : incident.actions) actions.push_back(static_cast<sim::Action>(a));
+  return actions;
+}
+
+int IncidentList(int argc, char** argv) {
+  Options opts("rbs incident list", "list the stored incidents");
+  AddStoreOptions(&opts);
+  opts.Switch("json", "print a JSON array");
+  if (!opts.Parse(argc, argv, 2)) return kOk;
+  const rulebase::Schema schema = SchemaFromOptions(opts);
+  const auto store = OpenStore(opts, schema, true, true);
+  const auto incidents = store->ListIncidents();
+  if (opts.Has("json")) {
+    rulebase::Json out = rulebase::Json::Array();
+    for (const auto& i : incidents) {
+      rulebase::Json o = rulebase::Json::Object();
+      o.Set("id", rulebase::Json::Number(static_cast<double>(i.id)));
+      o.Set("run", rulebase::Json::String(i.run_id));
+      o.Set("scenario", rulebase::Json::String(i.scenario));
+      o.Set("episode", rulebase::Json::Number(static_cast<double>(i.episode)));
+      o.Set("step", rulebase::Json::Number(static_cast<double>(i.step)));
+      o.Set("root_cause_step", rulebase::Json::Number(static_cast<double>(i.root_cause_step)));
+      o.Set("class", rulebase::Json::String(i.mistake_class));
+      out.Push(o);
+    }
+    std::printf("%s\n", out.Dump().c_str());
+    return kOk;
+  }
+  std::printf("%-6s %-14s %-16s %8s %6s %10s  %s\n", "id", "run", "scenario", "episode", "step",
+              "root_cause", "class");
+  for (const auto& i : incidents) {
+    std::printf("%-6lld %-14s %-16s %8lld %6lld %10s  %s\n", static_cast<long long>(i.id),
+                i.run_id.c_str(), i.scenario.c_str(), static_cast<long long>(i.episode),
+                static_cast<long long>(i.step),
+                i.root_cause_step >= 0 ? std::to_string(i.root_cause_step).c_str() : "-",
+                i.mistake_class.empty() ? "(unexplained)" : i.mistake_class.c_str());
+  }
+  std::printf("%zu incidents\n", incidents.size());
+  return kOk;
+}
+
+int IncidentShow(int argc, char** argv) {
+  Options opts("rbs incident show", "an incident's trajectory and root cause");
+  opts.Positional("N", "incident id");
+  AddStoreOptions(&opts);
+  opts.Flag("library", "",
+            "rule library for the root cause (default examples/rules/highway.rules)");
+  if (!opts.Parse(argc, argv, 2)) return kOk;
+  const rulebase::Schema schema = SchemaFromOptions(opts);
+  const rulebase::IncidentRecord inc = LoadIncident(opts, schema);
+  std::printf("incident %lld: run %s, scenario %s, seed %llu, episode %lld, crash at step %lld\n",
+              static_cast<long long>(inc.id), inc.run_id.c_str(), inc.scenario.c_str(),
+              static_cast<unsigned long long>(inc.seed), static_cast<long long>(inc.episode),
+              static_cast<long long>(inc.step));
+  audit::RootCause cause;
+  const std::string library = FindLibrary(opts.Get("library"));
+  if (!library.empty() && inc.observations.size() == inc.actions.size()) {
+    std::string error;
+    const auto analyst = audit::LibraryAnalyst::Load(schema, library, &error);
+    if (!analyst) throw UsageError(error);
+    cause = analyst->Analyze({inc.observations, inc.actions});
+  }
+  for (size_t t = 0; t < inc.actions.size(); ++t) {
+    const bool root = cause.explained ? cause.step == static_cast<int>(t)
+                                      : inc.root_cause_step == static_cast<std::int64_t>(t);
+    std::printf("  step %3zu  %-10s%s\n", t, ActionName(schema, inc.actions[t]).c_str(),
+                root ? "  <- root cause" : "");
+  }
+  if (cause.explained) {
+    std::string rules;
+    for (const auto& r : cause.rules) rules += (rules.empty() ? "" : ", ") + r;
+    std::printf("root cause: step %d, %s forbidden by %s (class %s)\n", cause.step,
+                ActionName(schema, cause.action).c_str(), rules.c_str(),
+                cause.mistake_class.c_str());
+  } else if (inc.root_cause_step >= 0) {
+    std::printf("root cause (stored): step %lld, class %s\n",
+                static_cast<long long>(inc.root_cause_step), inc.mistake_class.c_str());
+  } else {
+    std::printf("root cause: unexplained (no library rule forbids any of its actions)\n");
+  }
+  return kOk;
+}
+
+int IncidentReplay(int argc, char** argv) {
+  Options opts("rbs incident replay", "re-simulate an incident and confirm the crash");
+  opts.Positional("N", "incident id");
+  AddStoreOptions(&opts);
+  opts.Epilog("exit status: 0 the crash is reproduced at the recorded step, 1 it is not");
+  if (!opts.Parse(argc, argv, 2)) return kOk;
+  const rulebase::Schema schema = SchemaFromOptions(opts);
+  const rulebase::IncidentRecord inc = LoadIncident(opts, schema);
+  const std::vector<sim::Action> actions = SimActions(inc);
+  const sim::EpisodeReplay r = sim::ReplayEpisode(ScenarioWorld(inc), inc.seed, actions);
+  const bool same = r.crashed && r.crash_step == inc.step;
+  std::printf(
+      "incident %lld: %s (recorded crash at step %lld, replay %s)\n",
+      static_cast<long long>(inc.id), same ? "crash reproduced" : "NOT reproduced",
+      static_cast<long long>(inc.step),
+      r.crashed ? ("crashed at step " + std::to_string(r.crash_step)).c_str() : "did not crash");
+  return same ? kOk : kNo;
+}
+
+int IncidentRender(int argc, char** argv) {
+  Options opts("rbs incident render", "an SVG strip of an incident's last steps (re-simulated)");
+  opts.Positional("N", "incident id");
+  AddStoreOptions(&opts);
+  opts.Flag("out", "", "output file (default incident-N.svg)");
+  opts.Flag("last", "6", "number of states shown, ending with the crash");
+  if (!opts.Parse(argc, argv, 2)) return kOk;
+  const rulebase::Schema schema = SchemaFromOptions(opts);
+  const rulebase::IncidentRecord inc = LoadIncident(opts, schema);
+  const int last = static_cast<int>(opts.GetInt("last", 1, 1000));
+  sim::World world = ScenarioWorld(inc);
+  world.Reset(inc.seed);
+  std::vector<sim::World> frames{world};
+  for (sim::Action a : SimActions(inc)) {
+    const sim::StepResult s = world.Step(a);
+    frames.push_back(world);
+    if (s.terminated || s.truncated) break;
+  }
+  const size_t first = frames.size() > static_cast<size_t>(last) ? frames.size() - last : 0;
+  const std::string svg = sim::RenderEpisodeSvg(
+      std::span<const sim::World>(frames).subspan(first, frames.size() - first));
+  const std::string path =
+      opts.Has("out") ? opts.Get("out")
+                      : std::string("incident-").append(std::to_string(inc.id)).append(".svg");
+  std::ofstream out(path, std::ios::binary);
+  out << svg;
+  if (!out.good()) throw UsageError("--out " + path + ": cannot write the file");
+  std::printf("wrote %s (%zu states)\n", path.c_str(), frames.size() - first);
+  return kOk;
+}
+
+}  // namespace
+
+int RunIncident(int argc, char** argv) {
+  const std::string sub = argc > 1 ? argv[1] : "";
+  if (sub == "list") return IncidentList(argc, argv);
+  if (sub == "show") return IncidentShow(argc, argv);
+  if (sub == "replay") return IncidentReplay(argc, argv);
+  if (sub == "render") return IncidentRender(argc, argv);
+  if (sub == "--help" || sub == "-h") {
+    std::fputs(kIncidentUsage, stdout);
+    return kOk;
+  }
+  throw UsageError(sub.empty()
+                       ? "rbs incident needs a subcommand: list, show, replay, render"
+                       : "unknown subcommand 'incident " + sub + "' (list, show, replay, render)");
+}
+
+}  // namespace rbs::cli
