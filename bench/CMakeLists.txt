@@ -21,3 +21,10 @@ target_compile_definitions(solver_fp_bench PRIVATE RBS_SOURCE_DIR="${PROJECT_SOU
 add_executable(rulebase_bench rulebase_bench.cc)
 target_link_libraries(rulebase_bench PRIVATE rbs_rulebase)
 target_compile_definitions(rulebase_bench PRIVATE RBS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# sim: the same policy steps under Google Benchmark (when it is installed).
+find_package(benchmark QUIET)
+if(benchmark_FOUND)
+  add_executable(sim_gbench sim_gbench.cc)
+  target_link_libraries(sim_gbench PRIVATE rbs_sim benchmark::benchmark)
+endif()
