@@ -105,15 +105,25 @@ double Road::IdmAcceleration(int self, int ego, int front) const {
   if (e.is_obstacle()) return 0.0;
   const double target = NotZero(e.target_speed);
   const double delta = vehicles_[self].delta;
-  // The free-road term; pow is the costliest call here, so identical inputs reuse it.
+  // The free-road term; pow is the costliest call here, so identical inputs reuse it (two
+  // entries per vehicle: its own term and the one MOBIL evaluates with another's delta).
   double acc;
-  FreeTerm& cache = free_cache_[ego < static_cast<int>(free_cache_.size()) ? ego : 0];
-  if (ego < static_cast<int>(free_cache_.size()) && cache.speed == e.speed &&
-      cache.target == target && cache.delta == delta) {
-    acc = cache.value;
+  if (ego < static_cast<int>(free_cache_.size())) {
+    std::array<FreeTerm, 2>& slots = free_cache_[ego];
+    int hit = -1;
+    for (int k = 0; k < 2; ++k) {
+      if (slots[k].speed == e.speed && slots[k].target == target && slots[k].delta == delta) hit = k;
+    }
+    if (hit >= 0) {
+      acc = slots[hit].value;
+    } else {
+      acc = idm_.comfort_acc_max *
+            (1.0 - std::pow(std::max(e.speed, 0.0) / std::fabs(target), delta));
+      slots[1] = slots[0];
+      slots[0] = {e.speed, target, delta, acc};
+    }
   } else {
     acc = idm_.comfort_acc_max * (1.0 - std::pow(std::max(e.speed, 0.0) / std::fabs(target), delta));
-    if (ego < static_cast<int>(free_cache_.size())) cache = {e.speed, target, delta, acc};
   }
   if (front >= 0) {
     const double d = LaneDistance(e, Object(front));

@@ -67,7 +67,7 @@ Vec2 Lane::Position(double s, double r) const {
   return {};
 }
 
-double Lane::HeadingAt(double s) const {
+double Lane::CurvedHeadingAt(double s) const {
   switch (kind_) {
     case LaneKind::kStraight:
       return heading_;

@@ -31,7 +31,9 @@ class Lane {
                        double speed_limit = 20.0, int priority = 0);
 
   Vec2 Position(double s, double r) const;
-  double HeadingAt(double s) const;
+  double HeadingAt(double s) const {
+    return kind_ == LaneKind::kStraight ? heading_ : CurvedHeadingAt(s);
+  }
   LaneCoordinates LocalCoordinates(Vec2 p) const {
     if (kind_ == LaneKind::kStraight) {
       const Vec2 d = p - start_;
@@ -86,6 +88,7 @@ class Lane {
 
  private:
   LaneCoordinates CurvedLocalCoordinates(Vec2 p) const;
+  double CurvedHeadingAt(double s) const;
 
   LaneKind kind_ = LaneKind::kStraight;
   Vec2 start_, end_;  // straight/sine: endpoints; circular: start_ = centre

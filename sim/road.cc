@@ -134,7 +134,7 @@ Vehicle& Road::Mut(int combined) {
 // positions change little between frames.
 void Road::SortOrder(bool full) {
   const int n = Combined();
-  if (static_cast<int>(free_cache_.size()) != n) free_cache_.assign(n, FreeTerm{});
+  if (static_cast<int>(free_cache_.size()) != n) free_cache_.assign(n, {FreeTerm{}, FreeTerm{}});
   if (full || static_cast<int>(order_.size()) != n) {
     order_.resize(n);
     for (int i = 0; i < n; ++i) order_[i] = i;

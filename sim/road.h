@@ -143,7 +143,7 @@ class Road {
   struct FreeTerm {
     double speed = -1e300, target = 0, delta = 0, value = 0;
   };
-  mutable std::vector<FreeTerm> free_cache_;
+  mutable std::vector<std::array<FreeTerm, 2>> free_cache_;
   std::vector<Prediction> predictions_;  // regulation scratch  // per combined index: IDM free-road term
 };
 
