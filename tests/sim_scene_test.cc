@@ -222,3 +222,36 @@ TEST_CASE("render: an SVG with lanes, every vehicle, the ego highlighted and cra
     CHECK(strip.find("#e03030") != std::string::npos);
   }
 }
+
+TEST_CASE("intersection regulation: the lower-priority vehicle yields, the ego never does") {
+  const char* text = R"({"scenario": "intersection",
+    "vehicles": [
+      {"role": "ego", "lane": ["o2", "ir2", 0], "s": 0, "speed": 0, "target_speeds": [0, 4.5, 9]},
+      {"role": "idm", "lane": ["o0", "ir0", 0], "s": 88, "speed": 8, "route": ["o0", "ir0", "il2", "o2"]},
+      {"role": "idm", "lane": ["o1", "ir1", 0], "s": 88, "speed": 8, "route": ["o1", "ir1", "il3", "o3"]}],
+    "actions": ["IDLE", "IDLE"]})";
+  Scene scene;
+  std::string error;
+  REQUIRE(ParseScene(text, &scene, &error));
+  bool vertical_yielded = false, horizontal_yielded = false;
+  ReplayScene(&scene, true, [&](int, const World& w) {
+    vertical_yielded |= w.road().vehicle(1).is_yielding;    // corner 0: priority 1
+    horizontal_yielded |= w.road().vehicle(2).is_yielding;  // corner 1: priority 3
+    CHECK_FALSE(w.road().vehicle(0).is_yielding);
+  });
+  CHECK(vertical_yielded);
+  CHECK_FALSE(horizontal_yielded);
+  CHECK(scene.world.road().vehicle(1).speed < 8.0);  // it brakes for the crossing traffic
+}
+
+TEST_CASE("highway-fast-v0-like traffic does not collide with itself; the ego always checks") {
+  World w(TaskId::kHighway, HighwayFastV0Config());
+  w.Reset(1);
+  for (size_t i = 0; i < w.road().vehicles().size(); ++i) {
+    const Vehicle& v = w.road().vehicle(static_cast<int>(i));
+    CHECK(v.check_collisions == (v.kind == VehicleKind::kEgo));
+  }
+  World v0(TaskId::kHighway, HighwayV0Config());
+  v0.Reset(1);
+  for (const Vehicle& v : v0.road().vehicles()) CHECK(v.check_collisions);
+}
