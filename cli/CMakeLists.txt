@@ -11,6 +11,7 @@ add_executable(rbs
   rule_shield.cc
   sim_env.cc
   training_session.cc
+  training_store.cc
   cmd_version.cc
   cmd_rule.cc
   cmd_rule_common.cc

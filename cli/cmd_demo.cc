@@ -7,9 +7,17 @@
 #include <cstdlib>
 #include <filesystem>
 
+#include <chrono>
+#include <fstream>
+
+#include "audit/base_audit.h"
+#include "audit/store_bridge.h"
 #include "cli/args.h"
+#include "cli/cmd_rule_common.h"
 #include "cli/commands.h"
+#include "cli/sim_env.h"
 #include "cli/training_session.h"
+#include "solver/supervised.h"
 
 namespace rbs::cli {
 namespace {
@@ -57,12 +65,36 @@ std::string Plot(const std::string& dir) {
   return "plot of crash rate and rules over steps: " + png;
 }
 
+// The HTML audit of the run's rule base (what `rbs audit --html` writes). Returns a note.
+std::string WriteAudit(const std::string& db, const std::string& html, std::string* path) {
+  const auto start = std::chrono::steady_clock::now();
+  const rulebase::Schema& schema = HighwaySchema();
+  rulebase::StoreOptions options;
+  options.read_only = true;
+  const auto store = rulebase::Store::Open(db, schema, options);
+  solver::SupervisedVerifier checker(schema);
+  audit::AuditInput input = audit::AuditInputFromStore(*store, LoadActiveRules(*store));
+  const audit::StoreTransitionLog log(*store);
+  if (log.size() > 0) input.log = &log;
+  const audit::BaseAudit result = audit::AuditBase(schema, checker, input);
+  std::ofstream out(html, std::ios::binary);
+  out << audit::AuditHtml(result, schema);
+  if (!out.good()) return "could not write the HTML audit " + html;
+  *path = html;
+  const double s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.1f", s);
+  return "the HTML audit of the rule base took " + std::string(buf) + " s";
+}
+
 }  // namespace
 
 int RunDemo(int argc, char** argv) {
   Options opts("rbs demo", "a short end-to-end PPO-RS run on a fresh embedded SQLite database");
   opts.Flag("out", "demo-out", "output directory (its previous contents are replaced)");
-  opts.Flag("steps", "150000", "training steps");
+  opts.Flag("steps", "100000", "training steps");
+  opts.Flag("verify-timeout", "2000", "Z3 timeout per check, ms (unknown -> review -> forced)");
   opts.Flag("seed", "1", "run seed");
   opts.Flag("library", "", "expert rule library (default: examples/rules/highway.rules)");
   if (!opts.Parse(argc, argv)) return kOk;
@@ -82,6 +114,7 @@ int RunDemo(int argc, char** argv) {
   std::filesystem::remove_all(o.out, ec);
   std::fputs(VersionText().c_str(), stdout);
   o.mae = "library";
+  o.verify_timeout_ms = static_cast<unsigned>(opts.GetInt("verify-timeout", 100, 600000));
   o.library_file = library;
   std::printf(
       "demo: PPO-RS on multi_task for %lld steps, seed %llu, output in %s/.\n"
@@ -92,7 +125,7 @@ int RunDemo(int argc, char** argv) {
   std::fflush(stdout);
   TrainSummary s = RunTraining(o);
   s.notes.push_back(Plot(o.out));
-  if (s.audit_path.empty()) s.notes.push_back("no HTML audit was written (audit not wired in)");
+  s.notes.push_back(WriteAudit(s.db_path, o.out + "/audit.html", &s.audit_path));
   std::fputs(FormatSummary(s).c_str(), stdout);
   return kOk;
 }

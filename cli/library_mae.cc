@@ -3,9 +3,30 @@
 #include <algorithm>
 #include <chrono>
 
+#include "audit/store_bridge.h"
 #include "cli/args.h"
 
 namespace rbs::cli {
+namespace {
+
+std::string JsonString(const std::string& s) {
+  std::string out = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') {
+      out += '\\';
+      out += c;
+    } else if (static_cast<unsigned char>(c) < 0x20) {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\u%04x", c);
+      out += buf;
+    } else {
+      out += c;
+    }
+  }
+  return out + "\"";
+}
+
+}  // namespace
 
 SafeLogView::SafeLogView(const SafeTransitionLog& log, int observation_size, std::string run_id,
                          const std::function<std::string(int)>* task_name)
@@ -64,6 +85,36 @@ LibraryMae::LibraryMae(const rulebase::Schema& schema, const std::string& librar
   checker_ = std::make_unique<solver::SupervisedVerifier>(schema, verifier, supervisor);
 }
 
+// Commits the accepted and forced rules with their check results; records the other verdicts.
+void LibraryMae::Record(const audit::AnalystSubmission& s, std::int64_t incident_id) {
+  std::vector<rulebase::NewRule> commit;
+  for (const audit::RuleReport& r : s.report.rules) {
+    const bool forced = r.verdict == audit::Verdict::kReview && review_ == ReviewPolicy::kForce;
+    if (r.verdict != audit::Verdict::kAccept) {
+      std::string reasons = "[";
+      for (size_t i = 0; i < r.reasons.size(); ++i) {
+        reasons += (i ? ", " : "") + JsonString(r.reasons[i]);
+      }
+      store_->Decision(forced ? "rule_forced"
+                       : r.verdict == audit::Verdict::kReject ? "rule_rejected"
+                                                              : "rule_needs_review",
+                       "{\"name\": " + JsonString(r.rule.name) + ", \"verdict\": \"" +
+                           audit::VerdictName(r.verdict) + "\", \"author\": \"library\", " +
+                           "\"incident\": " + std::to_string(incident_id) +
+                           ", \"reasons\": " + reasons + "]}");
+    }
+    if (r.verdict != audit::Verdict::kAccept && !forced) continue;
+    rulebase::NewRule n;
+    n.rule = r.rule;
+    n.author = "library";
+    n.incident_id = incident_id;
+    n.checks = audit::CheckRecords(r, s.report.limits, schema_);
+    commit.push_back(std::move(n));
+  }
+  store_->Commit(commit, "rbs train " + run_id_ + ": library analyst, incident " +
+                             std::to_string(incident_id));
+}
+
 bool LibraryMae::AllReviewedAgainst(const audit::RootCause& cause,
                                     const std::vector<std::string>& base) const {
   if (cause.rules.empty()) return false;
@@ -96,6 +147,11 @@ AnalysisOutcome LibraryMae::Analyze(const rl::Incident& incident,
   out.explained = cause.explained;
   out.mistake_class = cause.mistake_class;
   out.root_cause_step = cause.step;
+  const std::int64_t incident_id =
+      store_ == nullptr ? incidents_
+                        : store_->AddIncident(incident, task_name_ ? task_name_(incident.task) : "",
+                                              cause.explained ? cause.step : -1,
+                                              cause.explained ? cause.mistake_class : "");
   if (!cause.explained) {
     if (log_ != nullptr) {
       std::fprintf(log_, "incident %lld task %d seed %llu steps %zu: unexplained\n",
@@ -122,10 +178,16 @@ AnalysisOutcome LibraryMae::Analyze(const rl::Incident& incident,
     }
     return out;
   }
-  const SafeLogView log(safe, schema_.size(), run_id_, &task_name_);
+  const SafeLogView memory_log(safe, schema_.size(), run_id_, &task_name_);
+  std::unique_ptr<audit::StoreTransitionLog> store_log;
   audit::SubmissionOptions options;
-  options.log = &log;
-  audit::AnalystSubmission s = analyst_->Submit(cause, incidents_, *checker_, active, options);
+  options.log = &memory_log;
+  if (store_ != nullptr) {
+    store_->Flush();
+    store_log = std::make_unique<audit::StoreTransitionLog>(store_->store());
+    options.log = store_log.get();
+  }
+  audit::AnalystSubmission s = analyst_->Submit(cause, incident_id, *checker_, active, options);
   for (const audit::RuleReport& r : s.report.rules) {
     std::string verdict = audit::VerdictName(r.verdict);
     if (r.verdict == audit::Verdict::kReview && review_ == ReviewPolicy::kForce) {
@@ -139,6 +201,7 @@ AnalysisOutcome LibraryMae::Analyze(const rl::Incident& incident,
                             .verdict = verdict,
                             .reason = r.reasons.empty() ? "" : r.reasons.front()});
   }
+  if (store_ != nullptr) Record(s, incident_id);
   if (!s.report.rules.empty()) reports_.push_back(audit::ReportText(s.report, schema_));
   if (log_ != nullptr) {
     const double ms =

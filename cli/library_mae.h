@@ -13,6 +13,7 @@
 #include "audit/library_analyst.h"
 #include "audit/transitions.h"
 #include "cli/rule_shield.h"
+#include "cli/training_store.h"
 #include "solver/supervised.h"
 
 namespace rbs::cli {
@@ -49,6 +50,10 @@ class LibraryMae : public MistakeAnalyst {
              solver::VerifierOptions verifier = {});
   ~LibraryMae() override;
 
+  // Records incidents, committed rules (with their check results) and decisions in `store`,
+  // and checks false positives against its logged transitions. Not owned; may be null.
+  void SetStore(TrainingStore* store) { store_ = store; }
+
   // Appends one line per incident (root cause, verdicts, milliseconds) and the submission
   // reports to `path` (the run's mae.log). Returns false when it cannot be opened.
   bool OpenLog(const std::string& path);
@@ -62,6 +67,7 @@ class LibraryMae : public MistakeAnalyst {
   const std::vector<std::string>& reports() const { return reports_; }
 
  private:
+  void Record(const audit::AnalystSubmission& s, std::int64_t incident_id);
   bool AllReviewedAgainst(const audit::RootCause& cause,
                           const std::vector<std::string>& base) const;
 
@@ -77,6 +83,7 @@ class LibraryMae : public MistakeAnalyst {
   std::int64_t incidents_ = 0;
   std::vector<std::string> reports_;
   std::FILE* log_ = nullptr;
+  TrainingStore* store_ = nullptr;
 };
 
 }  // namespace rbs::cli

@@ -115,11 +115,30 @@ int RuleShield::OnIncident(const rl::Incident& incident) {
   return added;
 }
 
-void RuleShield::OnEpisodeEnd(const rl::Incident& trajectory, bool catastrophe) {
-  if (safe_log_ != nullptr) safe_log_->AddEpisode(trajectory, catastrophe);
+void RuleShield::SetStore(TrainingStore* store, std::function<std::string(int)> task_name) {
+  store_ = store;
+  task_name_ = std::move(task_name);
 }
 
-void RuleShield::Refresh() { holder_->Refresh(&evaluator_, &generation_); }
+void RuleShield::OnEpisodeEnd(const rl::Incident& trajectory, bool catastrophe) {
+  if (store_ != nullptr) {
+    store_->AddSafe(trajectory, catastrophe, safe_log_ != nullptr ? safe_log_->horizon() : 5,
+                    task_name_ ? task_name_(trajectory.task) : "");
+  } else if (safe_log_ != nullptr) {
+    safe_log_->AddEpisode(trajectory, catastrophe);
+  }
+}
+
+void RuleShield::Refresh() {
+  // Another process sharing the database may have committed rules: look every 256 steps
+  // (PRAGMA data_version, cheap) and adopt the store's head rule set.
+  if (store_ != nullptr && ++refreshes_ % 256 == 0 && store_->Changed()) {
+    std::vector<rulebase::Rule> head = store_->ActiveRules();
+    std::lock_guard<std::mutex> lock(AddMutex());
+    holder_->Publish(rulebase::CompiledShield::Compile(schema_, std::move(head)));
+  }
+  holder_->Refresh(&evaluator_, &generation_);
+}
 
 int RuleShield::ActiveRuleCount() const {
   return static_cast<int>(evaluator_.shield()->rules().size());

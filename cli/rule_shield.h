@@ -5,11 +5,13 @@
 // a new set up between steps (Refresh). Incidents go to a mistake analyst; accepted rules are
 // compiled and hot-swapped. Safe transitions (rules.md section 5) are kept in a bounded log.
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <string>
 #include <vector>
 
+#include "cli/training_store.h"
 #include "rl/shield.h"
 #include "rulebase/compiled.h"
 #include "rulebase/expr.h"
@@ -106,6 +108,10 @@ class RuleShield : public rl::Shield {
   int ActiveRuleCount() const override;
   std::vector<rl::RuleBlockCount> BlockCounts() const override;
 
+  // Logs safe transitions into `store` (instead of the memory log) and picks up rule sets other
+  // processes commit to it. `task_name` names task ids. Not owned; may be null.
+  void SetStore(TrainingStore* store, std::function<std::string(int)> task_name);
+
   // Adds rules to the shared base (recompiles and publishes). Names already active are skipped.
   // Returns the number added.
   int AddRules(std::vector<rulebase::Rule> rules);
@@ -124,6 +130,9 @@ class RuleShield : public rl::Shield {
   SafeTransitionLog* safe_log_;
   RuleShieldStats stats_;
   std::map<std::string, std::int64_t> blocks_;  // rule name -> times it fired first
+  TrainingStore* store_ = nullptr;
+  std::function<std::string(int)> task_name_;
+  int refreshes_ = 0;
 };
 
 }  // namespace rbs::cli

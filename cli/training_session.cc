@@ -171,8 +171,16 @@ void Summarize(const rl::TrainStats& s, const std::vector<rl::EpisodeRecord>& ep
   out->shield_fallbacks = s.shield_fallbacks;
 }
 
+std::string Timestamp() {
+  const std::time_t now = std::time(nullptr);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
+  return buf;
+}
+
 // The PPO-RS pieces: rule base, analyst, safe-transition log, shield.
 struct ShieldParts {
+  std::unique_ptr<TrainingStore> store;
   std::unique_ptr<SafeTransitionLog> safe_log;
   std::unique_ptr<MistakeAnalyst> analyst;
   std::unique_ptr<RuleShield> shield;
@@ -194,33 +202,52 @@ ShieldParts MakeRuleShield(const TrainOptions& o) {
     rules = std::move(parsed.rules);
   }
   ShieldParts p;
+  const std::string run_id = o.algo + "-" + o.env + "-seed" + std::to_string(o.seed) + "-" +
+                             Timestamp();
+  p.store = std::make_unique<TrainingStore>(o.db.empty() ? o.out + "/rbs.db" : o.db, schema,
+                                            run_id, o.seed);
+  {
+    // --rules: commit the file's rules that the base does not have yet (by name).
+    std::vector<rulebase::NewRule> fresh;
+    const std::vector<rulebase::Rule> active = p.store->ActiveRules();
+    for (rulebase::Rule& r : rules) {
+      bool known = false;
+      for (const auto& a : active) known |= a.name == r.name;
+      if (known) continue;
+      rulebase::NewRule n;
+      n.rule = std::move(r);
+      n.author = "rbs train --rules";
+      fresh.push_back(std::move(n));
+    }
+    if (!p.store->Commit(fresh, "rbs train --rules " + o.rules_file)) {
+      throw UsageError("--rules " + o.rules_file + ": the store refused the rules (a rule "
+                       "with the same condition and actions is already active)");
+    }
+    rules = p.store->ActiveRules();
+  }
   if (o.mae == "human") {
     throw UsageError("--mae human is not built yet; use --mae library or --mae none");
   }
   if (o.mae == "library") {
     if (o.library_file.empty()) throw UsageError("--mae library needs the rule library (--library)");
     auto mae = std::make_unique<LibraryMae>(
-        schema, o.library_file, o.algo + "-" + std::to_string(o.seed),
+        schema, o.library_file, run_id,
         o.review == "skip" ? ReviewPolicy::kSkip : ReviewPolicy::kForce,
         [env = o.env](int task) { return TaskName(env, task); },
         solver::VerifierOptions{.timeout_ms = o.verify_timeout_ms});
     std::error_code ec;
     std::filesystem::create_directories(o.out, ec);
     if (!mae->OpenLog(o.out + "/mae.log")) throw UsageError("--out: cannot write " + o.out);
+    mae->SetStore(p.store.get());
     p.analyst = std::move(mae);
   }
   p.safe_log = std::make_unique<SafeTransitionLog>(5, 20000, rl::MixSeed(o.seed, 55));
   p.shield = std::make_unique<RuleShield>(schema, RuleShield::MakeHolder(schema, std::move(rules)),
                                           p.analyst.get(), p.safe_log.get());
+  p.shield->SetStore(p.store.get(), [env = o.env](int task) { return TaskName(env, task); });
   return p;
 }
 
-std::string Timestamp() {
-  const std::time_t now = std::time(nullptr);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
-  return buf;
-}
 
 }  // namespace
 
@@ -248,14 +275,15 @@ TrainSummary RunTraining(const TrainOptions& o) {
   std::vector<std::unique_ptr<rl::Env>> owned = MakeEnvs(o.env, o.envs);
   std::vector<rl::Env*> envs;
   for (auto& e : owned) envs.push_back(e.get());
-  ShieldParts parts;
-  if (o.algo == "ppo-rs") parts = MakeRuleShield(o);
-  rl::Shield* shield = parts.shield.get();
   std::error_code ec;
   std::filesystem::create_directories(o.out, ec);
   if (ec) throw UsageError("--out: cannot create \"" + o.out + "\": " + ec.message());
+  ShieldParts parts;
+  if (o.algo == "ppo-rs") parts = MakeRuleShield(o);
+  rl::Shield* shield = parts.shield.get();
   const std::string started = Timestamp();
   rl::WriteTextFile(o.out + "/config.txt", rl::ConfigToText(config));
+  if (parts.store != nullptr) parts.store->RecordRun(rl::ConfigToText(config), VersionText());
   Progress progress(o, shield, config.Iterations() * config.BatchSize());
   progress.Open(o.out);
   rl::PpoTrainer trainer(config, envs, shield);
@@ -280,6 +308,9 @@ TrainSummary RunTraining(const TrainOptions& o) {
     for (const rl::RuleBlockCount& b : parts.shield->BlockCounts()) {
       sum.block_counts.emplace_back(b.rule, b.count);
     }
+    parts.store->store().AddFiringCounts(parts.store->run_id(), sum.block_counts);
+    parts.store->Flush();
+    sum.db_path = parts.store->store().path();
   }
   const std::string note = o.algo + " " + o.env + " seed " + std::to_string(o.seed);
   if (std::string e = rl::SavePolicy(trainer.policy(), o.out + "/policy.bin", note); !e.empty()) {
@@ -354,6 +385,7 @@ std::string FormatSummary(const TrainSummary& s) {
   }
   row("files", s.out_dir + "/{episodes.csv,progress.csv,config.txt,run.txt,policy.bin" +
                    (s.algo == "ppo-rs" ? ",mae.log}" : "}"));
+  if (!s.db_path.empty()) row("rule database", s.db_path);
   if (!s.audit_path.empty()) row("audit", s.audit_path);
   for (const std::string& n : s.notes) o << "note: " << n << "\n";
   return o.str();

@@ -1,0 +1,132 @@
+#include "cli/training_store.h"
+
+#include "cli/args.h"
+#include "cli/cmd_rule_common.h"
+
+namespace rbs::cli {
+namespace {
+
+constexpr std::int64_t kFlushRows = 16384;
+
+}  // namespace
+
+TrainingStore::TrainingStore(const std::string& path, const rulebase::Schema& schema,
+                             std::string run_id, std::uint64_t seed)
+    : run_id_(std::move(run_id)) {
+  rulebase::StoreOptions options;
+  options.actor = "rbs train";
+  options.seed = seed;
+  try {
+    store_ = rulebase::Store::Open(path, schema, options);
+  } catch (const rulebase::StoreError& e) {
+    throw UsageError(std::string("--db ") + path + ": " + e.what());
+  }
+}
+
+TrainingStore::~TrainingStore() {
+  try {
+    Flush();
+  } catch (...) {
+    // A failing flush at exit must not terminate the program; the rows are lost.
+  }
+}
+
+std::vector<rulebase::Rule> TrainingStore::ActiveRules() const { return LoadActiveRules(*store_); }
+
+void TrainingStore::RecordRun(const std::string& config_text, const std::string& versions) {
+  rulebase::RunRecord run;
+  run.id = run_id_;
+  std::string json = "{";
+  size_t start = 0;
+  bool first = true;
+  // config_text is "key = value" lines; store it as a JSON object of strings.
+  while (start < config_text.size()) {
+    size_t end = config_text.find('\n', start);
+    if (end == std::string::npos) end = config_text.size();
+    const std::string line = config_text.substr(start, end - start);
+    const size_t eq = line.find(" = ");
+    if (eq != std::string::npos) {
+      json += std::string(first ? "" : ", ") + "\"" + line.substr(0, eq) + "\": \"" +
+              line.substr(eq + 3) + "\"";
+      first = false;
+    }
+    start = end + 1;
+  }
+  run.config_json = json + "}";
+  run.versions = versions;
+  store_->RecordRun(run);
+}
+
+std::int64_t TrainingStore::AddIncident(const rl::Incident& incident, const std::string& task,
+                                        int root_cause_step, const std::string& mistake_class) {
+  rulebase::IncidentRecord r;
+  r.run_id = run_id_;
+  r.scenario = task;
+  r.seed = incident.episode_seed;
+  r.episode = incident.episode;
+  r.step = static_cast<std::int64_t>(incident.actions.size()) - 1;
+  r.actions = incident.actions;
+  r.observations = incident.observations;
+  r.root_cause_step = root_cause_step;
+  r.mistake_class = mistake_class;
+  r.note = "env " + std::to_string(incident.env_index);
+  return store_->AddIncident(r);
+}
+
+bool TrainingStore::Commit(const std::vector<rulebase::NewRule>& rules, const std::string& note) {
+  if (rules.empty()) return true;
+  try {
+    store_->AddRules(rules, note);
+    return true;
+  } catch (const rulebase::StoreError&) {
+    return false;
+  }
+}
+
+void TrainingStore::Decision(const std::string& event, const std::string& payload_json) {
+  store_->RecordDecision(event, payload_json);
+}
+
+void TrainingStore::AddSafe(const rl::Incident& t, bool catastrophe, int horizon,
+                            const std::string& task) {
+  const int n = static_cast<int>(t.actions.size());
+  const int safe_end = catastrophe ? n - horizon : n;
+  if (safe_end <= 0) return;
+  rulebase::TransitionRows* rows = nullptr;
+  for (auto& p : pending_) {
+    if (p.task == task) rows = &p;
+  }
+  if (rows == nullptr) {
+    rulebase::TransitionRows fresh;
+    fresh.run_id = run_id_;
+    fresh.task = task;
+    pending_.push_back(std::move(fresh));
+    rows = &pending_.back();
+  }
+  for (int k = 0; k < safe_end; ++k) {
+    rows->observations.insert(rows->observations.end(), t.observations[k].begin(),
+                              t.observations[k].end());
+    rows->actions.push_back(t.actions[k]);
+    rows->episodes.push_back(t.episode);
+    rows->steps.push_back(k);
+  }
+  pending_rows_ += safe_end;
+  if (pending_rows_ >= kFlushRows) Flush();
+}
+
+void TrainingStore::FlushTask(rulebase::TransitionRows* rows) {
+  if (rows->actions.empty()) return;
+  store_->AppendTransitions(*rows);
+  safe_written_ += static_cast<std::int64_t>(rows->actions.size());
+  rows->observations.clear();
+  rows->actions.clear();
+  rows->episodes.clear();
+  rows->steps.clear();
+}
+
+void TrainingStore::Flush() {
+  for (auto& rows : pending_) FlushTask(&rows);
+  pending_rows_ = 0;
+}
+
+}  // namespace rbs::cli

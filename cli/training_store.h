@@ -1,0 +1,58 @@
+#pragma once
+// The rule store (rulebase/store.h, SQLite) as a training run uses it: the initial rule base,
+// the run record, incidents (scenario, seed, actions, observations, root cause) so they can be
+// replayed, accepted rules with every check result, decisions on the others, logged safe
+// transitions (rules.md section 5) and per-rule firing counts. Several processes may share one
+// file: Changed() tells when another one committed.
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "rl/shield.h"
+#include "rulebase/expr.h"
+#include "rulebase/schema.h"
+#include "rulebase/store.h"
+
+namespace rbs::cli {
+
+class TrainingStore {
+ public:
+  // Opens or creates `path` for `schema`. Throws UsageError for a file the store refuses.
+  TrainingStore(const std::string& path, const rulebase::Schema& schema, std::string run_id,
+                std::uint64_t seed);
+  ~TrainingStore();
+
+  rulebase::Store& store() { return *store_; }
+  const std::string& run_id() const { return run_id_; }
+
+  std::vector<rulebase::Rule> ActiveRules() const;
+  void RecordRun(const std::string& config_text, const std::string& versions);
+  // Stores an incident; `root_cause_step` -1 and `mistake_class` "" when unexplained.
+  std::int64_t AddIncident(const rl::Incident& incident, const std::string& task,
+                           int root_cause_step, const std::string& mistake_class);
+  // Commits rules (one transaction). Returns false (nothing changed) when the store refuses,
+  // e.g. because another process committed the same rule first.
+  bool Commit(const std::vector<rulebase::NewRule>& rules, const std::string& note);
+  void Decision(const std::string& event, const std::string& payload_json);
+
+  // Buffers the safe steps of a finished episode (no collision within `horizon` steps after
+  // them); written in chunks. Flush() writes what is buffered.
+  void AddSafe(const rl::Incident& trajectory, bool catastrophe, int horizon,
+               const std::string& task);
+  void Flush();
+  std::int64_t safe_rows_written() const { return safe_written_; }
+
+  // True when another connection committed since the last call.
+  bool Changed() { return store_->Changed(); }
+
+ private:
+  void FlushTask(rulebase::TransitionRows* rows);
+
+  std::unique_ptr<rulebase::Store> store_;
+  std::string run_id_;
+  std::vector<rulebase::TransitionRows> pending_;  // per task name
+  std::int64_t pending_rows_ = 0, safe_written_ = 0;
+};
+
+}  // namespace rbs::cli
