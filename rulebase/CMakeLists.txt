@@ -1,5 +1,6 @@
 add_library(rbs_rulebase STATIC
   checker.cc
+  checker_expr.cc
   compiled.cc
   compiled_eval.cc
   eval_exact.cc
@@ -12,7 +13,9 @@ add_library(rbs_rulebase STATIC
   schema.cc
   schema_json.cc
   sqlite_store.cc
+  sqlite_store_checks.cc
   sqlite_store_data.cc
+  sqlite_store_transitions.cc
   sqlite_util.cc
   store_info.cc
 )

@@ -54,6 +54,66 @@ struct Column {
   int index = -1;
 };
 
+struct Row {
+  double* values;  // schema.size() zeros to fill
+  int action = -1;
+  std::string task = "imported";
+  std::int64_t episode = 0, step = 0;
+};
+
+bool Bad(std::string* message, const std::string& text) {
+  *message = text;
+  return false;
+}
+
+// One data row; false with *message naming the column, the value and what is allowed.
+bool ParseRow(const std::vector<std::string>& cells, const std::vector<Column>& cols,
+              const Schema& schema, Row* row, std::string* message) {
+  for (std::size_t k = 0; k < cols.size(); ++k) {
+    const std::string& v = cells[k];
+    const Column& c = cols[k];
+    if (c.kind == kActionCol) {
+      row->action = schema.ActionIndex(v);
+      if (row->action < 0) {
+        std::string names;
+        for (const std::string& n : schema.actions()) names += (names.empty() ? "" : ", ") + n;
+        return Bad(message, "column 'action': '" + v + "' is not an action (" + names + ")");
+      }
+      continue;
+    }
+    if (c.kind == kTaskCol) {
+      if (v.empty()) return Bad(message, "column 'task' is empty");
+      row->task = v;
+      continue;
+    }
+    char* end = nullptr;
+    errno = 0;
+    if (c.kind == kEpisodeCol || c.kind == kStepCol) {
+      const long long n = std::strtoll(v.c_str(), &end, 10);
+      if (v.empty() || *end != '\0' || errno != 0 || n < 0) {
+        return Bad(message, std::string("column '") + (c.kind == kStepCol ? "step" : "episode") +
+                              "': '" + v + "' is not a non-negative integer");
+      }
+      (c.kind == kStepCol ? row->step : row->episode) = n;
+      continue;
+    }
+    const FlatFeature& f = schema.flat()[static_cast<std::size_t>(c.index)];
+    const double d = std::strtod(v.c_str(), &end);
+    if (v.empty() || *end != '\0' || !std::isfinite(d)) {
+      return Bad(message, "column '" + f.name + "': '" + v + "' is not a number");
+    }
+    if (f.type == FeatureType::kBool && d != 0.0 && d != 1.0) {
+      return Bad(message, "column '" + f.name + "': " + v + " is not 0 or 1 (a bool feature)");
+    }
+    if (d < f.lo || d > f.hi) {
+      return Bad(message, "column '" + f.name + "': " + v + " is outside the feature's range " +
+                            Range(f));
+    }
+    row->values[c.index] = d;
+  }
+  return true;
+}
+
 }  // namespace
 
 std::optional<ObservationTable> ParseObservationCsv(const std::string& text,
@@ -125,56 +185,13 @@ std::optional<ObservationTable> ParseObservationCsv(const std::string& text,
                         "got " + std::to_string(cells.size()));
     }
     t.observations.resize(t.observations.size() + dim, 0.0);
-    double* row = t.observations.data() + t.observations.size() - dim;
-    int action = -1;
-    std::string task = "imported";
-    std::int64_t episode = 0, step = 0;
-    for (std::size_t k = 0; k < cols.size(); ++k) {
-      const std::string& v = cells[k];
-      const Column& c = cols[k];
-      if (c.kind == kActionCol) {
-        action = schema.ActionIndex(v);
-        if (action < 0) {
-          std::string names;
-          for (const std::string& n : schema.actions()) names += (names.empty() ? "" : ", ") + n;
-          return fail(line, "column 'action': '" + v + "' is not an action (" + names + ")");
-        }
-        continue;
-      }
-      if (c.kind == kTaskCol) {
-        if (v.empty()) return fail(line, "column 'task' is empty");
-        task = v;
-        continue;
-      }
-      char* end = nullptr;
-      errno = 0;
-      if (c.kind == kEpisodeCol || c.kind == kStepCol) {
-        const long long n = std::strtoll(v.c_str(), &end, 10);
-        if (v.empty() || *end != '\0' || errno != 0 || n < 0) {
-          return fail(line, std::string("column '") + (c.kind == kStepCol ? "step" : "episode") +
-                                "': '" + v + "' is not a non-negative integer");
-        }
-        (c.kind == kStepCol ? step : episode) = n;
-        continue;
-      }
-      const FlatFeature& f = schema.flat()[static_cast<std::size_t>(c.index)];
-      const double d = std::strtod(v.c_str(), &end);
-      if (v.empty() || *end != '\0' || !std::isfinite(d)) {
-        return fail(line, "column '" + f.name + "': '" + v + "' is not a number");
-      }
-      if (f.type == FeatureType::kBool && d != 0.0 && d != 1.0) {
-        return fail(line, "column '" + f.name + "': " + v + " is not 0 or 1 (a bool feature)");
-      }
-      if (d < f.lo || d > f.hi) {
-        return fail(line, "column '" + f.name + "': " + v + " is outside the feature's range " +
-                              Range(f));
-      }
-      row[c.index] = d;
-    }
-    t.actions.push_back(action);
-    t.tasks.push_back(task);
-    t.episodes.push_back(episode);
-    t.steps.push_back(step);
+    Row row{t.observations.data() + t.observations.size() - dim};
+    std::string message;
+    if (!ParseRow(cells, cols, schema, &row, &message)) return fail(line, message);
+    t.actions.push_back(row.action);
+    t.tasks.push_back(row.task);
+    t.episodes.push_back(row.episode);
+    t.steps.push_back(row.step);
     ++t.rows;
   }
   return t;

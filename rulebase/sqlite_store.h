@@ -54,6 +54,7 @@ class SqliteStore final : public Store {
   std::int64_t NewRuleSet(const std::vector<std::int64_t>& members, const std::string& note);
   std::vector<RuleRecord> QueryRules(const std::string& where, const std::string& arg) const;
   std::int64_t InsertCheck(const CheckRecord& check, std::int64_t version_id);
+  void ValidateTransitions(const TransitionRows& rows) const;
 
   std::string path_;
   Schema schema_;

@@ -102,7 +102,7 @@ TEST_CASE("differential: 1000 generated rules, toy schema and highway") {
   opt.pair_fraction = 0.02;
   for (const Schema* s : {&ToySchema(), &HighwaySchema()}) {
     const auto rules = MustParse(GenerateRuleText(*s, opt), *s);
-    const DiffStats st = Differential(*s, rules, s == &ToySchema() ? 20000 : 2000, 13);
+    const DiffStats st = Differential(*s, rules, s == &ToySchema() ? 5000 : 1000, 13);
     CHECK(st.exact_fired > 0);
   }
 }

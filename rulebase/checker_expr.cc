@@ -1,0 +1,280 @@
+// The checker's expression rules: names, features, calls and def inlining, arithmetic with
+// constant folding, comparisons, quantifiers.
+#include "rulebase/checker_impl.h"
+
+namespace rbs::rulebase::check_internal {
+
+ExprPtr Checker::Check(const SynExpr& e, std::vector<Binding>& env) {
+  switch (e.kind) {
+    case SynKind::kNumber: {
+      std::optional<BigRational> v = BigRational::FromDecimal(e.text);
+      if (!v) Fail(e.loc, "malformed number '" + e.text + "'");
+      return MakeConst(*v);
+    }
+    case SynKind::kBool: {
+      ExprPtr b = MakeNode(Op::kBool, ExprType::kCondition, {});
+      const_cast<Expr&>(*b).bool_value = e.text == "true";
+      return b;
+    }
+    case SynKind::kName: return CheckName(e, env);
+    case SynKind::kField: return CheckField(e, env);
+    case SynKind::kCall: return CheckCall(e, env);
+    case SynKind::kNeg: return Fold(Op::kNeg, {Want(*e.args[0], env, ExprType::kNumber, "'-'")});
+    case SynKind::kPow:
+      return Fold(Op::kPow, {Want(*e.args[0], env, ExprType::kNumber, "'^'")}, e.exponent);
+    case SynKind::kNot:
+      return MakeNode(Op::kNot, ExprType::kCondition,
+                      {Want(*e.args[0], env, ExprType::kCondition, "'not'")});
+    case SynKind::kAnd: case SynKind::kOr: {
+      std::vector<ExprPtr> args;
+      for (const SynPtr& a : e.args) {
+        args.push_back(Want(*a, env, ExprType::kCondition, "'" + e.text + "'"));
+      }
+      return MakeNode(e.kind == SynKind::kAnd ? Op::kAnd : Op::kOr, ExprType::kCondition, args);
+    }
+    case SynKind::kBinary: return CheckBinary(e, env);
+    case SynKind::kQuant: return CheckQuant(e, env);
+  }
+  Fail(e.loc, "internal: unknown syntax node");
+}
+
+ExprPtr Checker::CheckName(const SynExpr& e, std::vector<Binding>& env) {
+  if (const Binding* b = Lookup(env, e.text)) {
+    if (b->slot) {
+      Fail(e.loc, "type mismatch: slot variable '" + e.text +
+                      "' is not a number; use one of its features, e.g. '" + e.text + "." +
+                      schema_.rows()[static_cast<std::size_t>(b->row)].fields.back().name + "'");
+    }
+    return b->number;
+  }
+  if (consts_.count(e.text)) return ConstValue(e.text, e.loc);
+  if (defs_.count(e.text)) {
+    const SynDef& d = file_.defs[static_cast<std::size_t>(defs_.at(e.text))];
+    if (!d.params.empty()) {
+      Fail(e.loc, "arity: '" + e.text + "' takes " + std::to_string(d.params.size()) +
+                      " argument" + (d.params.size() == 1 ? "" : "s") + ", write '" + e.text +
+                      "(...)'");
+    }
+    return InlineDef(e, d, env);
+  }
+  if (in_const_ && (schema_.ScalarIndex(e.text) >= 0)) {
+    Fail(e.loc, "a constant cannot use the feature '" + e.text + "' (constants are numbers)");
+  }
+  if (const int s = schema_.ScalarIndex(e.text); s >= 0) {
+    const FieldSpec& f = schema_.scalars()[static_cast<std::size_t>(s)];
+    const bool is_bool = f.type == FeatureType::kBool;
+    ExprPtr n = MakeNode(is_bool ? Op::kBoolFeature : Op::kFeature,
+                         is_bool ? ExprType::kCondition : ExprType::kNumber, {});
+    const_cast<Expr&>(*n).offset = schema_.ScalarOffset(s);
+    return n;
+  }
+  if (const int r = schema_.RowIndex(e.text); r >= 0) {
+    const RowSpec& row = schema_.rows()[static_cast<std::size_t>(r)];
+    Fail(e.loc, "'" + e.text + "' is a " + (row.quantifiable ? "group" : "record") +
+                    ", not a number; use one of its features, e.g. '" +
+                    (row.quantifiable ? "v" : e.text) + "." + row.fields.back().name + "'");
+  }
+  if (IsBuiltin(e.text)) Fail(e.loc, "arity: '" + e.text + "' needs arguments");
+  Fail(e.loc, "unknown name '" + e.text + "'" + Suggest(e.text, NameCandidates(env)));
+}
+
+ExprPtr Checker::CheckField(const SynExpr& e, std::vector<Binding>& env) {
+  auto field_names = [&](int row) {
+    std::vector<std::string> names;
+    for (const FieldSpec& f : schema_.rows()[static_cast<std::size_t>(row)].fields) {
+      names.push_back(f.name);
+    }
+    return names;
+  };
+  auto unknown_field = [&](int row, const std::string& owner) {
+    const std::vector<std::string> names = field_names(row);
+    std::string hint = Suggest(e.field, names);
+    if (hint.empty()) hint = " (" + owner + " has: " + JoinNames(names) + ")";
+    Fail(e.field_loc, "unknown feature '" + e.text + "." + e.field + "'" + hint);
+  };
+  auto make = [&](int row, int field, bool slot, int var) {
+    const FieldSpec& f = schema_.rows()[static_cast<std::size_t>(row)]
+                             .fields[static_cast<std::size_t>(field)];
+    const bool is_bool = f.type == FeatureType::kBool;
+    Op op = slot ? (is_bool ? Op::kBoolSlotField : Op::kSlotField)
+                 : (is_bool ? Op::kBoolFeature : Op::kFeature);
+    ExprPtr n = MakeNode(op, is_bool ? ExprType::kCondition : ExprType::kNumber, {});
+    Expr& m = const_cast<Expr&>(*n);
+    if (slot) {
+      m.var = var;
+      m.row = row;
+      m.field = field;
+    } else {
+      m.offset = schema_.Offset(row, 0, field);
+    }
+    return n;
+  };
+  if (const Binding* b = Lookup(env, e.text)) {
+    if (!b->slot) {
+      Fail(e.loc, "type mismatch: '" + e.text + "' is a number parameter, not a slot variable, "
+                  "so '" + e.text + "." + e.field + "' is not a feature");
+    }
+    const int f = schema_.FieldIndex(b->row, e.field);
+    if (f < 0) unknown_field(b->row, "'" + e.text + "' in " +
+                                         schema_.rows()[static_cast<std::size_t>(b->row)].name);
+    return make(b->row, f, true, b->var);
+  }
+  const int r = schema_.RowIndex(e.text);
+  if (in_const_) Fail(e.loc, "a constant cannot use the feature '" + e.text + "." + e.field + "'");
+  if (r >= 0 && !schema_.rows()[static_cast<std::size_t>(r)].quantifiable) {
+    const int f = schema_.FieldIndex(r, e.field);
+    if (f < 0) unknown_field(r, e.text);
+    return make(r, f, false, -1);
+  }
+  if (r >= 0) {
+    Fail(e.loc, "'" + e.text + "' is a group: bind a slot first, as in 'exists v in " + e.text +
+                    ": v." + e.field + " ...'");
+  }
+  std::vector<std::string> candidates;
+  for (const Binding& b : env) {
+    if (b.slot) candidates.push_back(b.name);
+  }
+  for (const RowSpec& row : schema_.rows()) {
+    if (!row.quantifiable) candidates.push_back(row.name);
+  }
+  Fail(e.loc, "unknown variable or record '" + e.text + "' in '" + e.text + "." + e.field + "'" +
+                  Suggest(e.text, candidates));
+}
+
+ExprPtr Checker::CheckCall(const SynExpr& e, std::vector<Binding>& env) {
+  if (IsBuiltin(e.text)) {
+    const bool is_abs = e.text == "abs";
+    if (is_abs ? e.args.size() != 1 : e.args.size() < 2) {
+      Fail(e.loc, "arity: '" + e.text + "' takes " + (is_abs ? "1 argument" : "2 or more "
+                  "arguments") + ", got " + std::to_string(e.args.size()));
+    }
+    std::vector<ExprPtr> args;
+    for (const SynPtr& a : e.args) {
+      args.push_back(Want(*a, env, ExprType::kNumber, "'" + e.text + "'"));
+    }
+    return Fold(is_abs ? Op::kAbs : e.text == "min" ? Op::kMin : Op::kMax, args);
+  }
+  if (!defs_.count(e.text)) {
+    std::vector<std::string> candidates{"abs", "min", "max"};
+    for (const auto& [n, i] : defs_) candidates.push_back(n);
+    Fail(e.loc, "unknown function '" + e.text + "'" + Suggest(e.text, candidates));
+  }
+  const SynDef& d = file_.defs[static_cast<std::size_t>(defs_.at(e.text))];
+  if (e.args.size() != d.params.size()) {
+    Fail(e.loc, "arity: '" + e.text + "' takes " + std::to_string(d.params.size()) +
+                    " argument" + (d.params.size() == 1 ? "" : "s") + ", got " +
+                    std::to_string(e.args.size()));
+  }
+  return InlineDef(e, d, env);
+}
+
+ExprPtr Checker::InlineDef(const SynExpr& call, const SynDef& d, std::vector<Binding>& env) {
+  if (std::find(def_stack_.begin(), def_stack_.end(), d.name) != def_stack_.end()) {
+    std::string chain;
+    for (auto it = std::find(def_stack_.begin(), def_stack_.end(), d.name);
+         it != def_stack_.end(); ++it) {
+      chain += *it + " -> ";
+    }
+    Fail(call.loc, "recursion: def '" + d.name + "' calls itself (" + chain + d.name +
+                       "); defs may not be recursive");
+  }
+  if (in_const_) Fail(call.loc, "a constant cannot call the def '" + d.name + "'");
+  std::vector<Binding> inner;
+  for (std::size_t i = 0; i < d.params.size(); ++i) {
+    const SynExpr& arg = *call.args[i];
+    Binding b;
+    b.name = d.params[i];
+    if (IsSlotParam(d, i)) {
+      const Binding* v = arg.kind == SynKind::kName ? Lookup(env, arg.text) : nullptr;
+      if (v == nullptr || !v->slot) {
+        Fail(arg.loc, "type mismatch: argument " + std::to_string(i + 1) + " of '" + d.name +
+                          "' must be a slot variable (bound by exists/forall), got '" +
+                          PrintSynExpr(arg) + "'");
+      }
+      b.slot = true;
+      b.var = v->var;
+      b.row = v->row;
+    } else {
+      b.number = Want(arg, env, ExprType::kNumber,
+                      "argument " + std::to_string(i + 1) + " of '" + d.name + "'");
+    }
+    inner.push_back(b);
+  }
+  def_stack_.push_back(d.name);
+  ExprPtr body;
+  try {
+    body = Check(*d.body, inner);
+  } catch (const Failed&) {
+    def_stack_.pop_back();
+    throw;
+  }
+  def_stack_.pop_back();
+  return body;
+}
+
+ExprPtr Checker::CheckBinary(const SynExpr& e, std::vector<Binding>& env) {
+  const std::string& t = e.text;
+  const std::string ctx = "'" + t + "'";
+  ExprPtr a = Want(*e.args[0], env, ExprType::kNumber, ctx);
+  ExprPtr b = Want(*e.args[1], env, ExprType::kNumber, ctx);
+  if (t == "+") return Fold(Op::kAdd, {a, b});
+  if (t == "-") return Fold(Op::kSub, {a, b});
+  if (t == "*") return Fold(Op::kMul, {a, b});
+  if (t == "/") {
+    if (b->op != Op::kConst) {
+      Fail(e.args[1]->loc, "division by a feature: the divisor '" + PrintSynExpr(*e.args[1]) +
+                               "' must be a constant expression; multiply out instead "
+                               "(write 'a < b * c' for 'a / c < b', minding the sign of c)");
+    }
+    if (b->value.num == "0") Fail(e.args[1]->loc, "division by zero");
+    return Fold(Op::kDiv, {a, b});
+  }
+  const Op op = t == "<" ? Op::kLt : t == "<=" ? Op::kLe : t == ">" ? Op::kGt
+              : t == ">=" ? Op::kGe : t == "==" ? Op::kEq : Op::kNe;
+  return MakeNode(op, ExprType::kCondition, {a, b});
+}
+
+ExprPtr Checker::CheckQuant(const SynExpr& e, std::vector<Binding>& env) {
+  const int r = schema_.RowIndex(e.group);
+  if (r < 0 || !schema_.rows()[static_cast<std::size_t>(r)].quantifiable) {
+    std::vector<std::string> groups;
+    for (const RowSpec& row : schema_.rows()) {
+      if (row.quantifiable) groups.push_back(row.name);
+    }
+    const std::string what = r >= 0 ? "'" + e.group + "' is a record, not a group"
+                                    : "unknown group '" + e.group + "'";
+    std::string hint = r >= 0 ? "" : Suggest(e.group, groups);
+    Fail(e.group_loc, what + hint + " (groups: " + JoinNames(groups) + ")");
+  }
+  if (in_const_) Fail(e.loc, "a constant cannot quantify over slots");
+  std::string clash;
+  if (Lookup(env, e.var) != nullptr) clash = "is already bound here";
+  if (consts_.count(e.var) || defs_.count(e.var)) clash = "is already a constant or def";
+  if (schema_.RowIndex(e.var) >= 0 || schema_.ScalarIndex(e.var) >= 0) {
+    clash = "is already a feature or row name";
+  }
+  if (!clash.empty()) Fail(e.loc, "variable '" + e.var + "' " + clash + "; pick another name");
+  Binding b;
+  b.name = e.var;
+  b.slot = true;
+  b.var = next_var_++;
+  b.row = r;
+  env.push_back(b);
+  ExprPtr body;
+  try {
+    body = Want(*e.args[0], env, ExprType::kCondition, "the body of '" + e.text + "'");
+  } catch (const Failed&) {
+    env.pop_back();
+    throw;
+  }
+  env.pop_back();
+  ExprPtr q = MakeNode(e.text == "exists" ? Op::kExists : Op::kForall, ExprType::kCondition,
+                       {body});
+  Expr& m = const_cast<Expr&>(*q);
+  m.var = b.var;
+  m.row = r;
+  return q;
+}
+
+
+}  // namespace rbs::rulebase::check_internal

@@ -1,0 +1,265 @@
+#pragma once
+// The checker's internals (private to rulebase/): name and type checking of a parsed rule file
+// against a schema, producing expr.h Rules. Split over checker.cc and checker_expr.cc.
+#include <algorithm>
+#include <map>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "rulebase/exact.h"
+#include "rulebase/printer.h"
+#include "rulebase/rules.h"
+
+namespace rbs::rulebase::check_internal {
+
+// " (did you mean 'x'?)" for the closest candidate, or "" when none is close.
+std::string Suggest(const std::string& name, const std::vector<std::string>& candidates);
+std::string JoinNames(const std::vector<std::string>& v);
+
+struct Binding {
+  std::string name;
+  bool slot = false;
+  ExprPtr number;  // number parameter value
+  int var = -1;    // slot variable id
+  int row = -1;    // slot variable row
+};
+
+struct Failed {};  // thrown to unwind after a diagnostic was recorded
+
+class Checker {
+ public:
+  Checker(const SynFile& file, const Schema& schema, std::vector<Diagnostic>* diags)
+      : file_(file), schema_(schema), diags_(diags) {}
+
+  std::vector<Rule> Run() {
+    DeclareNames();
+    std::vector<Rule> rules;
+    std::map<std::string, SourceLoc> rule_names;
+    for (const SynRule& r : file_.rules) {
+      if (auto [it, fresh] = rule_names.emplace(r.name, r.loc); !fresh) {
+        Error(r.loc, "duplicate rule name '" + r.name + "' (first defined at line " +
+                         std::to_string(it->second.line) + ")");
+        continue;
+      }
+      try {
+        rules.push_back(CheckRule(r));
+      } catch (const Failed&) {
+      }
+    }
+    // Constants and defs no rule uses are still checked.
+    for (const SynConst& c : file_.consts) {
+      try {
+        ConstValue(c.name, c.loc);
+      } catch (const Failed&) {
+      }
+    }
+    return rules;
+  }
+
+ private:
+  void Error(SourceLoc loc, const std::string& message) {
+    for (const Diagnostic& d : *diags_) {
+      if (d.loc.line == loc.line && d.loc.col == loc.col && d.message == message) return;
+    }
+    diags_->push_back({file_.file_name, loc, message});
+  }
+  [[noreturn]] void Fail(SourceLoc loc, const std::string& message) {
+    Error(loc, message);
+    throw Failed{};
+  }
+
+  bool IsBuiltin(const std::string& n) const { return n == "abs" || n == "min" || n == "max"; }
+
+  void DeclareNames() {
+    for (const auto& [kind, index] : file_.order) {
+      const auto i = static_cast<std::size_t>(index);
+      const std::string& name = kind == 0 ? file_.consts[i].name : kind == 1 ? file_.defs[i].name
+                                                                             : std::string();
+      if (kind == 2) continue;
+      const SourceLoc loc = kind == 0 ? file_.consts[i].loc : file_.defs[i].loc;
+      std::string clash;
+      if (consts_.count(name) || defs_.count(name)) clash = "a constant or def of that name";
+      if (IsBuiltin(name)) clash = "the built-in '" + name + "'";
+      if (schema_.ScalarIndex(name) >= 0) clash = "the feature '" + name + "'";
+      if (schema_.RowIndex(name) >= 0) clash = "the row '" + name + "'";
+      if (!clash.empty()) {
+        Error(loc, "duplicate name '" + name + "': it is already " + clash);
+        continue;
+      }
+      if (kind == 0) consts_[name] = index;
+      if (kind == 1) {
+        defs_[name] = index;
+        const SynDef& d = file_.defs[i];
+        for (std::size_t p = 0; p < d.params.size(); ++p) {
+          for (std::size_t q = 0; q < p; ++q) {
+            if (d.params[p] == d.params[q]) {
+              Error(d.loc, "duplicate parameter '" + d.params[p] + "' in def '" + d.name + "'");
+            }
+          }
+        }
+      }
+    }
+  }
+
+  // --- def parameter kinds: slot variable if used as p.feature or passed to a slot param ---
+  bool ParamIsSlot(const SynDef& d, std::size_t p, std::set<std::string>* visiting) {
+    return UsesAsSlot(*d.body, d.params[p], visiting);
+  }
+  bool UsesAsSlot(const SynExpr& e, const std::string& p, std::set<std::string>* visiting) {
+    if (e.kind == SynKind::kField && e.text == p) return true;
+    if (e.kind == SynKind::kQuant && e.var == p) return false;  // shadowed
+    if (e.kind == SynKind::kCall && defs_.count(e.text) && !visiting->count(e.text)) {
+      const SynDef& callee = file_.defs[static_cast<std::size_t>(defs_.at(e.text))];
+      visiting->insert(e.text);
+      for (std::size_t i = 0; i < e.args.size() && i < callee.params.size(); ++i) {
+        if (e.args[i]->kind == SynKind::kName && e.args[i]->text == p &&
+            ParamIsSlot(callee, i, visiting)) {
+          visiting->erase(e.text);
+          return true;
+        }
+      }
+      visiting->erase(e.text);
+    }
+    for (const SynPtr& a : e.args) {
+      if (UsesAsSlot(*a, p, visiting)) return true;
+    }
+    return false;
+  }
+  bool IsSlotParam(const SynDef& d, std::size_t p) {
+    std::set<std::string> visiting{d.name};
+    return ParamIsSlot(d, p, &visiting);
+  }
+
+  // --- constants ---
+  ExprPtr ConstValue(const std::string& name, SourceLoc use) {
+    const SynConst& c = file_.consts[static_cast<std::size_t>(consts_.at(name))];
+    if (auto it = const_values_.find(name); it != const_values_.end()) return it->second;
+    if (std::find(const_stack_.begin(), const_stack_.end(), name) != const_stack_.end()) {
+      Fail(use, "recursion: constant '" + name + "' is defined in terms of itself");
+    }
+    const_stack_.push_back(name);
+    std::vector<Binding> empty;
+    in_const_ = true;
+    ExprPtr v;
+    try {
+      v = Check(*c.value, empty);
+    } catch (const Failed&) {
+      in_const_ = false;
+      const_stack_.pop_back();
+      throw;
+    }
+    in_const_ = false;
+    const_stack_.pop_back();
+    if (v->type != ExprType::kNumber || v->op != Op::kConst) {
+      Fail(c.value->loc, "constant '" + name + "' must be a constant number expression");
+    }
+    const_values_[name] = v;
+    return v;
+  }
+
+  // --- expression building with folding ---
+  static ExprPtr MakeConst(const BigRational& r) {
+    auto e = std::make_shared<Expr>();
+    e->op = Op::kConst;
+    e->type = ExprType::kNumber;
+    e->value = r.ToRational();
+    return e;
+  }
+  static ExprPtr MakeNode(Op op, ExprType type, std::vector<ExprPtr> args) {
+    auto e = std::make_shared<Expr>();
+    e->op = op;
+    e->type = type;
+    e->args = std::move(args);
+    return e;
+  }
+  static bool AllConst(const std::vector<ExprPtr>& args) {
+    for (const ExprPtr& a : args) {
+      if (a->op != Op::kConst) return false;
+    }
+    return true;
+  }
+  static BigRational R(const ExprPtr& e) { return BigRational::FromRational(e->value); }
+
+  // Folds a numeric node whose arguments are all constants.
+  static ExprPtr Fold(Op op, std::vector<ExprPtr> args, int exponent = 0) {
+    if (!AllConst(args)) {
+      ExprPtr n = MakeNode(op, ExprType::kNumber, std::move(args));
+      const_cast<Expr&>(*n).exponent = exponent;
+      return n;
+    }
+    BigRational v;
+    switch (op) {
+      case Op::kNeg: v = -R(args[0]); break;
+      case Op::kAdd: v = R(args[0]) + R(args[1]); break;
+      case Op::kSub: v = R(args[0]) - R(args[1]); break;
+      case Op::kMul: v = R(args[0]) * R(args[1]); break;
+      case Op::kDiv: v = R(args[0]) / R(args[1]); break;
+      case Op::kPow: {
+        v = BigRational(BigInt(1), BigInt(1));
+        for (int k = 0; k < exponent; ++k) v = v * R(args[0]);
+        break;
+      }
+      case Op::kAbs: v = R(args[0]).Sign() < 0 ? -R(args[0]) : R(args[0]); break;
+      case Op::kMin: case Op::kMax: {
+        v = R(args[0]);
+        for (std::size_t i = 1; i < args.size(); ++i) {
+          const BigRational x = R(args[i]);
+          if ((op == Op::kMin) == (Compare(x, v) < 0)) v = x;
+        }
+        break;
+      }
+      default: break;
+    }
+    return MakeConst(v);
+  }
+
+  ExprPtr Want(const SynExpr& e, std::vector<Binding>& env, ExprType type,
+               const std::string& context) {
+    ExprPtr x = Check(e, env);
+    if (x->type != type) {
+      Fail(e.loc, "type mismatch: " + context + " needs " +
+                      (type == ExprType::kNumber ? "a number" : "a condition") + ", but '" +
+                      PrintSynExpr(e) + "' is " +
+                      (x->type == ExprType::kNumber ? "a number" : "a condition"));
+    }
+    return x;
+  }
+
+  const Binding* Lookup(const std::vector<Binding>& env, const std::string& name) const {
+    for (auto it = env.rbegin(); it != env.rend(); ++it) {
+      if (it->name == name) return &*it;
+    }
+    return nullptr;
+  }
+
+  std::vector<std::string> NameCandidates(const std::vector<Binding>& env) const {
+    std::vector<std::string> c;
+    for (const Binding& b : env) c.push_back(b.name);
+    for (const auto& [n, i] : consts_) c.push_back(n);
+    for (const auto& [n, i] : defs_) c.push_back(n);
+    for (const FieldSpec& f : schema_.scalars()) c.push_back(f.name);
+    for (const RowSpec& r : schema_.rows()) c.push_back(r.name);
+    return c;
+  }
+
+  ExprPtr Check(const SynExpr& e, std::vector<Binding>& env);
+  ExprPtr CheckName(const SynExpr& e, std::vector<Binding>& env);
+  ExprPtr CheckField(const SynExpr& e, std::vector<Binding>& env);
+  ExprPtr CheckCall(const SynExpr& e, std::vector<Binding>& env);
+  ExprPtr CheckBinary(const SynExpr& e, std::vector<Binding>& env);
+  ExprPtr CheckQuant(const SynExpr& e, std::vector<Binding>& env);
+  ExprPtr InlineDef(const SynExpr& call, const SynDef& d, std::vector<Binding>& env);
+  Rule CheckRule(const SynRule& r);
+
+  const SynFile& file_;
+  const Schema& schema_;
+  std::vector<Diagnostic>* diags_;
+  std::map<std::string, int> consts_, defs_;
+  std::map<std::string, ExprPtr> const_values_;
+  std::vector<std::string> const_stack_, def_stack_;
+  bool in_const_ = false;
+  int next_var_ = 0;
+};
+
+}  // namespace rbs::rulebase::check_internal
