@@ -136,3 +136,30 @@ TEST_CASE("rbs log import and stats; import errors change nothing") {
   r = RunRbs("log stats", dir);
   CHECK(r.out.find("2 transitions stored in 1 chunks") != std::string::npos);
 }
+
+TEST_CASE("rbs rule and shield work on another domain with --schema FILE") {
+  const std::string dir = FreshTempDir("cli_schema");
+  Write(dir + "/toy.json",
+        "{\"name\": \"toy\", \"actions\": [\"go\", \"stop\"], \"features\": ["
+        "{\"name\": \"me.speed\", \"type\": \"real\", \"lo\": 0, \"hi\": 50},"
+        "{\"name\": \"cars.0.present\", \"type\": \"bool\", \"lo\": 0, \"hi\": 1},"
+        "{\"name\": \"cars.0.x\", \"type\": \"real\", \"lo\": -100, \"hi\": 100},"
+        "{\"name\": \"cars.1.present\", \"type\": \"bool\", \"lo\": 0, \"hi\": 1},"
+        "{\"name\": \"cars.1.x\", \"type\": \"real\", \"lo\": -100, \"hi\": 100}]}");
+  Write(dir + "/toy.rules",
+        "rule close \"a car just ahead\": forbid go when exists c in cars: c.x > 0 and "
+        "c.x < me.speed\n");
+  auto r = RunRbs("rule add toy.rules --schema toy.json --db toy.db", dir);
+  INFO(r.out << r.err);
+  CHECK(r.exit_code == 0);
+  Write(dir + "/obs.csv", "me.speed,cars.0.present,cars.0.x\n10,1,5\n10,1,20\n");
+  r = RunRbs("shield eval obs.csv --schema toy.json --db toy.db", dir);
+  CHECK(r.out == "row 0: forbidden go; fired close\nrow 1: forbidden (none)\n");
+  // The database remembers its schema: the highway schema is refused.
+  r = RunRbs("rule list --db toy.db", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err.find("error: --db: 'toy.db' was created for schema 'toy'") == 0);
+  r = RunRbs("rule list --schema missing.json --db toy.db", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err.find("error: --schema: missing.json: cannot read file") == 0);
+}
