@@ -132,6 +132,9 @@ int SimReplay(int argc, char** argv) {
   opts.Flag("trace", "", "write the trace CSV here (step,index,role,x,y,heading,speed,...)");
   opts.Switch("frames", "one trace block per simulation frame instead of per policy step");
   opts.Flag("render", "", "write an SVG strip of the policy steps");
+  opts.Flag("compare", "", "a reference trace (e.g. from highway-env v1.5): exit 1 at the first "
+                           "difference (x, y, heading, speed within --tolerance; labels exact)");
+  opts.Flag("tolerance", "0.01", "tolerance of --compare (m, rad, m/s)");
   opts.Epilog("Errors in the scene name the JSON path, e.g. \"$.vehicles[1].speed: must be a "
               "number\" (exit 2).");
   if (!opts.Parse(argc, argv, 2)) return kOk;
@@ -156,6 +159,16 @@ int SimReplay(int argc, char** argv) {
   });
   if (opts.Has("trace")) WriteFile(opts.Get("trace"), csv);
   if (render) WriteFile(opts.Get("render"), sim::RenderEpisodeSvg(frames));
+  if (opts.Has("compare")) {
+    std::ifstream ref(opts.Get("compare"), std::ios::binary);
+    if (!ref) throw UsageError("cannot read reference trace " + opts.Get("compare"));
+    std::stringstream rs;
+    rs << ref.rdbuf();
+    const std::string diff =
+        sim::CompareTraces(rs.str(), csv, opts.GetDouble("tolerance", 0.0, 1e9));
+    if (!diff.empty()) throw NoError("trace differs from " + opts.Get("compare") + ": " + diff);
+    std::printf("trace agrees with %s\n", opts.Get("compare").c_str());
+  }
   const sim::Vehicle& ego = scene.world.ego();
   std::printf("replayed %s: scenario %s, %zu vehicles, %zu steps, ego at (%.3f, %.3f) %.3f m/s%s\n",
               path.c_str(), scene.scenario.c_str(), scene.vehicles.size(), scene.actions.size(),

@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 
 namespace rbs::sim {
 namespace {
@@ -264,6 +265,68 @@ std::string TraceRows(const Scene& scene, int step, const World& world) {
     out += buf;
   }
   return out;
+}
+
+namespace {
+
+std::vector<std::vector<std::string>> CsvRows(std::string_view text) {
+  std::vector<std::vector<std::string>> rows;
+  size_t p = 0;
+  while (p < text.size()) {
+    size_t e = text.find('\n', p);
+    if (e == std::string_view::npos) e = text.size();
+    std::string_view line = text.substr(p, e - p);
+    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    if (!line.empty()) {
+      std::vector<std::string> cells;
+      size_t q = 0;
+      while (true) {
+        const size_t c = line.find(',', q);
+        cells.emplace_back(line.substr(q, c == std::string_view::npos ? line.npos : c - q));
+        if (c == std::string_view::npos) break;
+        q = c + 1;
+      }
+      rows.push_back(std::move(cells));
+    }
+    p = e + 1;
+  }
+  return rows;
+}
+
+}  // namespace
+
+std::string CompareTraces(std::string_view expected_csv, std::string_view actual_csv,
+                          double tolerance) {
+  const auto want = CsvRows(expected_csv);
+  const auto got = CsvRows(actual_csv);
+  static const char* kColumns[] = {"step", "index", "role", "x", "y", "heading", "speed",
+                                   "lane_from", "lane_to", "lane_id", "crashed"};
+  for (size_t r = 0; r < want.size() && r < got.size(); ++r) {
+    if (r == 0) continue;  // header
+    if (want[r].size() != 11 || got[r].size() != 11) {
+      return "row " + std::to_string(r) + ": expected 11 columns";
+    }
+    const std::string where = "row " + std::to_string(r) + " (step " + want[r][0] + ", index " +
+                              want[r][1] + "): ";
+    for (int c = 0; c < 11; ++c) {
+      const bool numeric = c >= 3 && c <= 6;
+      if (numeric) {
+        char* end_a = nullptr;
+        char* end_b = nullptr;
+        const double a = std::strtod(want[r][c].c_str(), &end_a);
+        const double b = std::strtod(got[r][c].c_str(), &end_b);
+        if (std::fabs(a - b) <= tolerance) continue;
+      } else if (want[r][c] == got[r][c]) {
+        continue;
+      }
+      return where + kColumns[c] + " " + got[r][c] + " vs expected " + want[r][c];
+    }
+  }
+  if (want.size() != got.size()) {
+    return "row count " + std::to_string(got.size()) + " vs expected " +
+           std::to_string(want.size());
+  }
+  return "";
 }
 
 EpisodeReplay ReplayEpisode(World world, std::uint64_t seed, std::span<const Action> actions) {

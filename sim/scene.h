@@ -51,6 +51,13 @@ std::string TraceHeader();
 // One row per scene vehicle, in scene order, 6 decimals.
 std::string TraceRows(const Scene& scene, int step, const World& world);
 
+// Compares a trace with a reference trace (e.g. written by the Python highway-env v1.5 on the
+// same scene): same rows in the same order, x, y, speed within `tolerance` (default 0.01),
+// heading within `tolerance` too, role, lane labels and crash flags exactly. Returns "" when
+// they agree, else the first difference ("row 17 (step 3, index 1): speed 24.31 vs 24.29").
+std::string CompareTraces(std::string_view expected_csv, std::string_view actual_csv,
+                          double tolerance = 0.01);
+
 // Re-simulates an episode of `world`'s task from (seed, actions): Reset(seed), then the actions
 // until the episode ends or they run out. The incident replay uses it to confirm a crash.
 struct EpisodeReplay {

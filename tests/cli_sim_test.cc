@@ -93,6 +93,17 @@ TEST_CASE("rbs sim replay writes the trace; bad scenes exit 2 naming the JSON pa
   CHECK(bad.exit_code == 2);
   CHECK(bad.err == "error: " + dir + "/bad.json: $.vehicles[1].speed: must be a number, got a string\n");
   CHECK(RunRbs("sim replay " + dir + "/missing.json").exit_code == 2);
+  // --compare: the trace agrees with itself (exit 0) and not with a shifted copy (exit 1).
+  const auto same = RunRbs("sim replay " + dir + "/s.json --compare " + dir + "/t.csv");
+  CHECK(same.exit_code == 0);
+  CHECK(same.out.find("trace agrees with") != std::string::npos);
+  std::string shifted = csv;
+  shifted.replace(shifted.find("\n1,0,ego,") + 9, 2, "21");
+  WriteFile(dir + "/shifted.csv", shifted);
+  const auto diff = RunRbs("sim replay " + dir + "/s.json --compare " + dir + "/shifted.csv");
+  CHECK(diff.exit_code == 1);
+  CHECK(diff.err.find("row 3 (step 1, index 0): x 20.000000 vs expected 21.000000") !=
+        std::string::npos);
 }
 
 TEST_CASE("rbs sim bench prints a row per case") {

@@ -255,3 +255,24 @@ TEST_CASE("highway-fast-v0-like traffic does not collide with itself; the ego al
   v0.Reset(1);
   for (const Vehicle& v : v0.road().vehicles()) CHECK(v.check_collisions);
 }
+
+TEST_CASE("trace comparison: agreement within tolerance, the first difference otherwise") {
+  Scene scene;
+  std::string error;
+  REQUIRE(ParseScene(kExample, &scene, &error));
+  std::string csv = TraceHeader();
+  ReplayScene(&scene, false, [&](int step, const World& w) { csv += TraceRows(scene, step, w); });
+  CHECK(CompareTraces(csv, csv) == "");
+  std::string shifted = csv;
+  const size_t p = shifted.find("\n1,0,ego,20.000000,");
+  REQUIRE(p != std::string::npos);
+  shifted.replace(p + 9, 9, "20.005000");
+  CHECK(CompareTraces(shifted, csv) == "");
+  shifted.replace(p + 9, 9, "20.050000");
+  CHECK(CompareTraces(shifted, csv) == "row 4 (step 1, index 0): x 20.000000 vs expected 20.050000");
+  std::string relabeled = csv;
+  const size_t q = relabeled.find(",0,1,1,0\n");
+  relabeled.replace(q, 9, ",0,1,0,0\n");
+  CHECK(CompareTraces(relabeled, csv).find("lane_id 1 vs expected 0") != std::string::npos);
+  CHECK(CompareTraces(csv + "9,9,ego,0,0,0,0,0,1,0,0\n", csv).rfind("row count", 0) == 0);
+}
