@@ -39,8 +39,10 @@ void Road::FollowRoad(Vehicle* v) {
 
 // ControlledVehicle.steering_control.
 double Road::SteeringControl(const Vehicle& v, LaneIndex target) const {
-  const Lane& lane = network_->GetLane(target);
-  const LaneCoordinates c = lane.LocalCoordinates(v.position);
+  const int flat = network_->Flat(target);
+  const Lane& lane = network_->lane(flat);
+  const LaneCoordinates c = flat == v.lane && !dirty_ ? LaneCoordinates{v.lane_s, v.lane_r}
+                                                      : lane.LocalCoordinates(v.position);
   const double s_next = c.s + v.speed * kTauPursuit;
   const double future_heading = lane.HeadingAt(s_next);
   // On the centre line with the lane's heading every term below is exactly zero.

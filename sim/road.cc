@@ -17,8 +17,11 @@ Road::Road(std::shared_ptr<const RoadNetwork> network, IdmParams idm, bool regul
 }
 
 void Road::UpdateLane(Vehicle* v) const {
-  v->lane = network_->ClosestLane(v->position, v->heading, !v->is_obstacle(), v->lane);
+  LaneCoordinates c;
+  v->lane = network_->ClosestLane(v->position, v->heading, !v->is_obstacle(), v->lane, &c);
   v->lane_index = network_->IndexOf(v->lane);
+  v->lane_s = c.s;
+  v->lane_r = c.r;
 }
 
 Vehicle Road::MakeVehicle(VehicleKind kind, Vec2 position, double heading, double speed) const {
@@ -151,13 +154,23 @@ void Road::SortOrder(bool full) {
   }
 }
 
+// After direct edits through vehicle(i): the lane stays (as in highway-env, it is updated by
+// step), the derived coordinates and orders follow the new positions.
+void Road::Refresh() {
+  dirty_ = false;
+  for (Vehicle& v : vehicles_) {
+    if (v.lane < 0) continue;
+    const LaneCoordinates c = network_->lane(v.lane).LocalCoordinates(v.position);
+    v.lane_s = c.s;
+    v.lane_r = c.r;
+  }
+  Invalidate();
+  SortOrder(false);
+}
+
 // The objects on lane `flat` (on_lane with margin 1), sorted by their s on that lane.
 const std::vector<Road::Entry>& Road::LaneList(int flat) {
-  if (dirty_) {
-    dirty_ = false;
-    Invalidate();
-    SortOrder(false);
-  }
+  if (dirty_) Refresh();
   std::vector<Entry>& list = lane_lists_[flat];
   if (lane_stamp_[flat] == stamp_) return list;
   lane_stamp_[flat] = stamp_;
@@ -183,7 +196,10 @@ std::pair<int, int> Road::NeighbourVehicles(int i, LaneIndex lane_index) {
   const int flat = network_->Flat(lane_index);
   if (flat < 0) return {-1, -1};
   const std::vector<Entry>& list = LaneList(flat);
-  const double s = network_->lane(flat).LocalCoordinates(vehicles_[i].position).s;
+  if (dirty_) Refresh();
+  const Vehicle& self = vehicles_[i];
+  const double s =
+      flat == self.lane ? self.lane_s : network_->lane(flat).LocalCoordinates(self.position).s;
   const auto it = std::lower_bound(list.begin(), list.end(), s,
                                    [](const Entry& e, double v) { return e.s < v; });
   int front = -1;
@@ -208,7 +224,8 @@ std::pair<int, int> Road::NeighbourVehicles(int i, LaneIndex lane_index) {
 
 double Road::LaneDistance(const Vehicle& self, const Vehicle& other) const {
   const Lane& lane = network_->lane(self.lane);
-  return lane.LocalCoordinates(other.position).s - lane.LocalCoordinates(self.position).s;
+  const double s_self = dirty_ ? lane.LocalCoordinates(self.position).s : self.lane_s;
+  return lane.LocalCoordinates(other.position).s - s_self;
 }
 
 bool Road::OnRoad(const Vehicle& v) const { return network_->lane(v.lane).OnLane(v.position); }

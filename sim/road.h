@@ -121,6 +121,7 @@ class Road {
   void PositionHeadingAlongRoute(const Vehicle& v, double s, Vec2* p, double* h) const;
   const std::vector<Entry>& LaneList(int flat);
   void Invalidate() { ++stamp_; }
+  void Refresh();
   void SortOrder(bool full);
   int Combined() const { return static_cast<int>(vehicles_.size() + objects_.size()); }
   Vehicle& Mut(int combined);

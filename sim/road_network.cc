@@ -70,9 +70,12 @@ const Lane& RoadNetwork::GetLane(LaneIndex index) const {
   return lanes_[flat];
 }
 
-int RoadNetwork::ClosestLane(Vec2 position, double heading, bool use_heading, int hint) const {
+int RoadNetwork::ClosestLane(Vec2 position, double heading, bool use_heading, int hint,
+                             LaneCoordinates* coords) const {
   int best = 0;
   double best_d = 0.0;
+  LaneCoordinates best_c;
+  bool have_best = false;
   double bound = std::numeric_limits<double>::infinity();
   if (use_heading && hint >= 0 && hint < LaneCount()) {
     bound = lanes_[hint].DistanceWithHeading(position, heading);
@@ -89,13 +92,16 @@ int RoadNetwork::ClosestLane(Vec2 position, double heading, bool use_heading, in
     const Lane& lane = lanes_[i];
     if (lane.kind() == LaneKind::kCircular) {
       const double lb = lane.AbsLateral(position);
-      if ((i > 0 && lb >= best_d) || lb > bound) continue;
+      if ((have_best && lb >= best_d) || lb > bound) continue;
     }
     double d;
+    LaneCoordinates lc;
     if (!use_heading) {
       d = lane.Distance(position);
+      if (coords != nullptr) lc = lane.LocalCoordinates(position);
     } else if (lane.kind() == LaneKind::kStraight) {
       const LaneCoordinates c = lane.LocalCoordinates(position);
+      lc = c;
       const double lh = lane.HeadingAt(0.0);
       if (!cached || lh != cached_lane_heading) {
         cached_lane_heading = lh;
@@ -112,16 +118,21 @@ int RoadNetwork::ClosestLane(Vec2 position, double heading, bool use_heading, in
         have_atan = true;
       }
       const LaneCoordinates c = lane.CircularCoordinates(position, atan_value);
+      lc = c;
       const double angle = std::fabs(WrapToPi(heading - lane.HeadingAt(c.s)));
       d = std::fabs(c.r) + std::max(c.s - lane.length(), 0.0) + std::max(0.0 - c.s, 0.0) + angle;
     } else {
       d = lane.DistanceWithHeading(position, heading);
+      if (coords != nullptr) lc = lane.LocalCoordinates(position);
     }
-    if (i == 0 || d < best_d) {
+    if (!have_best || d < best_d) {
+      have_best = true;
       best = i;
       best_d = d;
+      best_c = lc;
     }
   }
+  if (coords != nullptr) *coords = best_c;
   return best;
 }
 

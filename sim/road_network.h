@@ -63,7 +63,9 @@ class RoadNetwork {
   // distance_with_heading (or distance when !use_heading). Returns the flat lane number.
   // `hint` (a flat lane, e.g. the previous one, or -1) only speeds the search up: it gives an
   // early bound; the result is the same.
-  int ClosestLane(Vec2 position, double heading, bool use_heading = true, int hint = -1) const;
+  // `coords` (optional) receives LocalCoordinates(position) on the chosen lane.
+  int ClosestLane(Vec2 position, double heading, bool use_heading = true, int hint = -1,
+                  LaneCoordinates* coords = nullptr) const;
 
   // Roads leaving node `node`, in insertion order.
   const std::vector<int>& NextNodes(int node) const { return next_nodes_[node]; }

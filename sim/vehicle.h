@@ -40,6 +40,8 @@ struct Vehicle {
   double acceleration = 0.0;  // last low-level command (m/s^2)
 
   int lane = -1;  // flat lane number of lane_index (closest lane)
+  double lane_s = 0.0;  // LocalCoordinates(position) on `lane`: derived, kept by Road
+  double lane_r = 0.0;
   LaneIndex lane_index;
   LaneIndex target_lane_index;
   double target_speed = 0.0;
