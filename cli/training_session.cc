@@ -186,10 +186,14 @@ struct ShieldParts {
   std::unique_ptr<RuleShield> shield;
 };
 
-ShieldParts MakeRuleShield(const TrainOptions& o) {
+// Checks the ppo-rs inputs and parses --rules before anything is written.
+std::vector<rulebase::Rule> LoadRulesOption(const TrainOptions& o) {
   if (o.env == "cartpole") {
     throw UsageError("--algo ppo-rs needs a highway environment (rules are written over the "
                      "highway schema); got --env cartpole");
+  }
+  if (o.mae == "human") {
+    throw UsageError("--mae human is not built yet; use --mae library or --mae none");
   }
   const rulebase::Schema& schema = HighwaySchema();
   std::vector<rulebase::Rule> rules;
@@ -201,6 +205,12 @@ ShieldParts MakeRuleShield(const TrainOptions& o) {
     if (!parsed.ok()) throw UsageError(parsed.diagnostics.front().ToString());
     rules = std::move(parsed.rules);
   }
+  return rules;
+}
+
+ShieldParts MakeRuleShield(const TrainOptions& o, std::vector<rulebase::Rule> rules) {
+  const rulebase::Schema& schema = HighwaySchema();
+
   ShieldParts p;
   const std::string run_id = o.algo + "-" + o.env + "-seed" + std::to_string(o.seed) + "-" +
                              Timestamp();
@@ -224,9 +234,6 @@ ShieldParts MakeRuleShield(const TrainOptions& o) {
                        "with the same condition and actions is already active)");
     }
     rules = p.store->ActiveRules();
-  }
-  if (o.mae == "human") {
-    throw UsageError("--mae human is not built yet; use --mae library or --mae none");
   }
   if (o.mae == "library") {
     if (o.library_file.empty()) throw UsageError("--mae library needs the rule library (--library)");
@@ -272,6 +279,8 @@ TrainSummary RunTraining(const TrainOptions& o) {
     throw UsageError("--algo must be one of ppo, ppo-rs; got \"" + o.algo + "\"");
   }
   const rl::PpoConfig config = BuildConfig(o);
+  std::vector<rulebase::Rule> initial_rules;
+  if (o.algo == "ppo-rs") initial_rules = LoadRulesOption(o);
   std::vector<std::unique_ptr<rl::Env>> owned = MakeEnvs(o.env, o.envs);
   std::vector<rl::Env*> envs;
   for (auto& e : owned) envs.push_back(e.get());
@@ -279,7 +288,7 @@ TrainSummary RunTraining(const TrainOptions& o) {
   std::filesystem::create_directories(o.out, ec);
   if (ec) throw UsageError("--out: cannot create \"" + o.out + "\": " + ec.message());
   ShieldParts parts;
-  if (o.algo == "ppo-rs") parts = MakeRuleShield(o);
+  if (o.algo == "ppo-rs") parts = MakeRuleShield(o, std::move(initial_rules));
   rl::Shield* shield = parts.shield.get();
   const std::string started = Timestamp();
   rl::WriteTextFile(o.out + "/config.txt", rl::ConfigToText(config));

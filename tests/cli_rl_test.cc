@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <vector>
 
 #include "tests/cli_run.h"
 
@@ -83,4 +84,44 @@ TEST_CASE("rbs train and eval reject bad input with one line naming the value") 
   CHECK(r.exit_code == 2);
   CHECK(r.err.find("format version 7 is not supported") != std::string::npos);
   CHECK_FALSE(std::filesystem::exists(dir + "/runs"));
+}
+
+TEST_CASE("rbs train --algo ppo-rs with a fixed rule base logs rules, transitions and firings") {
+  const std::string dir = FreshTempDir("cli_rl_ppors");
+  const std::string rules = std::string(RBS_SOURCE_DIR) + "/examples/rules/highway.rules";
+  const auto r = RunRbs("train --algo ppo-rs --mae none --rules '" + rules +
+                            "' --env highway --steps 2048 --seed 2 --out run",
+                        dir);
+  REQUIRE(r.exit_code == 0);
+  CHECK(r.out.find("summary: ppo-rs on highway, seed 2") != std::string::npos);
+  CHECK(r.out.find("rule database") != std::string::npos);
+  CHECK(r.out.find("  fired ") != std::string::npos);
+  const std::string csv = Slurp(dir + "/run/episodes.csv");
+  CHECK(csv.find(",ppo-rs,2,highway,") != std::string::npos);
+  // Every episode ran with the whole library active.
+  std::istringstream rows(csv);
+  std::string line;
+  std::getline(rows, line);
+  int episodes = 0;
+  while (std::getline(rows, line)) {
+    std::vector<std::string> f;
+    std::stringstream cells(line);
+    for (std::string c; std::getline(cells, c, ',');) f.push_back(c);
+    REQUIRE(f.size() == 13);
+    CHECK(f[8] == "17");
+    ++episodes;
+  }
+  CHECK(episodes > 0);
+  const auto list = RunRbs("rule list --db run/rbs.db", dir);
+  CHECK(list.exit_code == 0);
+  CHECK(list.out.find("rear_end.faster") != std::string::npos);
+  const auto stats = RunRbs("log stats --db run/rbs.db", dir);
+  CHECK(stats.exit_code == 0);
+  CHECK(stats.out.find("highway") != std::string::npos);
+  // A second run on the same database starts from its rules and adds none twice.
+  const auto again = RunRbs("train --algo ppo-rs --mae none --rules '" + rules +
+                                "' --env highway --steps 1024 --db run/rbs.db --out run2 --quiet",
+                            dir);
+  CHECK(again.exit_code == 0);
+  CHECK(Slurp(dir + "/run2/run.txt").find("rules.active = 17") != std::string::npos);
 }
