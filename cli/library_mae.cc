@@ -149,7 +149,8 @@ AnalysisOutcome LibraryMae::Analyze(const rl::Incident& incident,
   out.root_cause_step = cause.step;
   const std::int64_t incident_id =
       store_ == nullptr ? incidents_
-                        : store_->AddIncident(incident, task_name_ ? task_name_(incident.task) : "",
+                        : store_->AddIncident(incident, scenario_,
+                                              task_name_ ? task_name_(incident.task) : "",
                                               cause.explained ? cause.step : -1,
                                               cause.explained ? cause.mistake_class : "");
   if (!cause.explained) {

@@ -52,7 +52,11 @@ class LibraryMae : public MistakeAnalyst {
 
   // Records incidents, committed rules (with their check results) and decisions in `store`,
   // and checks false positives against its logged transitions. Not owned; may be null.
-  void SetStore(TrainingStore* store) { store_ = store; }
+  // `scenario`: the --env name incidents are replayed with.
+  void SetStore(TrainingStore* store, std::string scenario) {
+    store_ = store;
+    scenario_ = std::move(scenario);
+  }
 
   // Appends one line per incident (root cause, verdicts, milliseconds) and the submission
   // reports to `path` (the run's mae.log). Returns false when it cannot be opened.
@@ -84,6 +88,7 @@ class LibraryMae : public MistakeAnalyst {
   std::vector<std::string> reports_;
   std::FILE* log_ = nullptr;
   TrainingStore* store_ = nullptr;
+  std::string scenario_;
 };
 
 }  // namespace rbs::cli

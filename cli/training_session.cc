@@ -245,7 +245,7 @@ ShieldParts MakeRuleShield(const TrainOptions& o, std::vector<rulebase::Rule> ru
     std::error_code ec;
     std::filesystem::create_directories(o.out, ec);
     if (!mae->OpenLog(o.out + "/mae.log")) throw UsageError("--out: cannot write " + o.out);
-    mae->SetStore(p.store.get());
+    mae->SetStore(p.store.get(), o.env);
     p.analyst = std::move(mae);
   }
   p.safe_log = std::make_unique<SafeTransitionLog>(5, 20000, rl::MixSeed(o.seed, 55));

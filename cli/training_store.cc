@@ -57,19 +57,20 @@ void TrainingStore::RecordRun(const std::string& config_text, const std::string&
   store_->RecordRun(run);
 }
 
-std::int64_t TrainingStore::AddIncident(const rl::Incident& incident, const std::string& task,
+std::int64_t TrainingStore::AddIncident(const rl::Incident& incident, const std::string& scenario,
+                                        const std::string& task,
                                         int root_cause_step, const std::string& mistake_class) {
   rulebase::IncidentRecord r;
   r.run_id = run_id_;
-  r.scenario = task;
+  r.scenario = scenario;
   r.seed = incident.episode_seed;
   r.episode = incident.episode;
-  r.step = static_cast<std::int64_t>(incident.actions.size()) - 1;
+  r.step = static_cast<std::int64_t>(incident.actions.size());  // steps taken (replay)
   r.actions = incident.actions;
   r.observations = incident.observations;
   r.root_cause_step = root_cause_step;
   r.mistake_class = mistake_class;
-  r.note = "env " + std::to_string(incident.env_index);
+  r.note = "task " + task + ", env " + std::to_string(incident.env_index);
   return store_->AddIncident(r);
 }
 

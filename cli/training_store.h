@@ -29,7 +29,10 @@ class TrainingStore {
   std::vector<rulebase::Rule> ActiveRules() const;
   void RecordRun(const std::string& config_text, const std::string& versions);
   // Stores an incident; `root_cause_step` -1 and `mistake_class` "" when unexplained.
-  std::int64_t AddIncident(const rl::Incident& incident, const std::string& task,
+  // `scenario` is what replays it (the --env name: "multi_task" draws the task from the seed);
+  // the task itself goes into the note.
+  std::int64_t AddIncident(const rl::Incident& incident, const std::string& scenario,
+                           const std::string& task,
                            int root_cause_step, const std::string& mistake_class);
   // Commits rules (one transaction). Returns false (nothing changed) when the store refuses,
   // e.g. because another process committed the same rule first.
