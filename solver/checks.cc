@@ -108,13 +108,6 @@ Result Verifier::Impl::RuleSubsumedFor(const BaseEntry& e, int victim, int actio
     need.Add(base[i].neg);
     order_dependent = order_dependent || base[i].order_dependent;
   }
-  const auto cached = irredundant.find({victim, action});
-  if (cached != irredundant.end()) {
-    const Witness& w = cached->second;
-    if (!with_new || w.model.eval(enc.Condition(*e.rule.when, w.world), true).is_false()) {
-      return Result::kPass;  // the cached state still shows the victim is needed
-    }
-  }
   ActionSolver& as = ActionFor(action, WorldFor(need, order_dependent));
   z3::expr_vector assumptions(ctx);
   for (size_t k = 0; k < as.members.size(); ++k) {
@@ -127,8 +120,6 @@ Result Verifier::Impl::RuleSubsumedFor(const BaseEntry& e, int victim, int actio
   if (r == z3::unsat && core_rules) {
     *core_rules = ShrinkCore(*as.solver, as, as.solver->unsat_core(), out);
   }
-  if (r == z3::sat)
-    irredundant.insert_or_assign({victim, action}, Witness{as.solver->get_model(), as.world});
   as.solver->pop();
   return r == z3::sat ? Result::kPass : r == z3::unsat ? Result::kFail : Result::kUnknown;
 }

@@ -48,7 +48,6 @@ BaseEntry Verifier::Impl::MakeEntry(const rulebase::Rule& rule) const {
 void Verifier::Impl::Invalidate() {
   for (auto& a : actions) a.reset();
   deadlock.reset();
-  irredundant.clear();
 }
 
 std::vector<int> Verifier::Impl::Members(int action) const {
@@ -308,18 +307,6 @@ void Verifier::AddRule(const rulebase::Rule& rule) {
     as->solver->add(z3::implies(p, !m.enc.Condition(*added.rule.when, as->world)));
     as->members.push_back(index);
     as->guards.push_back(p);
-  }
-  // A cached witness stays valid only while the added rule does not fire on it.
-  for (auto it = m.irredundant.begin(); it != m.irredundant.end();) {
-    const auto& acts = added.rule.actions;
-    const bool same_action = std::find(acts.begin(), acts.end(), it->first.second) != acts.end();
-    if (same_action &&
-        !it->second.model.eval(m.enc.Condition(*added.rule.when, it->second.world), true)
-             .is_false()) {
-      it = m.irredundant.erase(it);
-    } else {
-      ++it;
-    }
   }
   if (m.deadlock) {
     if (!(m.deadlock->layout == m.LayoutFor(nullptr))) {

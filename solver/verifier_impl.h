@@ -3,7 +3,6 @@
 #include <z3++.h>
 
 #include <chrono>
-#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -116,14 +115,6 @@ struct Verifier::Impl {
   std::vector<std::optional<ActionSolver>> actions;
   std::optional<DeadlockSolver> deadlock;
   std::unique_ptr<z3::solver> scratch;  // vacuity / tautology
-  // Per (base index, action): a state where that rule fires and no other rule of the action
-  // does (a model of an earlier subsumption query). While no later rule fires on it, it shows
-  // at once that the rule is not redundant, unless a new rule fires on it too.
-  struct Witness {
-    z3::model model;
-    std::vector<int> world;
-  };
-  std::map<std::pair<int, int>, Witness> irredundant;
 };
 
 }  // namespace rbs::solver
