@@ -75,7 +75,7 @@ class World {
   StepResult StepWithFrames(Action action, OnFrame&& on_frame);
 
   // Writes the kObservationSize features of FeatureSchema() (sim/observation.h) into `out`
-  // (precondition: out.size() >= kObservationSize).
+  // (preconditions: Reset was called; out.size() >= kObservationSize; both abort otherwise).
   void Observation(std::span<double> out) const;
   // Bit a set when action a exists in this task (intersection: IDLE, FASTER, SLOWER).
   std::uint32_t ValidActions() const;

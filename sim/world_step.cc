@@ -1,6 +1,7 @@
 // World: the intersection scene, policy steps, rewards, termination and the state digest.
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 
 #include "sim/world.h"
@@ -117,6 +118,7 @@ StepResult World::Step(Action action) {
 }
 
 void World::BeginStep() {
+  if (road_.vehicles().empty()) std::abort();  // programmer error: Reset() was not called
   if (pending_spawn_) {
     ClearIntersectionVehicles();
     SpawnIntersectionVehicle(0, 1.0, 1.0, config().spawn_probability, false);
