@@ -17,7 +17,18 @@ namespace {
 using rulebase::Json;
 
 const char* const kRuleUsage =
-    "usage: rbs rule <add|check|list|show|retire|export> [options]   (--help on each)\n";
+    "usage: rbs rule <add|check|list|show|retire|export> [options]   (--help on each)\n\n"
+    "subcommands:\n"
+    "  add FILE        check the rules of FILE and commit the accepted ones\n"
+    "  check FILE      check the rules of FILE; changes nothing\n"
+    "  list            the active rules (--all: also retired ones; --json)\n"
+    "  show NAME       a rule's canonical text\n"
+    "  retire NAME     remove a rule from the active set (--why TEXT)\n"
+    "  export          the active rules as one rule file\n\n"
+    "options: (of every subcommand)\n"
+    "  --db PATH       the rule database (default ./rbs.db)\n"
+    "  --schema FILE   a JSON schema file (default: the built-in highway schema)\n"
+    "  --help          show the subcommand's options\n";
 
 int RuleCheckOrAdd(int argc, char** argv, bool add) {
   Options opts(add ? "rbs rule add" : "rbs rule check",
