@@ -7,6 +7,7 @@ add_executable(rbs
   cmd_sim.cc
   cmd_eval.cc
   cmd_train.cc
+  human_mae.cc
   library_mae.cc
   rule_shield.cc
   sim_env.cc

@@ -13,6 +13,7 @@
 
 #include "cli/args.h"
 #include "cli/commands.h"
+#include "cli/human_mae.h"
 #include "cli/library_mae.h"
 #include "cli/rule_shield.h"
 #include "cli/sim_env.h"
@@ -192,9 +193,6 @@ std::vector<rulebase::Rule> LoadRulesOption(const TrainOptions& o) {
     throw UsageError("--algo ppo-rs needs a highway environment (rules are written over the "
                      "highway schema); got --env cartpole");
   }
-  if (o.mae == "human") {
-    throw UsageError("--mae human is not built yet; use --mae library or --mae none");
-  }
   const rulebase::Schema& schema = HighwaySchema();
   std::vector<rulebase::Rule> rules;
   if (!o.rules_file.empty()) {
@@ -234,6 +232,9 @@ ShieldParts MakeRuleShield(const TrainOptions& o, std::vector<rulebase::Rule> ru
                        "with the same condition and actions is already active)");
     }
     rules = p.store->ActiveRules();
+  }
+  if (o.mae == "human") {
+    p.analyst = std::make_unique<HumanMae>(schema, o.env, o.out, p.store.get());
   }
   if (o.mae == "library") {
     if (o.library_file.empty()) throw UsageError("--mae library needs the rule library (--library)");
@@ -303,6 +304,7 @@ TrainSummary RunTraining(const TrainOptions& o) {
   sum.env = o.env;
   sum.seed = o.seed;
   sum.out_dir = o.out;
+  sum.mae_log = o.algo == "ppo-rs" && o.mae == "library";
   Summarize(trainer.stats(), progress.episodes(), trainer.stats().steps, &sum);
   if (parts.shield != nullptr) {
     const RuleShieldStats& rs = parts.shield->stats();
@@ -381,7 +383,7 @@ std::string FormatSummary(const TrainSummary& s) {
     row("rules", f("%d active; %d accepted (%d of them forced past a review verdict), "
                    "%d not accepted", s.active_rules, s.rules_accepted, s.rules_forced,
                    s.rules_rejected));
-    row("incidents", f("%d, %d unexplained by the library", s.incidents,
+    row("incidents", f("%d, %d not explained by the analyst's rules", s.incidents,
                        s.incidents_unexplained));
     for (const auto& [cls, n] : s.accepted_by_class) row("  accepted", f("%d %s", n, cls.c_str()));
     for (const auto& [cls, n] : s.rejected_by_class) row("  rejected", f("%d %s", n, cls.c_str()));
@@ -393,7 +395,7 @@ std::string FormatSummary(const TrainSummary& s) {
     }
   }
   row("files", s.out_dir + "/{episodes.csv,progress.csv,config.txt,run.txt,policy.bin" +
-                   (s.algo == "ppo-rs" ? ",mae.log}" : "}"));
+                   (s.mae_log ? ",mae.log}" : "}"));
   if (!s.db_path.empty()) row("rule database", s.db_path);
   if (!s.audit_path.empty()) row("audit", s.audit_path);
   for (const std::string& n : s.notes) o << "note: " << n << "\n";

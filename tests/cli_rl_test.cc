@@ -125,3 +125,28 @@ TEST_CASE("rbs train --algo ppo-rs with a fixed rule base logs rules, transition
   CHECK(again.exit_code == 0);
   CHECK(Slurp(dir + "/run2/run.txt").find("rules.active = 17") != std::string::npos);
 }
+
+TEST_CASE("rbs train --mae human reads rules from the terminal, reports and commits them") {
+  const std::string dir = FreshTempDir("cli_rl_human");
+  std::ofstream(dir + "/answers.txt")
+      << "rule typo.speed: forbid faster when exists v in vehicles: v.speed > 0\n.\n"
+      << "rule my.rear_end \"too close ahead\":\n"
+      << "  forbid faster\n"
+      << "  when exists v in vehicles: abs(v.y) < 2 and v.x > 0 and v.x < 30\n"
+      << "  class rear_end\n.\na\n";
+  const auto r = RunRbs("train --algo ppo-rs --mae human --env highway --steps 1024 --seed 1 "
+                        "--out run < answers.txt",
+                        dir);
+  REQUIRE(r.exit_code == 0);
+  CHECK(r.err.find("== incident 1: highway") != std::string::npos);
+  CHECK(r.err.find("picture of the last states: run/incident-1.svg") != std::string::npos);
+  CHECK(r.err.find("<terminal>:1:") != std::string::npos);  // the typo's diagnostic
+  CHECK(r.err.find("(try again)") != std::string::npos);
+  CHECK(r.err.find("rule my.rear_end (forbid faster): accept") != std::string::npos);
+  CHECK(r.err.find("(end of input: later incidents are skipped)") != std::string::npos);
+  CHECK(std::filesystem::exists(dir + "/run/incident-1.svg"));
+  CHECK(Slurp(dir + "/run/incident-1.svg").find("<svg") != std::string::npos);
+  CHECK(r.out.find("1 active; 1 accepted") != std::string::npos);
+  const auto list = RunRbs("rule list --db run/rbs.db", dir);
+  CHECK(list.out.find("my.rear_end") != std::string::npos);
+}
