@@ -21,11 +21,6 @@ constexpr double kDeltaSpeed = 5.0;
 
 int Sign(double x) { return (x > 0) - (x < 0); }
 
-int SpeedToIndex(const TargetSpeeds& ts, double speed) {
-  if (ts.count < 2) return 0;
-  const double x = (speed - ts.front()) / (ts.back() - ts.front());
-  return static_cast<int>(Clip(std::nearbyint(x * (ts.count - 1)), 0.0, ts.count - 1));
-}
 
 }  // namespace
 

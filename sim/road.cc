@@ -55,15 +55,6 @@ Vehicle Road::MakeObstacle(Vec2 position) const {
   return v;
 }
 
-namespace {
-int SpeedToIndex(const TargetSpeeds& ts, double speed) {
-  // MDPVehicle.speed_to_index with np.round (half to even: std::nearbyint).
-  const double x = (speed - ts.front()) / (ts.back() - ts.front());
-  const double idx = std::nearbyint(x * (ts.count - 1));
-  return static_cast<int>(Clip(idx, 0.0, ts.count - 1));
-}
-}  // namespace
-
 void Road::InitMdp(Vehicle* v, const TargetSpeeds& speeds) const {
   v->kind = VehicleKind::kEgo;
   v->target_speeds = speeds;

@@ -21,6 +21,15 @@ struct TargetSpeeds {
   double back() const { return values[count - 1]; }
 };
 
+// MDPVehicle.speed_to_index: the nearest grid index of `speed`, rounding half to even like
+// np.round (std::nearbyint in the default rounding mode), clipped to the grid.
+inline int SpeedToIndex(const TargetSpeeds& ts, double speed) {
+  if (ts.count < 2) return 0;
+  const double x = (speed - ts.front()) / (ts.back() - ts.front());
+  const double idx = std::nearbyint(x * (ts.count - 1));
+  return static_cast<int>(idx < 0 ? 0 : (idx > ts.count - 1 ? ts.count - 1 : idx));
+}
+
 struct Vehicle {
   static constexpr double kLength = 5.0;
   static constexpr double kWidth = 2.0;
