@@ -256,6 +256,50 @@ ShieldParts MakeRuleShield(const TrainOptions& o, std::vector<rulebase::Rule> ru
   return p;
 }
 
+// The rule shield's part of the summary; stores the firing counts.
+void ShieldSummary(ShieldParts* parts, TrainSummary* sum) {
+  const RuleShieldStats& rs = parts->shield->stats();
+  sum->active_rules = parts->shield->ActiveRuleCount();
+  sum->rules_accepted = rs.accepted;
+  sum->rules_forced = rs.forced;
+  sum->rules_rejected = rs.rejected;
+  sum->incidents = rs.incidents;
+  sum->incidents_unexplained = rs.unexplained;
+  sum->accepted_by_class = rs.accepted_by_class;
+  sum->rejected_by_class = rs.rejected_by_class;
+  for (const rl::RuleBlockCount& b : parts->shield->BlockCounts()) {
+    sum->block_counts.emplace_back(b.rule, b.count);
+  }
+  parts->store->store().AddFiringCounts(parts->store->run_id(), sum->block_counts);
+  parts->store->Flush();
+  sum->db_path = parts->store->store().path();
+}
+
+// run.txt: command, times, versions and the summary figures ("key = value").
+std::string RunText(const TrainOptions& o, const std::string& started, const TrainSummary& sum) {
+  std::ostringstream run;
+  run << "command = " << o.command_line << "\nstarted = " << started
+      << "\nfinished = " << Timestamp() << "\nalgorithm = " << o.algo << "\nenv = " << o.env
+      << "\nseed = " << o.seed << "\n";
+  std::istringstream versions(VersionText());
+  for (std::string line; std::getline(versions, line);) {
+    const auto sp = line.find(' ');
+    run << "version." << line.substr(0, sp) << " = " << line.substr(sp + 1) << "\n";
+  }
+  run << "steps = " << sum.steps << "\nepisodes = " << sum.episodes
+      << "\nseconds = " << sum.seconds << "\nsteps_per_second = " << sum.steps_per_second
+      << "\nshare.env = " << sum.env_share << "\nshare.policy = " << sum.policy_share
+      << "\nshare.shield = " << sum.shield_share << "\nshare.mae = " << sum.mae_share
+      << "\nshare.update = " << sum.update_share
+      << "\ncrash_rate.first_fifth = " << sum.first_fifth_crash_rate
+      << "\ncrash_rate.last_fifth = " << sum.last_fifth_crash_rate
+      << "\nreturn.last_fifth = " << sum.last_fifth_return
+      << "\nreturn.last_100 = " << sum.last100_return << "\nrules.active = " << sum.active_rules
+      << "\nrules.accepted = " << sum.rules_accepted << "\nrules.forced = " << sum.rules_forced
+      << "\nrules.not_accepted = " << sum.rules_rejected << "\nincidents = " << sum.incidents
+      << "\nincidents.unexplained = " << sum.incidents_unexplained << "\n";
+  return run.str();
+}
 
 }  // namespace
 
@@ -306,49 +350,12 @@ TrainSummary RunTraining(const TrainOptions& o) {
   sum.out_dir = o.out;
   sum.mae_log = o.algo == "ppo-rs" && o.mae == "library";
   Summarize(trainer.stats(), progress.episodes(), trainer.stats().steps, &sum);
-  if (parts.shield != nullptr) {
-    const RuleShieldStats& rs = parts.shield->stats();
-    sum.active_rules = parts.shield->ActiveRuleCount();
-    sum.rules_accepted = rs.accepted;
-    sum.rules_forced = rs.forced;
-    sum.rules_rejected = rs.rejected;
-    sum.incidents = rs.incidents;
-    sum.incidents_unexplained = rs.unexplained;
-    sum.accepted_by_class = rs.accepted_by_class;
-    sum.rejected_by_class = rs.rejected_by_class;
-    for (const rl::RuleBlockCount& b : parts.shield->BlockCounts()) {
-      sum.block_counts.emplace_back(b.rule, b.count);
-    }
-    parts.store->store().AddFiringCounts(parts.store->run_id(), sum.block_counts);
-    parts.store->Flush();
-    sum.db_path = parts.store->store().path();
-  }
+  if (parts.shield != nullptr) ShieldSummary(&parts, &sum);
   const std::string note = o.algo + " " + o.env + " seed " + std::to_string(o.seed);
   if (std::string e = rl::SavePolicy(trainer.policy(), o.out + "/policy.bin", note); !e.empty()) {
     throw std::runtime_error(e);
   }
-  std::ostringstream run;
-  run << "command = " << o.command_line << "\nstarted = " << started
-      << "\nfinished = " << Timestamp() << "\nalgorithm = " << o.algo << "\nenv = " << o.env
-      << "\nseed = " << o.seed << "\n";
-  std::istringstream versions(VersionText());
-  for (std::string line; std::getline(versions, line);) {
-    const auto sp = line.find(' ');
-    run << "version." << line.substr(0, sp) << " = " << line.substr(sp + 1) << "\n";
-  }
-  run << "steps = " << sum.steps << "\nepisodes = " << sum.episodes
-      << "\nseconds = " << sum.seconds << "\nsteps_per_second = " << sum.steps_per_second
-      << "\nshare.env = " << sum.env_share << "\nshare.policy = " << sum.policy_share
-      << "\nshare.shield = " << sum.shield_share << "\nshare.mae = " << sum.mae_share
-      << "\nshare.update = " << sum.update_share
-      << "\ncrash_rate.first_fifth = " << sum.first_fifth_crash_rate
-      << "\ncrash_rate.last_fifth = " << sum.last_fifth_crash_rate
-      << "\nreturn.last_fifth = " << sum.last_fifth_return
-      << "\nreturn.last_100 = " << sum.last100_return << "\nrules.active = " << sum.active_rules
-      << "\nrules.accepted = " << sum.rules_accepted << "\nrules.forced = " << sum.rules_forced
-      << "\nrules.not_accepted = " << sum.rules_rejected << "\nincidents = " << sum.incidents
-      << "\nincidents.unexplained = " << sum.incidents_unexplained << "\n";
-  rl::WriteTextFile(o.out + "/run.txt", run.str());
+  rl::WriteTextFile(o.out + "/run.txt", RunText(o, started, sum));
   return sum;
 }
 
