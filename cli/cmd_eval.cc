@@ -3,7 +3,9 @@
 #include <memory>
 
 #include "cli/args.h"
+#include "cli/cmd_rule_common.h"
 #include "cli/commands.h"
+#include "cli/rule_shield.h"
 #include "cli/sim_env.h"
 #include "rl/evaluate.h"
 #include "rl/policy.h"
@@ -17,6 +19,7 @@ int RunEval(int argc, char** argv) {
   opts.Flag("episodes", "100", "number of episodes");
   opts.Flag("seed", "12345", "evaluation seed (episode seeds derive from it)");
   opts.Switch("sample", "sample actions from the policy instead of taking the most probable");
+  opts.Flag("db", "", "shield the policy with this rule database's active rules");
   opts.Switch("json", "print the result as JSON");
   if (!opts.Parse(argc, argv)) return kOk;
   const std::string path = opts.Get("policy");
@@ -37,19 +40,42 @@ int RunEval(int argc, char** argv) {
                      env_name + " has " + std::to_string(envs[0]->ObservationSize()) + " and " +
                      std::to_string(envs[0]->ActionCount()));
   }
-  const rl::EvalResult r = rl::Evaluate(*policy, *envs[0], nullptr, cfg);
+  std::unique_ptr<rulebase::Store> store;
+  std::unique_ptr<RuleShield> shield;
+  if (opts.Has("db")) {
+    if (env_name == "cartpole") throw UsageError("--db needs a highway environment, not cartpole");
+    const rulebase::Schema& schema = HighwaySchema();
+    rulebase::StoreOptions so;
+    so.read_only = true;
+    try {
+      store = rulebase::Store::Open(opts.Get("db"), schema, so);
+    } catch (const rulebase::StoreError& e) {
+      throw UsageError("--db " + opts.Get("db") + ": " + e.what());
+    }
+    shield = std::make_unique<RuleShield>(
+        schema, RuleShield::MakeHolder(schema, LoadActiveRules(*store)), nullptr, nullptr);
+  }
+  const rl::EvalResult r = rl::Evaluate(*policy, *envs[0], shield.get(), cfg);
+  std::int64_t forbidden_steps = 0;
+  for (const rl::EvalEpisode& e : r.episodes) forbidden_steps += e.forbidden_steps;
   if (opts.Has("json")) {
     std::printf(
         "{\"policy\": \"%s\", \"env\": \"%s\", \"episodes\": %d, \"mean_return\": %.6g, "
-        "\"std_return\": %.6g, \"crash_rate\": %.6g, \"mean_length\": %.6g}\n",
+        "\"std_return\": %.6g, \"crash_rate\": %.6g, \"mean_length\": %.6g, "
+        "\"shield_rules\": %d, \"shield_forbidden_steps\": %lld}\n",
         path.c_str(), env_name.c_str(), cfg.episodes, r.mean_return, r.std_return, r.crash_rate,
-        r.mean_length);
+        r.mean_length, shield ? shield->ActiveRuleCount() : 0,
+        static_cast<long long>(forbidden_steps));
   } else {
     std::printf("policy       %s (%s)\nenv          %s, %d episodes, %s actions\n",
                 path.c_str(), note.c_str(), env_name.c_str(), cfg.episodes,
                 cfg.greedy ? "greedy" : "sampled");
     std::printf("mean return  %.2f +- %.2f (std)\ncrash rate   %.3f\nmean length  %.1f\n",
                 r.mean_return, r.std_return, r.crash_rate, r.mean_length);
+    if (shield) {
+      std::printf("shield       %d rules; forbade a valid action on %lld steps\n",
+                  shield->ActiveRuleCount(), static_cast<long long>(forbidden_steps));
+    }
   }
   return kOk;
 }

@@ -115,6 +115,10 @@ TEST_CASE("rbs train --algo ppo-rs with a fixed rule base logs rules, transition
   const auto list = RunRbs("rule list --db run/rbs.db", dir);
   CHECK(list.exit_code == 0);
   CHECK(list.out.find("rear_end.faster") != std::string::npos);
+  const auto shielded =
+      RunRbs("eval --policy run/policy.bin --env highway --episodes 3 --db run/rbs.db --json", dir);
+  CHECK(shielded.exit_code == 0);
+  CHECK(shielded.out.find("\"shield_rules\": 17") != std::string::npos);
   const auto stats = RunRbs("log stats --db run/rbs.db", dir);
   CHECK(stats.exit_code == 0);
   CHECK(stats.out.find("highway") != std::string::npos);
