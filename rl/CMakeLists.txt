@@ -11,6 +11,7 @@ add_library(rbs_rl STATIC
   policy_load.cc
   ppo.cc
   ppo_config.cc
+  ppo_loss.cc
   ppo_update.cc
   random.cc
   rollout.cc

@@ -6,6 +6,7 @@
 #include "rl/cartpole.h"
 #include "rl/categorical.h"
 #include "rl/ppo_config.h"
+#include "rl/ppo_loss.h"
 #include "rl/random.h"
 #include "rl/rollout.h"
 
@@ -143,4 +144,56 @@ TEST_CASE("Config text round-trips and bad lines name the key and value") {
   CHECK(bad[0] == "line 2: num_envs: cannot parse \"many\"");
   CHECK(bad[1] == "line 3: unknown key \"foo\"");
   CHECK(e.gamma == 0.99);  // unchanged on error
+}
+
+TEST_CASE("PPO loss gradients match central finite differences (masks, clipping, entropy)") {
+  // A minibatch of 6 steps over 4 actions with mixed masks, one default-policy step, ratios
+  // inside and outside the clip range, and clipped and unclipped value terms.
+  const int na = 4, n = 6;
+  RolloutBuffer b(1, n, 1);
+  Rng rng(17);
+  Eigen::MatrixXd logits(na, n), values(1, n);
+  const std::uint32_t masks[n] = {0b1111, 0b0111, 0b1010, 0b1111, 0b0011, 0b1101};
+  const int actions[n] = {0, 2, 3, 1, 1, 2};
+  for (int k = 0; k < n; ++k) {
+    for (int a = 0; a < na; ++a) logits(a, k) = StandardNormal(rng);
+    values(0, k) = StandardNormal(rng);
+    b.masks[k] = masks[k];
+    b.actions[k] = actions[k];
+    b.policy_sampled[k] = k == 4 ? 0 : 1;
+    std::vector<double> lp(na);
+    MaskedLogSoftmax(std::span<const double>(logits.col(k).data(), na), masks[k], lp);
+    // Old log-probs away from the current ones so that some ratios leave [0.8, 1.2].
+    b.log_probs[k] = lp[actions[k]] + (k % 2 ? 0.5 : -0.05);
+    b.values[k] = values(0, k) + (k % 3 ? 0.6 : 0.05);
+    b.advantages[k] = StandardNormal(rng);
+    b.returns[k] = StandardNormal(rng);
+  }
+  PpoConfig c;
+  c.ent_coef = 0.05;
+  const std::vector<int> idx = {0, 1, 2, 3, 4, 5};
+  Eigen::MatrixXd d_logits(na, n), d_values(1, n);
+  PpoMinibatchGradients(c, b, idx, logits, values, &d_logits, &d_values);
+  auto total = [&](const Eigen::MatrixXd& l, const Eigen::MatrixXd& v) {
+    Eigen::MatrixXd dl(na, n), dv(1, n);
+    return PpoMinibatchGradients(c, b, idx, l, v, &dl, &dv).Total(c);
+  };
+  const double h = 1e-6;
+  for (int k = 0; k < n; ++k) {
+    for (int a = 0; a < na; ++a) {
+      Eigen::MatrixXd up = logits, down = logits;
+      up(a, k) += h;
+      down(a, k) -= h;
+      const double numeric = (total(up, values) - total(down, values)) / (2 * h);
+      INFO("logit " << a << " of step " << k);
+      CHECK(d_logits(a, k) == Approx(numeric).margin(1e-7));
+      if (!(masks[k] >> a & 1u) || k == 4) CHECK(d_logits(a, k) == 0.0);
+    }
+    Eigen::MatrixXd up = values, down = values;
+    up(0, k) += h;
+    down(0, k) -= h;
+    const double numeric = (total(logits, up) - total(logits, down)) / (2 * h);
+    INFO("value of step " << k);
+    CHECK(d_values(0, k) == Approx(numeric).margin(1e-7));
+  }
 }
