@@ -25,7 +25,11 @@ int RunTrain(int argc, char** argv) {
   opts.Flag("config", "", "file of \"key = value\" PPO settings (see <out>/config.txt)");
   opts.Switch("quiet", "no progress line and no summary (log files only)");
   opts.Epilog(
-      "Writes <out>/episodes.csv, progress.csv, config.txt, run.txt and policy.bin.\n"
+      "Writes <out>/episodes.csv, progress.csv, config.txt, run.txt and policy.bin; ppo-rs also\n"
+      "the rule database (<out>/rbs.db unless --db) and, with --mae library, mae.log.\n"
+      "When the shield forbids every valid action, the config key `fallback` decides:\n"
+      "uniform_valid (default, the paper: random among valid actions), policy_valid (the\n"
+      "authors' code) or fixed_action (config key fallback_action, default 1 = idle).\n"
       "PPO defaults are CleanRL's (lr 2.5e-4 annealed, 128 steps x envs, 4 epochs, 4 minibatches,\n"
       "gamma 0.99, GAE 0.95, clip 0.2, entropy 0.01). Example:\n"
       "  rbs train --algo ppo --env cartpole --steps 500000 --seed 1 --out runs/cp1");
