@@ -297,7 +297,9 @@ std::string RunText(const TrainOptions& o, const std::string& started, const Tra
       << "\nreturn.last_100 = " << sum.last100_return << "\nrules.active = " << sum.active_rules
       << "\nrules.accepted = " << sum.rules_accepted << "\nrules.forced = " << sum.rules_forced
       << "\nrules.not_accepted = " << sum.rules_rejected << "\nincidents = " << sum.incidents
-      << "\nincidents.unexplained = " << sum.incidents_unexplained << "\n";
+      << "\nincidents.unexplained = " << sum.incidents_unexplained
+      << "\nshield.interventions = " << sum.shield_interventions
+      << "\nshield.fallbacks = " << sum.shield_fallbacks << "\n";
   return run.str();
 }
 
