@@ -20,7 +20,15 @@ namespace rbs::cli {
 namespace {
 
 const char* const kIncidentUsage =
-    "usage: rbs incident <list|show|replay|render> [options]   (--help on each)\n";
+    "usage: rbs incident <list|show|replay|render> [options]   (--help on each)\n\n"
+    "subcommands:\n"
+    "  list       the stored incidents, a line each\n"
+    "  show N     an incident's trajectory, root cause and mistake class\n"
+    "  replay N   re-simulate incident N from its task, seed and actions; confirm the crash\n"
+    "  render N   write an SVG picture of incident N's episode\n\n"
+    "options: (of every subcommand)\n"
+    "  --db PATH       the rule database (default ./rbs.db)\n"
+    "  --help          show the subcommand's options\n";
 
 rulebase::IncidentRecord LoadIncident(const Options& opts, const rulebase::Schema& schema) {
   const auto store = OpenStore(opts, schema, /*read_only=*/true, /*must_exist=*/true);

@@ -2,6 +2,7 @@
 #include <catch2/catch.hpp>
 
 #include <sstream>
+#include <vector>
 
 #include "tests/cli_run.h"
 
@@ -39,24 +40,45 @@ TEST_CASE("an unknown option is one line naming the option, without the usage te
   CHECK(r.out.empty());
 }
 
+namespace {
+
+// The names listed in the indented lines that follow `heading` in `text`.
+std::vector<std::string> ListedNames(const std::string& text, const std::string& heading) {
+  std::vector<std::string> names;
+  const auto at = text.find(heading);
+  if (at == std::string::npos) return names;
+  std::istringstream lines(text.substr(at));
+  std::string line;
+  std::getline(lines, line);
+  while (std::getline(lines, line) && line.rfind("  ", 0) == 0) {
+    names.push_back(line.substr(2, line.find(' ', 2) - 2));
+  }
+  return names;
+}
+
+}  // namespace
+
 TEST_CASE("every subcommand has --help with an options table") {
   const auto top = RunRbs("--help");
   REQUIRE(top.exit_code == 0);
-  // Every line of the command table is "  NAME  summary".
-  std::istringstream lines(top.out.substr(top.out.find("commands:")));
-  std::string line;
-  std::getline(lines, line);
-  int seen = 0;
-  while (std::getline(lines, line) && line.rfind("  ", 0) == 0) {
-    const std::string name = line.substr(2, line.find(' ', 2) - 2);
+  const auto commands = ListedNames(top.out, "commands:");
+  CHECK(commands.size() >= 10);
+  for (const std::string& name : commands) {
     const auto r = RunRbs(name + " --help");
     INFO(name);
     CHECK(r.exit_code == 0);
+    CHECK(r.err.empty());
     CHECK(r.out.find("usage: rbs " + name) != std::string::npos);
     CHECK(r.out.find("options:") != std::string::npos);
-    ++seen;
+    // A command with subcommands: each of them has its own table of options and defaults.
+    for (const std::string& sub : ListedNames(r.out, "subcommands:")) {
+      const auto s = RunRbs(name + " " + sub + " --help");
+      INFO(name + " " + sub);
+      CHECK(s.exit_code == 0);
+      CHECK(s.out.find("usage: rbs " + name + " " + sub) != std::string::npos);
+      CHECK(s.out.find("default") != std::string::npos);
+    }
   }
-  CHECK(seen >= 2);
 }
 
 TEST_CASE("rbs with no command prints the help and exits 2") {
