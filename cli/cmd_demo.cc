@@ -110,8 +110,20 @@ int RunDemo(int argc, char** argv) {
     throw UsageError("the expert rule library examples/rules/highway.rules was not found; run "
                      "from the repository or pass --library FILE");
   }
+  // Replace a previous demo's output, never anything else.
+  namespace fs = std::filesystem;
   std::error_code ec;
-  std::filesystem::remove_all(o.out, ec);
+  if (fs::exists(o.out) && !fs::is_empty(o.out, ec)) {
+    const fs::path dir(o.out);
+    if (!fs::exists(dir / "run.txt") && !fs::exists(dir / "episodes.csv")) {
+      throw UsageError("--out " + o.out + " exists and is not the output of an earlier demo; "
+                       "choose another directory");
+    }
+    fs::remove_all(o.out, ec);
+    if (ec) {
+      throw UsageError("--out " + o.out + ": cannot remove the old demo output: " + ec.message());
+    }
+  }
   std::fputs(VersionText().c_str(), stdout);
   o.mae = "library";
   o.verify_timeout_ms = static_cast<unsigned>(opts.GetInt("verify-timeout", 100, 600000));

@@ -17,7 +17,7 @@ int RunTrain(int argc, char** argv) {
   opts.Flag("envs", "4", "vectorized environments");
   opts.Flag("db", "", "rule database for ppo-rs (default: <out>/rbs.db)");
   opts.Flag("mae", "library", "mistake analyst for ppo-rs: library | human | none");
-  opts.Flag("library", "", "--mae library: the rule library (default examples/rules/highway.rules)");
+  opts.Flag("library", "", "--mae library: the rule library (examples/rules/highway.rules)");
   opts.Flag("review", "force", "--mae library, verdict review: force (expert) | skip");
   opts.Flag("verify-timeout", "10000", "--mae library: Z3 timeout per check, ms");
   opts.Flag("rules", "", "ppo-rs: a .rules file added to the base before training");

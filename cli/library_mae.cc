@@ -77,7 +77,8 @@ LibraryMae::LibraryMae(const rulebase::Schema& schema, const std::string& librar
       task_name_(std::move(task_name)),
       run_id_(std::move(run_id)) {
   std::string error;
-  std::optional<audit::LibraryAnalyst> a = audit::LibraryAnalyst::Load(schema, library_path, &error);
+  std::optional<audit::LibraryAnalyst> a =
+      audit::LibraryAnalyst::Load(schema, library_path, &error);
   if (!a) throw UsageError("rule library " + library_path + ": " + error);
   analyst_ = std::make_unique<audit::LibraryAnalyst>(std::move(*a));
   solver::SupervisorOptions supervisor;

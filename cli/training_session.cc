@@ -237,7 +237,9 @@ ShieldParts MakeRuleShield(const TrainOptions& o, std::vector<rulebase::Rule> ru
     p.analyst = std::make_unique<HumanMae>(schema, o.env, o.out, p.store.get());
   }
   if (o.mae == "library") {
-    if (o.library_file.empty()) throw UsageError("--mae library needs the rule library (--library)");
+    if (o.library_file.empty()) {
+      throw UsageError("--mae library needs the rule library (--library)");
+    }
     auto mae = std::make_unique<LibraryMae>(
         schema, o.library_file, run_id,
         o.review == "skip" ? ReviewPolicy::kSkip : ReviewPolicy::kForce,

@@ -108,7 +108,9 @@ std::uint32_t PpoTrainer::AllowedMask(int e, std::uint32_t forbidden, bool* poli
   const std::uint32_t blocked = forbidden & valid;
   if (blocked == 0) return valid;
   ++stats_.shield_interventions;
-  for (std::uint32_t b = blocked; b != 0; b &= b - 1) ++stats_.forbidden_by_action[std::countr_zero(b)];
+  for (std::uint32_t b = blocked; b != 0; b &= b - 1) {
+    ++stats_.forbidden_by_action[std::countr_zero(b)];
+  }
   if (const std::uint32_t allowed = valid & ~blocked; allowed != 0) return allowed;
   ++stats_.shield_fallbacks;
   *policy_sampled = config_.fallback == ShieldFallback::kPolicyValid;

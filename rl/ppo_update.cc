@@ -29,7 +29,8 @@ void PpoTrainer::Update() {
       for (int k = 0; k < mb; ++k) x.col(k) = b.observations.col(idx[k]);
       policy_->actor().Forward(x, &logits, &actor_cache);
       policy_->critic().Forward(x, &values, &critic_cache);
-      const PpoLosses l = PpoMinibatchGradients(config_, b, idx, logits, values, &d_logits, &d_values);
+      const PpoLosses l =
+          PpoMinibatchGradients(config_, b, idx, logits, values, &d_logits, &d_values);
       g_actor.setZero();
       g_critic.setZero();
       policy_->actor().Backward(actor_cache, d_logits, &g_actor);

@@ -127,7 +127,8 @@ TEST_CASE("PpoConfig::Validate lists every problem") {
   PpoConfig d;
   d.num_minibatches = 3;  // 512 % 3 != 0
   REQUIRE(d.Validate().size() == 1);
-  CHECK(d.Validate()[0] == "num_minibatches: 3 does not divide the batch 512 (num_envs * num_steps)");
+  CHECK(d.Validate()[0] ==
+        "num_minibatches: 3 does not divide the batch 512 (num_envs * num_steps)");
 }
 
 TEST_CASE("Config text round-trips and bad lines name the key and value") {

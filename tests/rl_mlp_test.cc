@@ -51,7 +51,9 @@ double MaxRelativeGradError(Activation act, std::uint64_t seed) {
 }  // namespace
 
 TEST_CASE("Mlp backward matches central finite differences (tanh)") {
-  for (std::uint64_t seed : {1u, 2u, 3u}) CHECK(MaxRelativeGradError(Activation::kTanh, seed) < 1e-6);
+  for (std::uint64_t seed : {1u, 2u, 3u}) {
+    CHECK(MaxRelativeGradError(Activation::kTanh, seed) < 1e-6);
+  }
 }
 
 TEST_CASE("Mlp backward matches central finite differences (relu)") {
