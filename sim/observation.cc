@@ -18,7 +18,7 @@ std::vector<Feature> BuildSchema() {
                  std::move(doc)});
   };
   add("ego.present", "ego", true, 0, 1, "", "always true: the ego row");
-  add("ego.x", "ego", false, -1000, 10000, "m", "ego position, world frame");
+  add("ego.x", "ego", false, -1000, 20000, "m", "ego position, world frame");
   add("ego.y", "ego", false, -1000, 1000, "m",
       "ego position, world frame (y to the right of a +x lane)");
   add("ego.vx", "ego", false, -40, 40, "m/s", "ego velocity, world frame");

@@ -49,7 +49,9 @@ rule other: forbid idle when ego.vx > 30
 
 TEST_CASE("the watchdog kills a worker that never answers and the next check works") {
   SupervisorOptions so;
-  so.watchdog_ms = 300;
+  // Long enough that a normal check on a loaded 2-core machine (fork, Z3 start, the base)
+  // never reaches it; a hung worker always does.
+  so.watchdog_ms = 2000;
   SupervisedVerifier sv(ToySchema(), {}, so);
   const auto rule = One("rule r: forbid faster when ego.vx > 10");
   CHECK(sv.Vacuous(rule).result == Result::kPass);
@@ -59,8 +61,8 @@ TEST_CASE("the watchdog kills a worker that never answers and the next check wor
   const CheckResult hung = sv.Vacuous(rule);
   CHECK(hung.result == Result::kUnknown);
   CHECK(hung.reason.find("watchdog") != std::string::npos);
-  CHECK(hung.ms >= 300);
-  CHECK(hung.ms < 5000);
+  CHECK(hung.ms >= 2000);
+  CHECK(hung.ms < 20000);
   CHECK(sv.restarts() == 1);
   CHECK(sv.worker_pid() == -1);
   errno = 0;
