@@ -210,8 +210,9 @@ ShieldParts MakeRuleShield(const TrainOptions& o, std::vector<rulebase::Rule> ru
   const rulebase::Schema& schema = HighwaySchema();
 
   ShieldParts p;
+  // Unique among processes sharing a database: time and process id.
   const std::string run_id = o.algo + "-" + o.env + "-seed" + std::to_string(o.seed) + "-" +
-                             Timestamp();
+                             Timestamp() + "-" + std::to_string(getpid());
   p.store = std::make_unique<TrainingStore>(o.db.empty() ? o.out + "/rbs.db" : o.db, schema,
                                             run_id, o.seed);
   {
