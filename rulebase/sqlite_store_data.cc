@@ -7,24 +7,10 @@
 
 namespace rbs::rulebase {
 
+using sqlite::DecodeActions;
+using sqlite::EncodeActions;
 using sqlite::Stmt;
 using sqlite::Transaction;
-
-namespace {
-
-std::string EncodeActions(const std::vector<int>& actions) {
-  std::string out(actions.size(), '\0');
-  for (std::size_t i = 0; i < actions.size(); ++i) out[i] = static_cast<char>(actions[i]);
-  return out;
-}
-
-std::vector<int> DecodeActions(const std::string& blob) {
-  std::vector<int> out(blob.size());
-  for (std::size_t i = 0; i < blob.size(); ++i) out[i] = static_cast<unsigned char>(blob[i]);
-  return out;
-}
-
-}  // namespace
 
 // ---- incidents ----
 

@@ -10,22 +10,12 @@
 
 namespace rbs::rulebase {
 
+using sqlite::DecodeActions;
+using sqlite::EncodeActions;
 using sqlite::Stmt;
 using sqlite::Transaction;
 
 namespace {
-
-std::string EncodeActions(const std::vector<int>& actions) {
-  std::string out(actions.size(), '\0');
-  for (std::size_t i = 0; i < actions.size(); ++i) out[i] = static_cast<char>(actions[i]);
-  return out;
-}
-
-std::vector<int> DecodeActions(std::string_view blob) {
-  std::vector<int> out(blob.size());
-  for (std::size_t i = 0; i < blob.size(); ++i) out[i] = static_cast<unsigned char>(blob[i]);
-  return out;
-}
 
 std::uint64_t Mix(std::uint64_t seed, const std::string& s, std::int64_t n) {
   std::uint64_t h = seed ^ 0x9e3779b97f4a7c15ull;

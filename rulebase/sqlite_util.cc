@@ -174,4 +174,16 @@ std::string HashHex(std::string_view text) {
   return buf;
 }
 
+std::string EncodeActions(const std::vector<int>& actions) {
+  std::string out(actions.size(), '\0');
+  for (std::size_t i = 0; i < actions.size(); ++i) out[i] = static_cast<char>(actions[i]);
+  return out;
+}
+
+std::vector<int> DecodeActions(std::string_view blob) {
+  std::vector<int> out(blob.size());
+  for (std::size_t i = 0; i < blob.size(); ++i) out[i] = static_cast<unsigned char>(blob[i]);
+  return out;
+}
+
 }  // namespace rbs::rulebase::sqlite

@@ -79,6 +79,9 @@ std::string EncodeInt64(const std::vector<std::int64_t>& v);
 std::vector<std::int64_t> DecodeInt64(const std::string& blob);
 std::string EncodeFloat64(const std::vector<double>& v);
 std::vector<double> DecodeFloat64(const std::string& blob);
+// Actions as one byte each (action indices are < 256).
+std::string EncodeActions(const std::vector<int>& actions);
+std::vector<int> DecodeActions(std::string_view blob);
 
 // 64-bit FNV-1a as 16 hex digits.
 std::string HashHex(std::string_view text);
