@@ -50,15 +50,13 @@ std::int64_t SqliteStore::AddIncident(const IncidentRecord& in) {
   return id;
 }
 
-std::optional<IncidentRecord> SqliteStore::GetIncident(std::int64_t id) const {
-  Stmt& st = Prepared("SELECT id, run_id, scenario, seed, episode, step, actions, obs, obs_rows, "
-                      "root_cause_step, mistake_class, note, occurred_at FROM incident "
-                      "WHERE id = ?");
-  st.Bind(1, id);
-  if (!st.Step()) {
-    st.Reset();
-    return std::nullopt;
-  }
+namespace {
+
+// The incident columns both queries select first, in this order.
+constexpr const char* kIncidentColumns =
+    "id, run_id, scenario, seed, episode, step, root_cause_step, mistake_class, note, occurred_at";
+
+IncidentRecord ReadIncidentColumns(Stmt& st) {
   IncidentRecord r;
   r.id = st.Int(0);
   r.run_id = st.Text(1);
@@ -66,40 +64,40 @@ std::optional<IncidentRecord> SqliteStore::GetIncident(std::int64_t id) const {
   r.seed = static_cast<std::uint64_t>(st.Int(3));
   r.episode = st.Int(4);
   r.step = st.Int(5);
-  r.actions = DecodeActions(st.Blob(6));
-  const std::vector<double> flat = sqlite::DecodeFloat64(st.Blob(7));
-  const std::int64_t rows = st.Int(8);
+  r.root_cause_step = st.Int(6);
+  r.mistake_class = st.Text(7);
+  r.note = st.Text(8);
+  r.occurred_at = st.Text(9);
+  return r;
+}
+
+}  // namespace
+
+std::optional<IncidentRecord> SqliteStore::GetIncident(std::int64_t id) const {
+  Stmt& st = Prepared(std::string("SELECT ") + kIncidentColumns +
+                      ", actions, obs, obs_rows FROM incident WHERE id = ?");
+  st.Bind(1, id);
+  if (!st.Step()) {
+    st.Reset();
+    return std::nullopt;
+  }
+  IncidentRecord r = ReadIncidentColumns(st);
+  r.actions = DecodeActions(st.Blob(10));
+  const std::vector<double> flat = sqlite::DecodeFloat64(st.Blob(11));
+  const std::int64_t rows = st.Int(12);
   const std::size_t n = static_cast<std::size_t>(schema_.size());
   for (std::int64_t k = 0; k < rows; ++k) {
     r.observations.emplace_back(flat.begin() + static_cast<std::ptrdiff_t>(k * n),
                                 flat.begin() + static_cast<std::ptrdiff_t>((k + 1) * n));
   }
-  r.root_cause_step = st.Int(9);
-  r.mistake_class = st.Text(10);
-  r.note = st.Text(11);
-  r.occurred_at = st.Text(12);
   st.Reset();
   return r;
 }
 
 std::vector<IncidentRecord> SqliteStore::ListIncidents() const {
-  Stmt& st = Prepared("SELECT id, run_id, scenario, seed, episode, step, root_cause_step, "
-                      "mistake_class, note, occurred_at FROM incident ORDER BY id");
+  Stmt& st = Prepared(std::string("SELECT ") + kIncidentColumns + " FROM incident ORDER BY id");
   std::vector<IncidentRecord> out;
-  while (st.Step()) {
-    IncidentRecord r;
-    r.id = st.Int(0);
-    r.run_id = st.Text(1);
-    r.scenario = st.Text(2);
-    r.seed = static_cast<std::uint64_t>(st.Int(3));
-    r.episode = st.Int(4);
-    r.step = st.Int(5);
-    r.root_cause_step = st.Int(6);
-    r.mistake_class = st.Text(7);
-    r.note = st.Text(8);
-    r.occurred_at = st.Text(9);
-    out.push_back(std::move(r));
-  }
+  while (st.Step()) out.push_back(ReadIncidentColumns(st));
   st.Reset();
   return out;
 }
