@@ -67,3 +67,8 @@ add_dependencies(tests_cli rbs)
 
 add_test(NAME layering COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_layering.sh ${PROJECT_SOURCE_DIR})
 add_test(NAME layering_self_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_layering.sh --self-test)
+
+# The embedding example runs and gives its documented answers.
+add_test(NAME example_embed_shield COMMAND embed_shield)
+set_tests_properties(example_embed_shield PROPERTIES PASS_REGULAR_EXPRESSION
+  "implied by person\\.near\\).*observation 0: allowed stop creep drive\n.*observation 1: allowed stop creep\n.*observation 2: allowed stop\n")
