@@ -21,6 +21,7 @@ add_executable(rbs
   cmd_log.cc
   cmd_shield.cc
   cmd_audit.cc
+  observation_picture.cc
   cmd_incident.cc
 )
 target_include_directories(rbs PRIVATE ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/generated)

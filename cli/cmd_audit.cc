@@ -8,6 +8,7 @@
 #include "audit/base_audit.h"
 #include "audit/store_bridge.h"
 #include "cli/args.h"
+#include "cli/observation_picture.h"
 #include "cli/cmd_rule_common.h"
 #include "cli/commands.h"
 #include "solver/supervised.h"
@@ -36,7 +37,7 @@ int RunAudit(int argc, char** argv) {
   if (opts.Has("html")) {
     const std::string path = opts.Get("html");
     std::ofstream out(path, std::ios::binary);
-    out << audit::AuditHtml(result, schema);
+    out << audit::AuditHtml(result, schema, ObservationPicture(schema));
     if (!out.good()) throw UsageError("--html " + path + ": cannot write the file");
   }
   std::fputs((opts.Has("json") ? audit::AuditJson(result, schema)

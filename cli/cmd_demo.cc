@@ -13,6 +13,7 @@
 #include "audit/base_audit.h"
 #include "audit/store_bridge.h"
 #include "cli/args.h"
+#include "cli/observation_picture.h"
 #include "cli/cmd_rule_common.h"
 #include "cli/commands.h"
 #include "cli/sim_env.h"
@@ -78,7 +79,7 @@ std::string WriteAudit(const std::string& db, const std::string& html, std::stri
   if (log.size() > 0) input.log = &log;
   const audit::BaseAudit result = audit::AuditBase(schema, checker, input);
   std::ofstream out(html, std::ios::binary);
-  out << audit::AuditHtml(result, schema);
+  out << audit::AuditHtml(result, schema, ObservationPicture(schema));
   if (!out.good()) return "could not write the HTML audit " + html;
   *path = html;
   const double s =

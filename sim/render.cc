@@ -1,10 +1,13 @@
 #include "sim/render.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 
 #include "sim/collision.h"
+#include "sim/observation.h"
 
 namespace rbs::sim {
 namespace {
@@ -130,7 +133,62 @@ std::string Svg(double w, double h, const std::string& body) {
          "</svg>\n";
 }
 
+std::string Polygon(const std::array<Vec2, 4>& c, const View& v, const char* fill, double stroke) {
+  std::string pts;
+  for (const Vec2& p : c) pts += F("%.1f", v.X(p.x)) + "," + F("%.1f", v.Y(p.y)) + " ";
+  return "<polygon points=\"" + pts + "\" fill=\"" + fill + "\" stroke=\"#222\" stroke-width=\"" +
+         F("%.1f", stroke) + "\"/>\n";
+}
+
+// Observation layout (sim/observation.cc): ego row, 10 vehicle rows, obstacle, lane flags.
+constexpr int kRow = 7, kVehicles = 10;
+constexpr int kObstacle = kRow * (1 + kVehicles), kLaneFlags = kObstacle + 3;
+
 }  // namespace
+
+std::string RenderObservationSvg(std::span<const double> obs, const RenderOptions& options) {
+  if (obs.size() != FeatureSchema().size()) std::abort();  // programmer error: wrong layout
+  const double half = options.view_length / 4;
+  const View v{-half, -20, half, 20, options.scale};
+  std::string s = "<rect width=\"" + F("%.1f", v.W()) + "\" height=\"" + F("%.1f", v.H()) +
+                  "\" fill=\"#6a9a5a\"/>\n";
+  const double lane_w = 4.0;
+  const double ego_y = 0.0;
+  for (int side = -1; side <= 1; ++side) {
+    if (side == -1 && obs[kLaneFlags] < 0.5) continue;
+    if (side == 1 && obs[kLaneFlags + 1] < 0.5) continue;
+    const double y = ego_y + side * lane_w;
+    s += "<rect x=\"0\" y=\"" + F("%.1f", v.Y(y - lane_w / 2)) + "\" width=\"" + F("%.1f", v.W()) +
+         "\" height=\"" + F("%.1f", lane_w * v.scale) +
+         "\" fill=\"#d8d8d8\" stroke=\"#fff\" stroke-dasharray=\"6,6\"/>\n";
+  }
+  const double ego_heading = std::atan2(obs[6], obs[5]);
+  s += Polygon(RectangleCorners({0, 0}, 5.0, 2.0, ego_heading), v, "#2f7de1", 2);
+  for (int i = 0; i < kVehicles; ++i) {
+    const double* r = obs.data() + kRow * (1 + i);
+    if (r[0] < 0.5) continue;
+    s += Polygon(RectangleCorners({r[1], r[2]}, 5.0, 2.0, std::atan2(r[6], r[5])), v, "#f0b030",
+                 0.8);
+    if (options.labels) {
+      char buf[48];
+      std::snprintf(buf, sizeof buf, "%d: %+.1f m/s", i, r[3]);
+      s += "<text x=\"" + F("%.1f", v.X(r[1])) + "\" y=\"" + F("%.1f", v.Y(r[2]) - 2 * v.scale) +
+           "\" font-size=\"9\" text-anchor=\"middle\" fill=\"#222\">" + buf + "</text>\n";
+    }
+  }
+  if (obs[kObstacle] > 0.5) {
+    s += Polygon(RectangleCorners({obs[kObstacle + 1], obs[kObstacle + 2]}, 2.0, 2.0, 0.0), v,
+                 "#777777", 0.8);
+  }
+  if (options.labels) {
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "observation: ego %.1f m/s (vehicles: relative speed)",
+                  std::hypot(obs[3], obs[4]));
+    s += "<text x=\"6\" y=\"" + F("%.1f", v.H() - 6) +
+         "\" font-size=\"12\" font-family=\"sans-serif\" fill=\"#fff\">" + buf + "</text>\n";
+  }
+  return Svg(v.W(), v.H(), s);
+}
 
 std::string RenderSvg(const World& world, const RenderOptions& options) {
   const View v = MakeView(world, options);

@@ -20,4 +20,12 @@ std::string RenderSvg(const World& world, const RenderOptions& options = {});
 // An episode: the frames stacked vertically (a strip), each with its caption.
 std::string RenderEpisodeSvg(std::span<const World> frames, const RenderOptions& options = {});
 
+// A state as the agent sees it: an observation in the layout of FeatureSchema() (88 values),
+// drawn around the ego with the other vehicles and the obstacle at their relative positions.
+// The ego's lane and the neighbouring lanes the lane flags report are drawn as straight bands
+// along the world x axis (the observation has no road geometry). Used for witness states and
+// incidents in the rule-base audit. Precondition: observation.size() == FeatureSchema().size().
+std::string RenderObservationSvg(std::span<const double> observation,
+                                 const RenderOptions& options = {});
+
 }  // namespace rbs::sim

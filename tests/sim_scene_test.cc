@@ -223,6 +223,28 @@ TEST_CASE("render: an SVG with lanes, every vehicle, the ego highlighted and cra
   }
 }
 
+TEST_CASE("render: an observation draws the ego, each present vehicle and the obstacle") {
+  World w = World::Create("highway", std::nullopt).value();
+  w.Reset(5);
+  std::vector<double> obs(kObservationSize);
+  w.Observation(obs);
+  auto count = [](const std::string& text, const std::string& what) {
+    size_t n = 0;
+    for (size_t p = text.find(what); p != std::string::npos; p = text.find(what, p + 1)) ++n;
+    return n;
+  };
+  int present = 0;
+  for (int i = 0; i < 10; ++i) present += obs[7 * (1 + i)] > 0.5;
+  REQUIRE(present > 0);
+  const std::string svg = RenderObservationSvg(obs);
+  CHECK(svg.rfind("<svg xmlns=\"http://www.w3.org/2000/svg\"", 0) == 0);
+  CHECK(count(svg, "<polygon") == static_cast<size_t>(1 + present));  // no obstacle on highway
+  CHECK(count(svg, "#2f7de1") == 1);                                    // the ego, once
+  obs[77] = 1;  // an obstacle 20 m ahead
+  obs[78] = 20;
+  CHECK(count(RenderObservationSvg(obs), "<polygon") == static_cast<size_t>(2 + present));
+}
+
 TEST_CASE("intersection regulation: the lower-priority vehicle yields, the ego never does") {
   const char* text = R"({"scenario": "intersection",
     "vehicles": [
