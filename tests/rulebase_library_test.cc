@@ -38,6 +38,18 @@ class Scene {
     Set(p + "cos_h", oncoming ? -1 : 1);
     return *this;
   }
+  // A vehicle at (dx, dy) heading (cos_h, sin_h) at absolute `speed` along that heading.
+  Scene& Heading(double dx, double dy, double speed, double cos_h, double sin_h) {
+    const std::string p = "vehicles." + std::to_string(next_++) + ".";
+    Set(p + "present", 1);
+    Set(p + "x", dx);
+    Set(p + "y", dy);
+    Set(p + "vx", speed * cos_h - Get("ego.vx"));
+    Set(p + "vy", speed * sin_h - Get("ego.vy"));
+    Set(p + "cos_h", cos_h);
+    Set(p + "sin_h", sin_h);
+    return *this;
+  }
   Scene& Obstacle(double dx, double dy) {
     Set("obstacles.0.present", 1);
     Set("obstacles.0.x", dx);
@@ -85,9 +97,10 @@ bool Has(const std::vector<std::string>& v, const std::string& name) {
 }  // namespace
 
 TEST_CASE("the expert library parses, every rule has a class and a doc") {
-  REQUIRE(Library().size() == 17);
+  REQUIRE(Library().size() == 22);
   static const std::set<std::string> kClasses = {"rear_end", "unsafe_lane_change", "no_lane",
-                                                 "oncoming", "obstacle", "braking_rear_end"};
+                                                 "oncoming", "obstacle", "braking_rear_end",
+                                                 "pushed"};
   for (const Rule& r : Library()) {
     INFO(r.name);
     CHECK(kClasses.count(r.mistake_class) == 1);
@@ -123,14 +136,29 @@ TEST_CASE("each library rule fires on its mistake and not on a safe scene") {
       {"lane_change.right_behind", Scene(20).Vehicle(-4, 4, 20), Scene(20).Vehicle(-30, 4, 15)},
       {"no_lane.left", Scene(20).Set("lane_left_exists", 0), Scene(20)},
       {"no_lane.right", Scene(20).Set("lane_right_exists", 0), Scene(20)},
-      // Closing at 40 m/s: unsafe when gap < 80 + 40 + 5.
-      {"oncoming.ahead", Scene(20).Vehicle(100, 0, 20, true), Scene(20).Vehicle(150, 0, 20, true)},
+      // HORIZON 2 s. IDLE at 10 m/s towards one at 10 m/s: unsafe when gap < 40 + 10 + 5.
+      {"oncoming.ahead", Scene(10).Vehicle(50, 0, 10, true), Scene(10).Vehicle(80, 0, 10, true)},
+      {"oncoming.ahead", Scene(10).Vehicle(50, 0.5, 10, true), Scene(10).Vehicle(50, -4, 10, true)},
+      // FASTER (15 m/s): gap < 50 + 22.5 + 5; at 70 m IDLE is still allowed (below).
+      {"oncoming.faster", Scene(10).Vehicle(70, 0, 10, true), Scene(10).Vehicle(100, 0, 10, true)},
+      // SLOWER (5 m/s) does not help when gap < (5 + 10) * 2 + 5: only leaving the lane does.
+      {"oncoming.slower", Scene(10).Vehicle(30, 0, 10, true), Scene(10).Vehicle(50, 0, 10, true)},
+      // Entering the oncoming lane looks ENTRY_HORIZON = 4 s ahead: gap < 160 + 40 + 5.
       {"oncoming.left", Scene(20).Vehicle(100, -4, 20, true),
        Scene(20).Vehicle(100, -12, 20, true)},
       {"oncoming.right", Scene(20).Vehicle(60, 4, 10, true), Scene(20).Vehicle(-60, 4, 10, true)},
+      // Crossing at 9 m/s (an intersection): a vehicle 18 m ahead, 12 m to the right, driving
+      // left at 8 m/s reaches the ego's path at t = 1.5 s, when the ego is 4.5 m behind it.
+      {"crossing.idle", Scene(9).Heading(18, 12, 8, 0, -1), Scene(9).Heading(18, 30, 8, 0, -1)},
+      {"crossing.idle", Scene(9).Heading(18, 12, 8, 0, -1), Scene(9).Heading(18, 12, 8, 0, 1)},
+      // 30 m ahead, crossing near t = 2 s: IDLE passes 12 m short of it, FASTER meets it.
+      {"crossing.faster", Scene(9).Heading(30, 12.4, 6, 0, -1),
+       Scene(9).Heading(30, 12.4, 6, 0, 1)},
       // A static obstacle: IDLE at 20 m/s needs 20 + 40 > gap - 1, i.e. gap < 61.
       {"obstacle.idle", Scene(20).Obstacle(50, 0), Scene(20).Obstacle(80, 0)},
       {"obstacle.faster", Scene(20).Obstacle(80, 1), Scene(20).Obstacle(100, 1)},
+      // SLOWER (15 m/s) needs 15 + 22.5 > gap - 1: the ramp's end 30 m ahead, not 60 m.
+      {"obstacle.slower", Scene(20).Obstacle(30, 0), Scene(20).Obstacle(60, 0)},
       {"obstacle.left", Scene(20).Obstacle(40, -4), Scene(20).Obstacle(40, -9)},
       {"obstacle.right", Scene(20).Obstacle(40, 4), Scene(20).Obstacle(-40, 4)},
       // Follower 5 m/s faster, 10 m behind the bumper: (5 + 5) + 10 + 1 > 10.
@@ -141,6 +169,31 @@ TEST_CASE("each library rule fires on its mistake and not on a safe scene") {
     CHECK(Has(Fired(c.bad), c.rule));
     CHECK_FALSE(Has(Fired(c.good), c.rule));
   }
+}
+
+TEST_CASE("the speed an action sets decides: crossing and oncoming traffic") {
+  // The crossing case where FASTER meets the vehicle and IDLE passes in front of it.
+  const auto crossing = Fired(Scene(9).Heading(30, 12.4, 6, 0, -1));
+  CHECK(Has(crossing, "crossing.faster"));
+  CHECK_FALSE(Has(crossing, "crossing.idle"));
+  const auto oncoming = Fired(Scene(10).Vehicle(70, 0, 10, true));
+  CHECK(Has(oncoming, "oncoming.faster"));
+  CHECK_FALSE(Has(oncoming, "oncoming.ahead"));
+  CHECK_FALSE(Has(oncoming, "oncoming.slower"));
+  // 150 m from an oncoming vehicle: too close to enter its lane, far enough to stay in it.
+  CHECK(Has(Fired(Scene(20).Vehicle(150, -4, 20, true)), "oncoming.left"));
+  CHECK_FALSE(Has(Fired(Scene(20).Vehicle(150, 0, 20, true)), "oncoming.ahead"));
+}
+
+TEST_CASE("rear-end rules follow the ego's lane around a bend (the u-turn)") {
+  // A slow vehicle (5 m/s) 20 m ahead, 5 m to the left, heading turned 30 degrees to the left:
+  // on the bend it lies on the circle tangent to the ego (lat = lon tan 15 deg = 5.4 m).
+  const double c = 0.8660254, s = -0.5;
+  CHECK(Has(Fired(Scene(20).Heading(20, -5, 5, c, s)), "rear_end.idle"));
+  // The same place with the ego's heading is the left lane of a straight road.
+  CHECK_FALSE(Has(Fired(Scene(20).Heading(20, -5, 5, 1, 0)), "rear_end.idle"));
+  // Turned the other way, the vehicle is not on the ego's bend.
+  CHECK_FALSE(Has(Fired(Scene(20).Heading(20, -5, 5, c, -s)), "rear_end.idle"));
 }
 
 TEST_CASE("rules use the ego's heading: a road along -x works the same") {
