@@ -37,6 +37,8 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
   opts.Positional("FILE", "a .rules file");
   AddStoreOptions(&opts);
   opts.Switch("json", "print the report as JSON (rules.md section 4)");
+  opts.Flag("timeout-ms", "10000",
+            "Z3 time bound per check, ms (a check that runs out is unknown: review)");
   if (add) {
     opts.Flag("author", "", "who submits the rules (default: $USER)");
     opts.Flag("incident", "", "the incident the rules answer (an id in the database)");
@@ -64,7 +66,10 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
                        store->path());
     }
   }
-  const RuleVerification verification = VerifyRules(schema, store.get(), active, rules, incident);
+  solver::VerifierOptions limits;
+  limits.timeout_ms = static_cast<unsigned>(opts.GetInt("timeout-ms", 10, 3'600'000));
+  const RuleVerification verification =
+      VerifyRules(schema, store.get(), active, rules, incident, limits);
   const std::vector<RuleReview>& reviews = verification.reviews;
   const bool force = add && opts.Has("force");
   bool all_accepted = true;

@@ -1,5 +1,7 @@
 #include "cli/cmd_rule_verify.h"
 
+#include <algorithm>
+
 #include "audit/store_bridge.h"
 #include "solver/supervised.h"
 
@@ -15,11 +17,15 @@ bool Forceable(const RuleReview& review) {
 RuleVerification VerifyRules(const rulebase::Schema& schema, const rulebase::Store* store,
                              const std::vector<rulebase::RuleRecord>& active,
                              const std::vector<rulebase::Rule>& candidates,
-                             std::optional<std::int64_t> incident) {
+                             std::optional<std::int64_t> incident,
+                             const solver::VerifierOptions& limits) {
   RuleVerification v;
   v.reviews = ReviewRules(schema, active, candidates);
   std::vector<rulebase::Rule> base = store ? LoadActiveRules(*store) : std::vector<rulebase::Rule>{};
-  solver::SupervisedVerifier checker(schema);
+  solver::SupervisorOptions supervisor;
+  // The watchdog only catches a solver that ignores its own timeout (Z3 4.8.12 can).
+  supervisor.watchdog_ms = std::max<unsigned>(3 * limits.timeout_ms, limits.timeout_ms + 2000);
+  solver::SupervisedVerifier checker(schema, limits, supervisor);
   checker.SetBase(base);
   audit::SubmissionOptions options;
   std::optional<audit::StoreTransitionLog> log;

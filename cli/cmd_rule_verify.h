@@ -11,6 +11,7 @@
 #include "audit/report.h"
 #include "cli/cmd_rule_common.h"
 #include "rulebase/store.h"
+#include "solver/verifier.h"
 
 namespace rbs::cli {
 
@@ -21,12 +22,14 @@ struct RuleVerification {
   std::string json;                  // ReportJson
 };
 
-// `store` may be null (`rule check` without a database: no active rules, no log). Throws
+// `store` may be null (`rule check` without a database: no active rules, no log). `limits`
+// bound the solver (its timeout also sets the worker's watchdog, with slack). Throws
 // UsageError for an unknown incident.
 RuleVerification VerifyRules(const rulebase::Schema& schema, const rulebase::Store* store,
                              const std::vector<rulebase::RuleRecord>& active,
                              const std::vector<rulebase::Rule>& candidates,
-                             std::optional<std::int64_t> incident);
+                             std::optional<std::int64_t> incident,
+                             const solver::VerifierOptions& limits = {});
 
 // Whether a rule with this review may be committed with --force (everything except a clash
 // with an active rule's name or condition, which the store refuses).

@@ -89,6 +89,7 @@ TEST_CASE("rbs train and eval reject bad input with one line naming the value") 
 TEST_CASE("rbs train --algo ppo-rs with a fixed rule base logs rules, transitions and firings") {
   const std::string dir = FreshTempDir("cli_rl_ppors");
   const std::string rules = std::string(RBS_SOURCE_DIR) + "/examples/rules/highway.rules";
+  const std::string n = std::to_string(rbs::test::CountRules(rules));
   const auto r = RunRbs("train --algo ppo-rs --mae none --rules '" + rules +
                             "' --env highway --steps 2048 --seed 2 --out run",
                         dir);
@@ -108,7 +109,7 @@ TEST_CASE("rbs train --algo ppo-rs with a fixed rule base logs rules, transition
     std::stringstream cells(line);
     for (std::string c; std::getline(cells, c, ',');) f.push_back(c);
     REQUIRE(f.size() == 13);
-    CHECK(f[8] == "17");
+    CHECK(f[8] == n);
     ++episodes;
   }
   CHECK(episodes > 0);
@@ -118,7 +119,7 @@ TEST_CASE("rbs train --algo ppo-rs with a fixed rule base logs rules, transition
   const auto shielded =
       RunRbs("eval --policy run/policy.bin --env highway --episodes 3 --db run/rbs.db --json", dir);
   CHECK(shielded.exit_code == 0);
-  CHECK(shielded.out.find("\"shield_rules\": 17") != std::string::npos);
+  CHECK(shielded.out.find("\"shield_rules\": " + n) != std::string::npos);
   const auto stats = RunRbs("log stats --db run/rbs.db", dir);
   CHECK(stats.exit_code == 0);
   CHECK(stats.out.find("highway") != std::string::npos);
@@ -127,7 +128,7 @@ TEST_CASE("rbs train --algo ppo-rs with a fixed rule base logs rules, transition
                                 "' --env highway --steps 1024 --db run/rbs.db --out run2 --quiet",
                             dir);
   CHECK(again.exit_code == 0);
-  CHECK(Slurp(dir + "/run2/run.txt").find("rules.active = 17") != std::string::npos);
+  CHECK(Slurp(dir + "/run2/run.txt").find("rules.active = " + n) != std::string::npos);
 }
 
 TEST_CASE("rbs train --mae human reads rules from the terminal, reports and commits them") {

@@ -5,6 +5,7 @@
 
 #include "tests/cli_run.h"
 
+using rbs::test::CountRules;
 using rbs::test::FreshTempDir;
 using rbs::test::RunRbs;
 
@@ -27,17 +28,21 @@ const char* kObsCsv =
 // so, verdict "review"), so adding it takes --force and exits 1.
 TEST_CASE("rbs rule add commits the library; list, show, retire, export work") {
   const std::string dir = FreshTempDir("cli_rule");
-  auto r = RunRbs("rule add " + kLibrary + " --force", dir);
+  // A short solver bound keeps the test fast; a check that runs out is unknown -> review.
+  const std::string n = std::to_string(CountRules(kLibrary));
+  const std::string less = std::to_string(CountRules(kLibrary) - 1);
+  REQUIRE(CountRules(kLibrary) > 10);
+  auto r = RunRbs("rule add " + kLibrary + " --force --timeout-ms 300", dir);
   INFO(r.err);
   REQUIRE(r.exit_code == 1);
-  CHECK(r.out.find("committed 17 of 17 rules to ./rbs.db") != std::string::npos);
+  CHECK(r.out.find("committed " + n + " of " + n + " rules to ./rbs.db") != std::string::npos);
 
   r = RunRbs("rule list --json", dir);
   CHECK(r.exit_code == 0);
   CHECK(r.out.find("\"name\": \"rear_end.faster\"") != std::string::npos);
 
   // Adding the same file again: every rule is a duplicate, exit 1, nothing committed.
-  r = RunRbs("rule add " + kLibrary + " --json", dir);
+  r = RunRbs("rule add " + kLibrary + " --json --timeout-ms 300", dir);
   CHECK(r.exit_code == 1);
   CHECK(r.out.find("\"verdict\": \"reject\"") != std::string::npos);
   CHECK(r.out.find("\"duplicate\": {\"result\": \"fail\"") != std::string::npos);
@@ -59,7 +64,7 @@ TEST_CASE("rbs rule add commits the library; list, show, retire, export work") {
   CHECK(r.exit_code == 0);
   r = RunRbs("rule list", dir);
   CHECK(r.out.find("rear_end.idle") == std::string::npos);
-  CHECK(r.out.find("16 rules") != std::string::npos);
+  CHECK(r.out.find(less + " rules") != std::string::npos);
   r = RunRbs("rule list --all", dir);
   CHECK(r.out.find("rear_end.idle                1   retired") != std::string::npos);
 
@@ -67,9 +72,10 @@ TEST_CASE("rbs rule add commits the library; list, show, retire, export work") {
   r = RunRbs("rule export", dir);
   REQUIRE(r.exit_code == 0);
   Write(dir + "/exported.rules", r.out);
-  r = RunRbs("rule add exported.rules --db copy.db --force", dir);
+  r = RunRbs("rule add exported.rules --db copy.db --force --timeout-ms 300", dir);
   CHECK(r.exit_code == 1);
-  CHECK(r.out.find("committed 16 of 16 rules to copy.db") != std::string::npos);
+  CHECK(r.out.find("committed " + less + " of " + less + " rules to copy.db") !=
+        std::string::npos);
 }
 
 TEST_CASE("rbs rule check reports errors as FILE:LINE:COL and changes nothing") {
@@ -99,7 +105,7 @@ TEST_CASE("rbs rule check reports errors as FILE:LINE:COL and changes nothing") 
 
 TEST_CASE("rbs shield eval prints forbidden actions and fired rules per row") {
   const std::string dir = FreshTempDir("cli_shield");
-  REQUIRE(RunRbs("rule add " + kLibrary + " --force", dir).exit_code == 1);
+  REQUIRE(RunRbs("rule add " + kLibrary + " --force --timeout-ms 300", dir).exit_code == 1);
   Write(dir + "/obs.csv", kObsCsv);
   auto r = RunRbs("shield eval obs.csv --json", dir);
   INFO(r.err);

@@ -19,6 +19,13 @@ std::string Slurp(const std::string& path) {
 
 }  // namespace
 
+int CountRules(const std::string& path) {
+  std::ifstream in(path);
+  int n = 0;
+  for (std::string line; std::getline(in, line);) n += line.rfind("rule ", 0) == 0;
+  return n;
+}
+
 std::string FreshTempDir(const std::string& name) {
   const std::filesystem::path dir = std::filesystem::path(RBS_TEST_TMP) / name;
   std::filesystem::remove_all(dir);

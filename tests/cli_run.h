@@ -14,6 +14,10 @@ struct CliResult {
 // (empty: the current directory) and captures its output.
 CliResult RunRbs(const std::string& args, const std::string& cwd = "");
 
+// The number of rules in a .rules file (lines that start with "rule "), so that tests do not
+// break when the expert library grows.
+int CountRules(const std::string& path);
+
 // A fresh empty directory under the build tree for one test.
 std::string FreshTempDir(const std::string& name);
 
