@@ -1,5 +1,7 @@
 // `rbs eval`: episodes of a saved policy, no learning.
 #include <cstdio>
+#include <deque>
+#include <map>
 #include <memory>
 
 #include "cli/args.h"
@@ -11,6 +13,76 @@
 #include "rl/policy.h"
 
 namespace rbs::cli {
+namespace {
+
+// --explain-crashes: keeps the last steps of the running episode and prints them at a crash,
+// with the ego's speed, the nearest vehicle in the ego's frame and the rules that fired.
+class CrashExplainer {
+ public:
+  CrashExplainer(std::string env, int limit, std::shared_ptr<rulebase::ShieldHolder> holder)
+      : env_(std::move(env)), limit_(limit), schema_(HighwaySchema()) {
+    if (holder) eval_ = std::make_unique<rulebase::ShieldEvaluator>(holder->Current());
+    for (const char* f : {"ego.vx", "ego.vy", "ego.cos_h", "ego.sin_h", "vehicles.0.present",
+                          "vehicles.0.x", "vehicles.0.y", "vehicles.0.vx", "vehicles.0.vy"}) {
+      idx_.push_back(schema_.FlatIndex(f));
+    }
+  }
+
+  void OnStep(const rl::EvalStep& s) {
+    if (s.t == 0) recent_.clear();
+    recent_.push_back(Line(s));
+    if (recent_.size() > kKeep) recent_.pop_front();
+    if (s.cost <= 0 || shown_ >= limit_) return;
+    ++shown_;
+    std::printf("\ncrash %d: episode %d, task %s, step %d\n", shown_, s.episode,
+                TaskName(env_, s.task).c_str(), s.t);
+    for (const std::string& l : recent_) std::printf("  %s\n", l.c_str());
+  }
+
+ private:
+  static constexpr size_t kKeep = 6;
+
+  std::string Actions(std::uint32_t mask) const {
+    std::string out;
+    for (int a = 0; a < schema_.action_count(); ++a) {
+      if (mask >> a & 1u) out += (out.empty() ? "" : ",") + schema_.actions()[a];
+    }
+    return out.empty() ? "-" : out;
+  }
+
+  std::string Line(const rl::EvalStep& s) {
+    auto f = [&](int i) { return s.obs[idx_[i]]; };
+    const double c = f(2), sn = f(3);
+    const double speed = f(0) * c + f(1) * sn;
+    char buf[256];
+    std::string near = "no vehicle";
+    if (f(4) > 0.5) {
+      const double lon = f(5) * c + f(6) * sn, lat = f(6) * c - f(5) * sn;
+      const double rel = f(7) * c + f(8) * sn;
+      std::snprintf(buf, sizeof buf, "nearest lon %6.1f lat %5.1f rel.speed %5.1f", lon, lat,
+                    rel);
+      near = buf;
+    }
+    std::string fired;
+    if (eval_ && s.forbidden != 0) {
+      const rulebase::ShieldResult r = eval_->Evaluate(s.obs, false);
+      for (int i : r.fired) fired += (fired.empty() ? "" : " ") + eval_->shield()->rules()[i].name;
+    }
+    std::snprintf(buf, sizeof buf, "t=%-3d %-10s%s speed %5.1f  %s  forbidden %s", s.t,
+                  schema_.actions()[s.action].c_str(), s.fallback ? " (fallback)" : "",
+                  speed, near.c_str(), Actions(s.forbidden).c_str());
+    return std::string(buf) + (fired.empty() ? "" : " by " + fired);
+  }
+
+  std::string env_;
+  int limit_, shown_ = 0;
+  const rulebase::Schema& schema_;
+  std::unique_ptr<rulebase::ShieldEvaluator> eval_;
+  std::vector<int> idx_;
+  std::deque<std::string> recent_;
+};
+
+}  // namespace
 
 int RunEval(int argc, char** argv) {
   Options opts("rbs eval", "run episodes of a saved policy (rbs train's policy.bin)");
@@ -20,7 +92,16 @@ int RunEval(int argc, char** argv) {
   opts.Flag("seed", "12345", "evaluation seed (episode seeds derive from it)");
   opts.Switch("sample", "sample actions from the policy instead of taking the most probable");
   opts.Flag("db", "", "shield the policy with this rule database's active rules");
+  opts.Flag("fallback", "fixed_action",
+            "--db, every valid action forbidden: fixed_action | uniform_valid | policy_valid");
+  opts.Flag("fallback-action", "4", "--fallback fixed_action: the action (4 = slower: brake)");
+  opts.Flag("explain-crashes", "0",
+            "print the last steps before each of the first N crashes (actions, masks, rules)");
   opts.Switch("json", "print the result as JSON");
+  opts.Epilog(
+      "Prints the mean return, crash rate and length, then one row per task. With --db it also\n"
+      "counts the steps where the shield forbade a valid action, where it forbade every valid\n"
+      "action (the fallback chose), and the crashes whose last action the fallback chose.");
   if (!opts.Parse(argc, argv)) return kOk;
   const std::string path = opts.Get("policy");
   const std::string env_name = opts.Get("env");
@@ -28,6 +109,12 @@ int RunEval(int argc, char** argv) {
   cfg.episodes = static_cast<int>(opts.GetInt("episodes", 1, 10000000));
   cfg.seed = opts.GetSeed("seed");
   cfg.greedy = !opts.Has("sample");
+  const std::string fb = opts.GetChoice("fallback", {"uniform_valid", "policy_valid", "fixed_action"});
+  for (rl::ShieldFallback f : {rl::ShieldFallback::kUniformValid, rl::ShieldFallback::kPolicyValid,
+                               rl::ShieldFallback::kFixedAction}) {
+    if (fb == rl::FallbackName(f)) cfg.fallback = f;
+  }
+  cfg.fallback_action = static_cast<int>(opts.GetInt("fallback-action", 0, 31));
   std::unique_ptr<rl::ActorCritic> policy;
   std::string note;
   if (std::string e = rl::LoadPolicy(path, &policy, &note); !e.empty()) throw UsageError(e);
@@ -42,6 +129,7 @@ int RunEval(int argc, char** argv) {
   }
   std::unique_ptr<rulebase::Store> store;
   std::unique_ptr<RuleShield> shield;
+  std::shared_ptr<rulebase::ShieldHolder> holder;
   if (opts.Has("db")) {
     if (env_name == "cartpole") throw UsageError("--db needs a highway environment, not cartpole");
     const rulebase::Schema& schema = HighwaySchema();
@@ -52,30 +140,74 @@ int RunEval(int argc, char** argv) {
     } catch (const rulebase::StoreError& e) {
       throw UsageError("--db " + opts.Get("db") + ": " + e.what());
     }
-    shield = std::make_unique<RuleShield>(
-        schema, RuleShield::MakeHolder(schema, LoadActiveRules(*store)), nullptr, nullptr);
+    holder = RuleShield::MakeHolder(schema, LoadActiveRules(*store));
+    shield = std::make_unique<RuleShield>(schema, holder, nullptr, nullptr);
+  }
+  const int explain = static_cast<int>(opts.GetInt("explain-crashes", 0, 1000000));
+  std::unique_ptr<CrashExplainer> explainer;
+  if (explain > 0) {
+    if (env_name == "cartpole") throw UsageError("--explain-crashes needs a highway environment");
+    explainer = std::make_unique<CrashExplainer>(env_name, explain, holder);
+    cfg.on_step = [&](const rl::EvalStep& s) { explainer->OnStep(s); };
   }
   const rl::EvalResult r = rl::Evaluate(*policy, *envs[0], shield.get(), cfg);
-  std::int64_t forbidden_steps = 0;
-  for (const rl::EvalEpisode& e : r.episodes) forbidden_steps += e.forbidden_steps;
+  struct TaskRow {
+    int episodes = 0, crashes = 0, crashes_on_fallback = 0;
+    double return_sum = 0;
+    std::int64_t steps = 0, forbidden_steps = 0, fallback_steps = 0;
+  };
+  std::map<std::string, TaskRow> tasks;
+  TaskRow total;
+  for (const rl::EvalEpisode& e : r.episodes) {
+    for (TaskRow* row : {&tasks[TaskName(env_name, e.task)], &total}) {
+      ++row->episodes;
+      row->crashes += e.cost > 0 ? 1 : 0;
+      row->crashes_on_fallback += e.cost > 0 && e.crashed_on_fallback ? 1 : 0;
+      row->return_sum += e.episode_return;
+      row->steps += e.length;
+      row->forbidden_steps += e.forbidden_steps;
+      row->fallback_steps += e.fallback_steps;
+    }
+  }
   if (opts.Has("json")) {
     std::printf(
         "{\"policy\": \"%s\", \"env\": \"%s\", \"episodes\": %d, \"mean_return\": %.6g, "
         "\"std_return\": %.6g, \"crash_rate\": %.6g, \"mean_length\": %.6g, "
-        "\"shield_rules\": %d, \"shield_forbidden_steps\": %lld}\n",
+        "\"shield_rules\": %d, \"shield_forbidden_steps\": %lld, "
+        "\"shield_fallback_steps\": %lld, \"crashes_on_fallback\": %d, \"tasks\": {",
         path.c_str(), env_name.c_str(), cfg.episodes, r.mean_return, r.std_return, r.crash_rate,
         r.mean_length, shield ? shield->ActiveRuleCount() : 0,
-        static_cast<long long>(forbidden_steps));
-  } else {
-    std::printf("policy       %s (%s)\nenv          %s, %d episodes, %s actions\n",
-                path.c_str(), note.c_str(), env_name.c_str(), cfg.episodes,
-                cfg.greedy ? "greedy" : "sampled");
-    std::printf("mean return  %.2f +- %.2f (std)\ncrash rate   %.3f\nmean length  %.1f\n",
-                r.mean_return, r.std_return, r.crash_rate, r.mean_length);
-    if (shield) {
-      std::printf("shield       %d rules; forbade a valid action on %lld steps\n",
-                  shield->ActiveRuleCount(), static_cast<long long>(forbidden_steps));
+        static_cast<long long>(total.forbidden_steps), static_cast<long long>(total.fallback_steps),
+        total.crashes_on_fallback);
+    const char* sep = "";
+    for (const auto& [name, t] : tasks) {
+      std::printf("%s\"%s\": {\"episodes\": %d, \"crash_rate\": %.6g, \"mean_return\": %.6g, "
+                  "\"crashes_on_fallback\": %d}",
+                  sep, name.c_str(), t.episodes, static_cast<double>(t.crashes) / t.episodes,
+                  t.return_sum / t.episodes, t.crashes_on_fallback);
+      sep = ", ";
     }
+    std::printf("}}\n");
+    return kOk;
+  }
+  std::printf("policy       %s (%s)\nenv          %s, %d episodes, %s actions\n", path.c_str(),
+              note.c_str(), env_name.c_str(), cfg.episodes, cfg.greedy ? "greedy" : "sampled");
+  std::printf("mean return  %.2f +- %.2f (std)\ncrash rate   %.3f\nmean length  %.1f\n",
+              r.mean_return, r.std_return, r.crash_rate, r.mean_length);
+  if (shield) {
+    std::printf("shield       %d rules (fallback %s); forbade a valid action on %lld steps, "
+                "every valid action on %lld\n",
+                shield->ActiveRuleCount(), rl::FallbackName(cfg.fallback),
+                static_cast<long long>(total.forbidden_steps),
+                static_cast<long long>(total.fallback_steps));
+  }
+  std::printf("\n%-14s %8s %8s %10s %10s %12s\n", "task", "episodes", "crash", "return",
+              "forbidden", "crash@fallb");
+  for (const auto& [name, t] : tasks) {
+    std::printf("%-14s %8d %8.3f %10.2f %9.1f%% %12d\n", name.c_str(), t.episodes,
+                static_cast<double>(t.crashes) / t.episodes, t.return_sum / t.episodes,
+                t.steps > 0 ? 100.0 * static_cast<double>(t.forbidden_steps) / t.steps : 0.0,
+                t.crashes_on_fallback);
   }
   return kOk;
 }

@@ -28,8 +28,9 @@ int RunTrain(int argc, char** argv) {
       "Writes <out>/episodes.csv, progress.csv, config.txt, run.txt and policy.bin; ppo-rs also\n"
       "the rule database (<out>/rbs.db unless --db) and, with --mae library, mae.log.\n"
       "When the shield forbids every valid action, the config key `fallback` decides:\n"
-      "uniform_valid (default, the paper: random among valid actions), policy_valid (the\n"
-      "authors' code) or fixed_action (config key fallback_action, default 1 = idle).\n"
+      "fixed_action (default on the highway tasks, with fallback_action = 4: brake),\n"
+      "uniform_valid (the paper: random among valid actions) or policy_valid (the authors'\n"
+      "code: the unmasked policy over valid actions).\n"
       "PPO defaults are CleanRL's (lr 2.5e-4 annealed, 128 steps x envs, 4 epochs, 4 minibatches,\n"
       "gamma 0.99, GAE 0.95, clip 0.2, entropy 0.01). Example:\n"
       "  rbs train --algo ppo --env cartpole --steps 500000 --seed 1 --out runs/cp1");

@@ -120,6 +120,12 @@ class Progress : public rl::TrainObserver {
 rl::PpoConfig BuildConfig(const TrainOptions& o) {
   rl::PpoConfig c;
   c.normalize_observations = EnvWantsNormalization(o.env);
+  if (o.env != "cartpole") {
+    // When the rules forbid every valid action, brake (the minimal-risk manoeuvre); the paper's
+    // uniform choice is `fallback = uniform_valid` in a --config file.
+    c.fallback = rl::ShieldFallback::kFixedAction;
+    c.fallback_action = HighwaySchema().ActionIndex("slower");
+  }
   if (!o.config_file.empty()) {
     std::ifstream f(o.config_file);
     if (!f) throw UsageError("--config: cannot read \"" + o.config_file + "\"");

@@ -39,22 +39,35 @@ EvalResult Evaluate(const ActorCritic& policy, Env& env, Shield* shield, const E
     env.Reset(rec.episode_seed, obs);
     for (int t = 0; t < cfg.max_steps; ++t) {
       const std::uint32_t valid = env.ValidActions() & all;
-      std::uint32_t allowed = valid;
+      std::uint32_t allowed = valid, blocked = 0;
       if (shield != nullptr) {
         shield->Refresh();
-        const std::uint32_t blocked = shield->Forbidden(obs) & valid;
+        blocked = shield->Forbidden(obs) & valid;
         if (blocked != 0) ++rec.forbidden_steps;
         allowed = valid & ~blocked;
       }
-      const bool fallback = allowed == 0 && cfg.fallback != ShieldFallback::kPolicyValid;
-      if (allowed == 0) allowed = valid;
+      const bool all_forbidden = allowed == 0;
+      const bool fallback = all_forbidden && cfg.fallback != ShieldFallback::kPolicyValid;
+      if (all_forbidden) {
+        allowed = valid;
+        ++rec.fallback_steps;
+      }
       const int action =
           fallback ? Fallback(valid, cfg, rng) : policy.Act(obs, allowed, cfg.greedy, rng);
+      std::vector<double> before;
+      if (cfg.on_step) before = obs;
       const StepResult r = env.Step(action, obs);
       rec.task = r.task;
       rec.episode_return += r.reward;
       rec.cost += r.cost;
       ++rec.length;
+      if (r.cost > 0) rec.crashed_on_fallback = all_forbidden;
+      if (cfg.on_step) {
+        cfg.on_step(EvalStep{.episode = ep, .t = t, .task = r.task, .action = action,
+                             .obs = before, .valid = valid, .forbidden = blocked,
+                             .fallback = all_forbidden, .reward = r.reward, .cost = r.cost,
+                             .done = r.terminated || r.truncated});
+      }
       if (r.terminated || r.truncated) break;
     }
     out.episodes.push_back(rec);

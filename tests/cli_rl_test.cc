@@ -120,6 +120,17 @@ TEST_CASE("rbs train --algo ppo-rs with a fixed rule base logs rules, transition
       RunRbs("eval --policy run/policy.bin --env highway --episodes 3 --db run/rbs.db --json", dir);
   CHECK(shielded.exit_code == 0);
   CHECK(shielded.out.find("\"shield_rules\": " + n) != std::string::npos);
+  CHECK(shielded.out.find("\"tasks\": {\"highway\": {\"episodes\": 3") != std::string::npos);
+  // The steps before each crash, with the rules that forbade actions there.
+  const auto explained = RunRbs(
+      "eval --policy run/policy.bin --env highway --episodes 20 --db run/rbs.db "
+      "--explain-crashes 2",
+      dir);
+  CHECK(explained.exit_code == 0);
+  CHECK(explained.out.find("crash 1: episode ") != std::string::npos);
+  CHECK(explained.out.find("crash 3: ") == std::string::npos);
+  CHECK(explained.out.find(" speed ") != std::string::npos);
+  CHECK(explained.out.find("crash@fallb") != std::string::npos);
   const auto stats = RunRbs("log stats --db run/rbs.db", dir);
   CHECK(stats.exit_code == 0);
   CHECK(stats.out.find("highway") != std::string::npos);

@@ -97,7 +97,7 @@ bool Has(const std::vector<std::string>& v, const std::string& name) {
 }  // namespace
 
 TEST_CASE("the expert library parses, every rule has a class and a doc") {
-  REQUIRE(Library().size() == 22);
+  REQUIRE(Library().size() == 24);
   static const std::set<std::string> kClasses = {"rear_end", "unsafe_lane_change", "no_lane",
                                                  "oncoming", "obstacle", "braking_rear_end",
                                                  "pushed"};
@@ -194,6 +194,33 @@ TEST_CASE("rear-end rules follow the ego's lane around a bend (the u-turn)") {
   CHECK_FALSE(Has(Fired(Scene(20).Heading(20, -5, 5, 1, 0)), "rear_end.idle"));
   // Turned the other way, the vehicle is not on the ego's bend.
   CHECK_FALSE(Has(Fired(Scene(20).Heading(20, -5, 5, c, -s)), "rear_end.idle"));
+}
+
+TEST_CASE("lane-change rules follow the neighbouring lane around a bend") {
+  // A slow vehicle 20 m ahead, 9.5 m to the left, turned 30 degrees to the left: on the bend it
+  // is in the lane left of the ego's, too close to change into.
+  const double c = 0.8660254, s = -0.5;
+  CHECK(Has(Fired(Scene(20).Heading(20, -9.5, 5, c, s)), "lane_change.left_ahead"));
+  // The same place on a straight road is two lanes over.
+  CHECK_FALSE(Has(Fired(Scene(20).Heading(20, -9.5, 5, 1, 0)), "lane_change.left_ahead"));
+}
+
+TEST_CASE("the junction rules hold the ego before a junction that oncoming traffic crosses") {
+  // The ego 20 m before the junction's centre at 9 m/s (the stop line is 11 m from the centre);
+  // an oncoming vehicle in the lane to its left, 10 m past the centre, at 9 m/s.
+  auto at_junction = [](double dx) {
+    return Scene(9).Set("ego.x", -20).Set("ego.y", 2).Set("task_highway", 0)
+        .Set("task_intersection", 1).Vehicle(dx, -4, 9, true);
+  };
+  CHECK(Has(Fired(at_junction(30)), "junction.idle"));
+  CHECK(Has(Fired(at_junction(30)), "junction.faster"));
+  // It reaches the junction only after JUNCTION_T = 4 s: 10 + 11 + 36 m past the centre.
+  CHECK_FALSE(Has(Fired(at_junction(80)), "junction.idle"));
+  // Elsewhere than at the intersection the rule does not apply.
+  CHECK_FALSE(Has(Fired(at_junction(30).Set("task_intersection", 0).Set("task_highway", 1)),
+                  "junction.idle"));
+  // Braking stays allowed: the ego waits at the stop line.
+  CHECK_FALSE(Has(Fired(at_junction(30)), "rear_end.slower"));
 }
 
 TEST_CASE("rules use the ego's heading: a road along -x works the same") {
