@@ -20,4 +20,7 @@ add_library(rbs_sim STATIC
 )
 target_include_directories(rbs_sim PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(rbs_sim PUBLIC Threads::Threads)
-target_compile_options(rbs_sim PRIVATE -O3)
+# -fno-tree-slp-vectorize: the SLP vectorizer packs Vec2 arguments (passed in two registers)
+# into one vector through the stack, a store-forwarding stall on every call (about 7% of a
+# policy step). Scalar and packed SSE2 arithmetic round alike, so results are unchanged.
+target_compile_options(rbs_sim PRIVATE -O3 -fno-tree-slp-vectorize)

@@ -2,6 +2,7 @@
 // (vehicle/behavior.py) and intersection regulation (road/regulation.py), highway-env v1.5.
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 
 #include "sim/collision.h"
 #include "sim/road.h"
@@ -25,7 +26,12 @@ int Sign(double x) { return (x > 0) - (x < 0); }
 }  // namespace
 
 void Road::FollowRoad(Vehicle* v) {
-  if (network_->GetLane(v->target_lane_index).AfterEnd(v->position)) {
+  const int flat = network_->Flat(v->target_lane_index);
+  if (flat < 0) std::abort();  // programmer error: the target lane does not exist
+  const Lane& lane = network_->lane(flat);
+  const double s = flat == v->lane && !dirty_ ? v->lane_s
+                                              : lane.LocalCoordinates(v->position, &v->polar).s;
+  if (lane.AfterEnd(s)) {
     v->target_lane_index = network_->NextLane(v->target_lane_index,
                                               v->has_route ? &v->route : nullptr, v->position,
                                               [this](int n) { return rng_.UniformInt(n); });
@@ -37,7 +43,7 @@ double Road::SteeringControl(const Vehicle& v, LaneIndex target) const {
   const int flat = network_->Flat(target);
   const Lane& lane = network_->lane(flat);
   const LaneCoordinates c = flat == v.lane && !dirty_ ? LaneCoordinates{v.lane_s, v.lane_r}
-                                                      : lane.LocalCoordinates(v.position);
+                                                      : lane.LocalCoordinates(v.position, &v.polar);
   const double s_next = c.s + v.speed * kTauPursuit;
   const double future_heading = lane.HeadingAt(s_next);
   // On the centre line with the lane's heading every term below is exactly zero.
@@ -68,7 +74,8 @@ void Road::ActEgo(int i, Action action) {
     LaneIndex t = v.target_lane_index;
     const int n = network_->EdgeLaneCount(t.from, t.to);
     t.id = std::clamp(t.id + (action == Action::kLaneRight ? 1 : -1), 0, n - 1);
-    if (network_->GetLane(t).IsReachableFrom(v.position)) v.target_lane_index = t;
+    const Lane& lane = network_->GetLane(t);
+    if (lane.IsReachableFrom(lane.LocalCoordinates(v.position, &v.polar))) v.target_lane_index = t;
   }
   v.steering = Clip(SteeringControl(v, v.target_lane_index), -kMaxSteeringAngle,
                     kMaxSteeringAngle);
@@ -90,9 +97,8 @@ double Road::DesiredGap(int self, int ego, int front) const {
   (void)self;
   const Vehicle& e = Object(ego);
   const Vehicle& f = Object(front);
-  const double ab = -p.comfort_acc_max * p.comfort_acc_min;
   const double dv = Dot(e.velocity() - f.velocity(), e.direction());
-  return p.distance_wanted + e.speed * p.time_wanted + e.speed * dv / (2.0 * std::sqrt(ab));
+  return p.distance_wanted + e.speed * p.time_wanted + e.speed * dv / gap_denominator_;
 }
 
 // IDMVehicle.acceleration with self's parameters and DELTA.
@@ -169,7 +175,9 @@ void Road::ChangeLanePolicy(int i) {
   std::array<LaneIndex, 2> sides;
   const int n = network_->SideLanes(v.lane_index, &sides);
   for (int k = 0; k < n; ++k) {
-    if (!network_->GetLane(sides[k]).IsReachableFrom(vehicles_[i].position)) continue;
+    const Lane& side = network_->GetLane(sides[k]);
+    const Vehicle& u = vehicles_[i];
+    if (!side.IsReachableFrom(side.LocalCoordinates(u.position, &u.polar))) continue;
     if (std::fabs(vehicles_[i].speed) < 1) continue;
     if (Mobil(i, sides[k])) vehicles_[i].target_lane_index = sides[k];
   }

@@ -25,6 +25,10 @@ inline double WrapToPi(double x) {
   constexpr double kTwoPi = 2.0 * kPi;
   const double y = x + kPi;
   if (y >= 0.0 && y < kTwoPi) return y - kPi;  // fmod(y, 2 pi) == y exactly here
+  // fmod is exact: for -2 pi < y < 0 it returns y, then the branch below adds 2 pi; for
+  // 2 pi <= y < 4 pi it returns y - 2 pi, which is exact in floating point (Sterbenz).
+  if (y < 0.0 && y > -kTwoPi) return (y + kTwoPi) - kPi;
+  if (y >= kTwoPi && y < 2.0 * kTwoPi) return (y - kTwoPi) - kPi;
   double m = std::fmod(y, kTwoPi);
   if (m != 0.0 && m < 0.0) m += kTwoPi;
   return m - kPi;

@@ -106,21 +106,4 @@ LaneCoordinates Lane::CurvedLocalCoordinates(Vec2 p) const {
   return {};
 }
 
-bool Lane::IsReachableFrom(Vec2 p) const {
-  if (forbidden_) return false;
-  const LaneCoordinates c = LocalCoordinates(p);
-  return std::fabs(c.r) <= 2.0 * width_ && 0.0 <= c.s && c.s < length_ + kVehicleLength;
-}
-
-double Lane::Distance(Vec2 p) const {
-  const LaneCoordinates c = LocalCoordinates(p);
-  return std::fabs(c.r) + std::max(c.s - length_, 0.0) + std::max(0.0 - c.s, 0.0);
-}
-
-double Lane::DistanceWithHeading(Vec2 p, double heading) const {
-  const LaneCoordinates c = LocalCoordinates(p);
-  const double angle = std::fabs(WrapToPi(heading - HeadingAt(c.s)));
-  return std::fabs(c.r) + std::max(c.s - length_, 0.0) + std::max(0.0 - c.s, 0.0) + angle;
-}
-
 }  // namespace rbs::sim

@@ -2,6 +2,10 @@
 // Lanes with highway-env's lane coordinates (highway_env/road/lane.py, v1.5): straight, sine and
 // circular lanes. s is the longitudinal coordinate along the lane (m), r the lateral offset (m,
 // positive to the right of the lane's direction, i.e. +y for a lane along +x).
+#include <algorithm>
+#include <cstdint>
+#include <cstring>
+
 #include "sim/geometry.h"
 
 namespace rbs::sim {
@@ -11,6 +15,36 @@ enum class LaneKind : int { kStraight = 0, kSine = 1, kCircular = 2 };
 struct LaneCoordinates {
   double s = 0.0;  // longitudinal (m)
   double r = 0.0;  // lateral (m)
+};
+
+// Polar form of the last difference d = p - centre a circular lane was queried with: Norm(d)
+// and atan2(d.y, d.x), keyed by the exact bits of d. Concentric lanes, and repeated queries of
+// one position in a frame, then share one atan2. A hit returns the values the computation would
+// give, so the cache never changes a result. Starts empty.
+struct PolarCache {
+  std::uint64_t key_x = 0, key_y = 0;  // bits of d, when has_key
+  double norm = 0.0;
+  double atan = 0.0;
+  bool has_key = false;
+  bool has_atan = false;
+
+  // Norm(d), and with_atan: atan2(d.y, d.x) as well.
+  void Update(Vec2 d, bool with_atan) {
+    std::uint64_t bx, by;
+    std::memcpy(&bx, &d.x, sizeof bx);
+    std::memcpy(&by, &d.y, sizeof by);
+    if (!has_key || bx != key_x || by != key_y) {
+      has_key = true;
+      key_x = bx;
+      key_y = by;
+      norm = Norm(d);
+      has_atan = false;
+    }
+    if (with_atan && !has_atan) {
+      atan = std::atan2(d.y, d.x);
+      has_atan = true;
+    }
+  }
 };
 
 class Lane {
@@ -41,11 +75,23 @@ class Lane {
     }
     return CurvedLocalCoordinates(p);
   }
+  // The same values; a circular lane takes its atan2 and norm from `polar` (updated).
+  LaneCoordinates LocalCoordinates(Vec2 p, PolarCache* polar) const {
+    if (kind_ == LaneKind::kCircular) {
+      polar->Update(p - start_, true);
+      return CircularFromPolar(polar->atan, polar->norm);
+    }
+    return LocalCoordinates(p);
+  }
   double WidthAt(double /*s*/) const { return width_; }
   // LocalCoordinates of a circular lane given atan2(p - centre) (shared by concentric lanes).
   LaneCoordinates CircularCoordinates(Vec2 p, double atan_phi) const {
+    return CircularFromPolar(atan_phi, Norm(p - start_));
+  }
+  // The same from atan2 and the norm of p - centre.
+  LaneCoordinates CircularFromPolar(double atan_phi, double norm) const {
     const double phi = start_phase_ + WrapToPi(atan_phi - start_phase_);
-    return {circle_dir_ * (phi - start_phase_) * radius_, circle_dir_ * (radius_ - Norm(p - start_))};
+    return {circle_dir_ * (phi - start_phase_) * radius_, circle_dir_ * (radius_ - norm)};
   }
   // |r| of LocalCoordinates(p) for straight and circular lanes, computed without atan2 (the
   // same floating-point value); 0 for sine lanes (no cheap bound). Used to skip lanes early.
@@ -53,6 +99,14 @@ class Lane {
     if (kind_ == LaneKind::kStraight) return std::fabs(Dot(p - start_, dir_lat_));
     if (kind_ == LaneKind::kCircular) return std::fabs(circle_dir_ * (radius_ - Norm(p - start_)));
     return 0.0;
+  }
+  // The same, a circular lane taking the norm from `polar` (updated, without atan2).
+  double AbsLateral(Vec2 p, PolarCache* polar) const {
+    if (kind_ == LaneKind::kCircular) {
+      polar->Update(p - start_, false);
+      return std::fabs(circle_dir_ * (radius_ - polar->norm));
+    }
+    return AbsLateral(p);
   }
 
   // on_lane: |r| <= width/2 + margin and -5 <= s < length + 5.
@@ -62,13 +116,27 @@ class Lane {
   }
   bool OnLane(Vec2 p, double margin = 0.0) const { return OnLane(LocalCoordinates(p), margin); }
   // is_reachable_from: not forbidden, |r| <= 2 width, 0 <= s < length + 5.
-  bool IsReachableFrom(Vec2 p) const;
+  bool IsReachableFrom(Vec2 p) const { return IsReachableFrom(LocalCoordinates(p)); }
+  bool IsReachableFrom(LaneCoordinates c) const {
+    return !forbidden_ && std::fabs(c.r) <= 2.0 * width_ && 0.0 <= c.s &&
+           c.s < length_ + kVehicleLength;
+  }
   // after_end: s > length - 2.5.
-  bool AfterEnd(Vec2 p) const { return LocalCoordinates(p).s > length_ - kVehicleLength / 2.0; }
+  bool AfterEnd(Vec2 p) const { return AfterEnd(LocalCoordinates(p).s); }
+  bool AfterEnd(double s) const { return s > length_ - kVehicleLength / 2.0; }
   // distance: |r| + max(s - length, 0) + max(-s, 0).
-  double Distance(Vec2 p) const;
+  double Distance(Vec2 p) const { return Distance(LocalCoordinates(p)); }
+  double Distance(LaneCoordinates c) const {
+    return std::fabs(c.r) + std::max(c.s - length_, 0.0) + std::max(0.0 - c.s, 0.0);
+  }
   // distance_with_heading: distance + |wrap_to_pi(heading - heading_at(s))| (weight 1).
-  double DistanceWithHeading(Vec2 p, double heading) const;
+  double DistanceWithHeading(Vec2 p, double heading) const {
+    return DistanceWithHeading(LocalCoordinates(p), heading);
+  }
+  double DistanceWithHeading(LaneCoordinates c, double heading) const {
+    const double angle = std::fabs(WrapToPi(heading - HeadingAt(c.s)));
+    return std::fabs(c.r) + std::max(c.s - length_, 0.0) + std::max(0.0 - c.s, 0.0) + angle;
+  }
 
   LaneKind kind() const { return kind_; }
   double length() const { return length_; }

@@ -11,14 +11,16 @@
 namespace rbs::sim {
 
 Road::Road(std::shared_ptr<const RoadNetwork> network, IdmParams idm, bool regulated)
-    : network_(std::move(network)), idm_(idm), regulated_(regulated) {
+    : network_(std::move(network)), idm_(idm), regulated_(regulated),
+      gap_denominator_(GapDenominator(idm)) {
   lane_lists_.resize(network_->LaneCount());
   lane_stamp_.assign(network_->LaneCount(), 0);
 }
 
 void Road::UpdateLane(Vehicle* v) const {
   LaneCoordinates c;
-  v->lane = network_->ClosestLane(v->position, v->heading, !v->is_obstacle(), v->lane, &c);
+  v->lane =
+      network_->ClosestLane(v->position, v->heading, !v->is_obstacle(), v->lane, &c, &v->polar);
   v->lane_index = network_->IndexOf(v->lane);
   v->lane_s = c.s;
   v->lane_r = c.r;
@@ -151,7 +153,7 @@ void Road::Refresh() {
   dirty_ = false;
   for (Vehicle& v : vehicles_) {
     if (v.lane < 0) continue;
-    const LaneCoordinates c = network_->lane(v.lane).LocalCoordinates(v.position);
+    const LaneCoordinates c = network_->lane(v.lane).LocalCoordinates(v.position, &v.polar);
     v.lane_s = c.s;
     v.lane_r = c.r;
   }
@@ -159,8 +161,8 @@ void Road::Refresh() {
   SortOrder(false);
 }
 
-// The objects on lane `flat` (on_lane with margin 1), sorted by their s on that lane.
-const std::vector<Road::Entry>& Road::LaneList(int flat) {
+// LaneList's slow path: refreshes the derived state if needed and rebuilds the list.
+const std::vector<Road::Entry>& Road::BuildLaneList(int flat) {
   if (dirty_) Refresh();
   std::vector<Entry>& list = lane_lists_[flat];
   if (lane_stamp_[flat] == stamp_) return list;
@@ -170,8 +172,9 @@ const std::vector<Road::Entry>& Road::LaneList(int flat) {
   const double max_r = lane.width() / 2.0 + 1.0;
   const bool circular = lane.kind() == LaneKind::kCircular;
   for (int idx : order_) {
-    if (circular && lane.AbsLateral(Object(idx).position) > max_r) continue;  // not on_lane
-    const LaneCoordinates c = lane.LocalCoordinates(Object(idx).position);
+    const Vehicle& o = Object(idx);
+    if (circular && lane.AbsLateral(o.position, &o.polar) > max_r) continue;  // not on_lane
+    const LaneCoordinates c = lane.LocalCoordinates(o.position, &o.polar);
     if (lane.OnLane(c, 1.0)) list.push_back({c.s, idx});
   }
   if (!lane.along_plus_x()) {
@@ -190,7 +193,8 @@ std::pair<int, int> Road::NeighbourVehicles(int i, LaneIndex lane_index) {
   if (dirty_) Refresh();
   const Vehicle& self = vehicles_[i];
   const double s =
-      flat == self.lane ? self.lane_s : network_->lane(flat).LocalCoordinates(self.position).s;
+      flat == self.lane ? self.lane_s
+                        : network_->lane(flat).LocalCoordinates(self.position, &self.polar).s;
   const auto it = std::lower_bound(list.begin(), list.end(), s,
                                    [](const Entry& e, double v) { return e.s < v; });
   int front = -1;
@@ -215,8 +219,8 @@ std::pair<int, int> Road::NeighbourVehicles(int i, LaneIndex lane_index) {
 
 double Road::LaneDistance(const Vehicle& self, const Vehicle& other) const {
   const Lane& lane = network_->lane(self.lane);
-  const double s_self = dirty_ ? lane.LocalCoordinates(self.position).s : self.lane_s;
-  return lane.LocalCoordinates(other.position).s - s_self;
+  const double s_self = dirty_ ? lane.LocalCoordinates(self.position, &self.polar).s : self.lane_s;
+  return lane.LocalCoordinates(other.position, &other.polar).s - s_self;
 }
 
 bool Road::OnRoad(const Vehicle& v) const { return network_->lane(v.lane).OnLane(v.position); }
@@ -278,7 +282,7 @@ void Road::Collide(int a, int b, double dt) {
   if (!(self.check_collisions || other.check_collisions)) return;
   if (!(self.collidable && other.collidable)) return;
   if (Norm(other.position - self.position) >
-      (self.diagonal() + other.diagonal()) / 2.0 + self.speed * dt) {
+      (diagonals_[a] + diagonals_[b]) / 2.0 + self.speed * dt) {
     return;
   }
   const SatResult r = PolygonsIntersect(
@@ -305,14 +309,26 @@ void Road::Collide(int a, int b, double dt) {
   }
 }
 
+// v.diagonal(), computed again only when the size differs from the last vehicle's.
+double Road::Diagonal(const Vehicle& v) {
+  if (v.length != diag_length_ || v.width != diag_width_) {
+    diag_length_ = v.length;
+    diag_width_ = v.width;
+    diag_value_ = v.diagonal();
+  }
+  return diag_value_;
+}
+
 // Sort-and-sweep broad phase along x, then the exact test in highway-env's pair order.
 void Road::HandleCollisions(double dt) {
   const int nv = static_cast<int>(vehicles_.size());
   const int n = Combined();
   double max_diag = 0.0, max_speed = 0.0;
+  diagonals_.resize(n);
   for (int i = 0; i < n; ++i) {
     const Vehicle& v = Object(i);
-    max_diag = std::max(max_diag, v.diagonal());
+    diagonals_[i] = Diagonal(v);
+    max_diag = std::max(max_diag, diagonals_[i]);
     max_speed = std::max(max_speed, std::fabs(v.speed));
   }
   const double bound = max_diag + max_speed * std::fabs(dt) + 1e-9;

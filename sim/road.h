@@ -7,6 +7,7 @@
 // list order). Neighbour queries use per-lane lists sorted by the lane coordinate, built lazily
 // once per frame from an x-sorted order of all objects; the collision broad phase is a sweep over
 // the same x order. Both give exactly the all-pairs results of highway-env.
+#include <cmath>
 #include <memory>
 #include <utility>
 #include <vector>
@@ -108,6 +109,7 @@ class Road {
   bool Mobil(int i, LaneIndex lane);
   void Integrate(Vehicle* v, double dt) const;
   void Collide(int a, int b, double dt);
+  double Diagonal(const Vehicle& v);
   void HandleCollisions(double dt);
   void EnforceRoadRules();
   static constexpr int kPredictionSamples = 11;
@@ -119,7 +121,12 @@ class Road {
   bool ConflictPossible(const Vehicle& a, const Prediction& pa, const Vehicle& b,
                         const Prediction& pb) const;
   void PositionHeadingAlongRoute(const Vehicle& v, double s, Vec2* p, double* h) const;
-  const std::vector<Entry>& LaneList(int flat);
+  // The objects on lane `flat` (on_lane with margin 1), sorted by their s on that lane.
+  const std::vector<Entry>& LaneList(int flat) {
+    if (!dirty_ && lane_stamp_[flat] == stamp_) return lane_lists_[flat];
+    return BuildLaneList(flat);
+  }
+  const std::vector<Entry>& BuildLaneList(int flat);
   void Invalidate() { ++stamp_; }
   void Refresh();
   void SortOrder(bool full);
@@ -139,6 +146,14 @@ class Road {
   std::vector<std::vector<Entry>> lane_lists_;
   std::vector<std::uint64_t> lane_stamp_;
   std::vector<std::pair<int, int>> pairs_;
+  std::vector<double> diagonals_;  // per combined index, this frame's collision pass
+  double diag_length_ = -1.0, diag_width_ = -1.0, diag_value_ = 0.0;  // last diagonal()
+  // 2 sqrt(-comfort_acc_max comfort_acc_min), the desired gap's constant denominator.
+  double gap_denominator_ = GapDenominator(IdmParams{});
+  static double GapDenominator(const IdmParams& p) {
+    const double ab = -p.comfort_acc_max * p.comfort_acc_min;
+    return 2.0 * std::sqrt(ab);
+  }
   int next_label_ = 0;
   bool dirty_ = false;
   struct FreeTerm {

@@ -71,59 +71,52 @@ const Lane& RoadNetwork::GetLane(LaneIndex index) const {
 }
 
 int RoadNetwork::ClosestLane(Vec2 position, double heading, bool use_heading, int hint,
-                             LaneCoordinates* coords) const {
+                             LaneCoordinates* coords, PolarCache* polar) const {
+  PolarCache local;
+  if (polar == nullptr) polar = &local;
   int best = 0;
   double best_d = 0.0;
   LaneCoordinates best_c;
   bool have_best = false;
+  // The hint's distance bounds the circular lanes; it is computed when the first one is met.
+  bool have_bound = !(use_heading && hint >= 0 && hint < LaneCount());
   double bound = std::numeric_limits<double>::infinity();
-  if (use_heading && hint >= 0 && hint < LaneCount()) {
-    bound = lanes_[hint].DistanceWithHeading(position, heading);
-  }
   // Straight lanes have one heading: the angle term is computed once per distinct heading.
   double cached_lane_heading = 0.0, cached_angle = 0.0;
   bool cached = false;
-  Vec2 atan_delta;  // concentric circular lanes share atan2(p - centre)
-  double atan_value = 0.0;
-  bool have_atan = false;
   // Every term of the distance is >= 0, so a lane whose |r| alone is not below the best
-  // distance so far cannot win (ties keep the earlier lane): skip its curve maths.
+  // distance so far cannot win (ties keep the earlier lane): skip its curve maths. Concentric
+  // circular lanes share one atan2 through `polar`.
   for (int i = 0; i < LaneCount(); ++i) {
     const Lane& lane = lanes_[i];
     if (lane.kind() == LaneKind::kCircular) {
-      const double lb = lane.AbsLateral(position);
-      if ((have_best && lb >= best_d) || lb > bound) continue;
+      const double lb = lane.AbsLateral(position, polar);
+      if (have_best && lb >= best_d) continue;
+      if (!have_bound) {
+        bound = lanes_[hint].DistanceWithHeading(lanes_[hint].LocalCoordinates(position, polar),
+                                                 heading);
+        have_bound = true;
+      }
+      if (lb > bound) continue;
     }
     double d;
     LaneCoordinates lc;
     if (!use_heading) {
-      d = lane.Distance(position);
-      if (coords != nullptr) lc = lane.LocalCoordinates(position);
+      lc = lane.LocalCoordinates(position, polar);
+      d = lane.Distance(lc);
     } else if (lane.kind() == LaneKind::kStraight) {
-      const LaneCoordinates c = lane.LocalCoordinates(position);
-      lc = c;
+      lc = lane.LocalCoordinates(position);
       const double lh = lane.HeadingAt(0.0);
       if (!cached || lh != cached_lane_heading) {
         cached_lane_heading = lh;
         cached_angle = std::fabs(WrapToPi(heading - lh));
         cached = true;
       }
-      d = std::fabs(c.r) + std::max(c.s - lane.length(), 0.0) + std::max(0.0 - c.s, 0.0) +
+      d = std::fabs(lc.r) + std::max(lc.s - lane.length(), 0.0) + std::max(0.0 - lc.s, 0.0) +
           cached_angle;
-    } else if (lane.kind() == LaneKind::kCircular) {
-      const Vec2 delta = position - lane.center();
-      if (!have_atan || delta.x != atan_delta.x || delta.y != atan_delta.y) {
-        atan_delta = delta;
-        atan_value = std::atan2(delta.y, delta.x);
-        have_atan = true;
-      }
-      const LaneCoordinates c = lane.CircularCoordinates(position, atan_value);
-      lc = c;
-      const double angle = std::fabs(WrapToPi(heading - lane.HeadingAt(c.s)));
-      d = std::fabs(c.r) + std::max(c.s - lane.length(), 0.0) + std::max(0.0 - c.s, 0.0) + angle;
     } else {
-      d = lane.DistanceWithHeading(position, heading);
-      if (coords != nullptr) lc = lane.LocalCoordinates(position);
+      lc = lane.LocalCoordinates(position, polar);
+      d = lane.DistanceWithHeading(lc, heading);
     }
     if (!have_best || d < best_d) {
       have_best = true;

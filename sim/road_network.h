@@ -63,9 +63,10 @@ class RoadNetwork {
   // distance_with_heading (or distance when !use_heading). Returns the flat lane number.
   // `hint` (a flat lane, e.g. the previous one, or -1) only speeds the search up: it gives an
   // early bound; the result is the same.
-  // `coords` (optional) receives LocalCoordinates(position) on the chosen lane.
+  // `coords` (optional) receives LocalCoordinates(position) on the chosen lane. `polar`
+  // (optional) is the position's cache of circular-lane terms (read and updated).
   int ClosestLane(Vec2 position, double heading, bool use_heading = true, int hint = -1,
-                  LaneCoordinates* coords = nullptr) const;
+                  LaneCoordinates* coords = nullptr, PolarCache* polar = nullptr) const;
 
   // Roads leaving node `node`, in insertion order.
   const std::vector<int>& NextNodes(int node) const { return next_nodes_[node]; }

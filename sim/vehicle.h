@@ -51,6 +51,9 @@ struct Vehicle {
   int lane = -1;  // flat lane number of lane_index (closest lane)
   double lane_s = 0.0;  // LocalCoordinates(position) on `lane`: derived, kept by Road
   double lane_r = 0.0;
+  // atan2/norm of position - the centre of the circular lane last queried (derived; a hit
+  // gives the computed values, so it changes no result). Mutable: const queries fill it.
+  mutable PolarCache polar;
   LaneIndex lane_index;
   LaneIndex target_lane_index;
   double target_speed = 0.0;
