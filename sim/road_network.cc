@@ -36,6 +36,7 @@ void RoadNetwork::AddLane(std::string_view from, std::string_view to, const Lane
   for (int x : next_nodes_[f]) known_edge |= (x == t);
   if (!known_edge) next_nodes_[f].push_back(t);
   lanes_.push_back(lane);
+  all_straight_ = all_straight_ && lane.kind() == LaneKind::kStraight;
   lane_index_.push_back({f, t, edge_count_[f][t]});
   ++edge_count_[f][t];
   Reorder();
@@ -70,55 +71,88 @@ const Lane& RoadNetwork::GetLane(LaneIndex index) const {
   return lanes_[flat];
 }
 
+// ClosestLane for a network of straight lanes only (the same arithmetic as the general loop).
+int RoadNetwork::ClosestStraightLane(const Lane* lanes, int n, Vec2 position, double heading,
+                                     LaneCoordinates* coords) {
+  int best = 0;
+  double best_d = 0.0;
+  LaneCoordinates best_c;
+  double cached_lane_heading = 0.0, cached_angle = 0.0;
+  for (int i = 0; i < n; ++i) {
+    const Lane& lane = lanes[i];
+    const LaneCoordinates lc = lane.LocalCoordinates(position);
+    const double lh = lane.HeadingAt(0.0);
+    if (i == 0 || lh != cached_lane_heading) {
+      cached_lane_heading = lh;
+      cached_angle = std::fabs(WrapToPi(heading - lh));
+    }
+    const double d = std::fabs(lc.r) + std::max(lc.s - lane.length(), 0.0) +
+                     std::max(0.0 - lc.s, 0.0) + cached_angle;
+    if (i == 0 || d < best_d) {
+      best = i;
+      best_d = d;
+      best_c = lc;
+    }
+  }
+  if (coords != nullptr) *coords = best_c;
+  return best;
+}
+
 int RoadNetwork::ClosestLane(Vec2 position, double heading, bool use_heading, int hint,
                              LaneCoordinates* coords, PolarCache* polar) const {
+  const Lane* lanes = lanes_.data();
+  const int n = LaneCount();
+  if (all_straight_ && use_heading) return ClosestStraightLane(lanes, n, position, heading, coords);
   PolarCache local;
   if (polar == nullptr) polar = &local;
+  // Straight lanes have one heading: the angle term is computed once per distinct heading.
+  double cached_lane_heading = 0.0, cached_angle = 0.0;
+  bool cached = false;
+  auto distance = [&](const Lane& lane, LaneCoordinates* lc) {
+    if (!use_heading) {
+      *lc = lane.LocalCoordinates(position, polar);
+      return lane.Distance(*lc);
+    }
+    if (lane.kind() != LaneKind::kStraight) {
+      *lc = lane.LocalCoordinates(position, polar);
+      return lane.DistanceWithHeading(*lc, heading);
+    }
+    *lc = lane.LocalCoordinates(position);
+    const double lh = lane.HeadingAt(0.0);
+    if (!cached || lh != cached_lane_heading) {
+      cached_lane_heading = lh;
+      cached_angle = std::fabs(WrapToPi(heading - lh));
+      cached = true;
+    }
+    return std::fabs(lc->r) + std::max(lc->s - lane.length(), 0.0) + std::max(0.0 - lc->s, 0.0) +
+           cached_angle;
+  };
+  // The answer is the smallest (distance, lane number). The hint (usually the answer) is
+  // evaluated first; then every distance term is >= 0 and rounding is monotone, so a lane
+  // whose |r| alone exceeds the best distance (or equals it, with a larger number) cannot win:
+  // its s, heading and atan2 are skipped. A NaN hint distance falls back to the plain scan.
   int best = 0;
   double best_d = 0.0;
   LaneCoordinates best_c;
   bool have_best = false;
-  // The hint's distance bounds the circular lanes; it is computed when the first one is met.
-  bool have_bound = !(use_heading && hint >= 0 && hint < LaneCount());
-  double bound = std::numeric_limits<double>::infinity();
-  // Straight lanes have one heading: the angle term is computed once per distinct heading.
-  double cached_lane_heading = 0.0, cached_angle = 0.0;
-  bool cached = false;
-  // Every term of the distance is >= 0, so a lane whose |r| alone is not below the best
-  // distance so far cannot win (ties keep the earlier lane): skip its curve maths. Concentric
-  // circular lanes share one atan2 through `polar`.
-  for (int i = 0; i < LaneCount(); ++i) {
-    const Lane& lane = lanes_[i];
-    if (lane.kind() == LaneKind::kCircular) {
-      const double lb = lane.AbsLateral(position, polar);
-      if (have_best && lb >= best_d) continue;
-      if (!have_bound) {
-        bound = lanes_[hint].DistanceWithHeading(lanes_[hint].LocalCoordinates(position, polar),
-                                                 heading);
-        have_bound = true;
-      }
-      if (lb > bound) continue;
+  int first = -1;
+  if (use_heading && hint >= 0 && hint < n) {
+    best_d = distance(lanes[hint], &best_c);
+    if (!std::isnan(best_d)) {
+      best = first = hint;
+      have_best = true;
     }
-    double d;
+  }
+  for (int i = 0; i < n; ++i) {
+    if (i == first) continue;
+    const Lane& lane = lanes[i];
+    if (have_best) {
+      const double lb = lane.AbsLateral(position, polar);  // 0 for sine lanes
+      if (lb > best_d || (lb == best_d && i > best)) continue;
+    }
     LaneCoordinates lc;
-    if (!use_heading) {
-      lc = lane.LocalCoordinates(position, polar);
-      d = lane.Distance(lc);
-    } else if (lane.kind() == LaneKind::kStraight) {
-      lc = lane.LocalCoordinates(position);
-      const double lh = lane.HeadingAt(0.0);
-      if (!cached || lh != cached_lane_heading) {
-        cached_lane_heading = lh;
-        cached_angle = std::fabs(WrapToPi(heading - lh));
-        cached = true;
-      }
-      d = std::fabs(lc.r) + std::max(lc.s - lane.length(), 0.0) + std::max(0.0 - lc.s, 0.0) +
-          cached_angle;
-    } else {
-      lc = lane.LocalCoordinates(position, polar);
-      d = lane.DistanceWithHeading(lc, heading);
-    }
-    if (!have_best || d < best_d) {
+    const double d = distance(lane, &lc);
+    if (!have_best || d < best_d || (d == best_d && i < best)) {
       have_best = true;
       best = i;
       best_d = d;

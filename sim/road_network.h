@@ -89,6 +89,8 @@ class RoadNetwork {
  private:
   int EnsureNode(std::string_view name);
   void Reorder();
+  static int ClosestStraightLane(const Lane* lanes, int n, Vec2 position, double heading,
+                                 LaneCoordinates* coords);
 
   std::vector<std::string> node_names_;
   std::vector<Lane> lanes_;              // flat, in graph order
@@ -97,6 +99,7 @@ class RoadNetwork {
   std::array<std::array<int, kMaxNodes>, kMaxNodes> edge_first_{};  // flat of lane 0, or -1
   std::array<std::array<int, kMaxNodes>, kMaxNodes> edge_count_{};
   std::vector<int> from_order_;  // from-nodes in first-insertion order
+  bool all_straight_ = true;     // every lane is straight (ClosestLane's fast path)
 };
 
 template <typename Pick>
