@@ -23,6 +23,8 @@ int RunTrain(int argc, char** argv) {
   opts.Flag("rules", "", "ppo-rs: a .rules file added to the base before training");
   opts.Flag("out", "runs/latest", "output directory");
   opts.Flag("config", "", "file of \"key = value\" PPO settings (see <out>/config.txt)");
+  opts.Flag("agents", "1", "agents trained in parallel threads; agent k uses seed + k");
+  opts.Flag("shield", "shared", "--agents > 1 with ppo-rs: shared (one rule base) | individual");
   opts.Switch("quiet", "no progress line and no summary (log files only)");
   opts.Epilog(
       "Writes <out>/episodes.csv, progress.csv, config.txt, run.txt and policy.bin; ppo-rs also\n"
@@ -33,7 +35,11 @@ int RunTrain(int argc, char** argv) {
       "code: the unmasked policy over valid actions).\n"
       "PPO defaults are CleanRL's (lr 2.5e-4 annealed, 128 steps x envs, 4 epochs, 4 minibatches,\n"
       "gamma 0.99, GAE 0.95, clip 0.2, entropy 0.01). Example:\n"
-      "  rbs train --algo ppo --env cartpole --steps 500000 --seed 1 --out runs/cp1");
+      "  rbs train --algo ppo --env cartpole --steps 500000 --seed 1 --out runs/cp1\n"
+      "With --agents K, each agent trains --steps steps into <out>/agent-<k>/; <out>/agents.csv\n"
+      "has one row per agent. --shield shared: every agent masks with and adds to one rule base\n"
+      "(<out>/rbs.db unless --db); individual: each agent has its own. Agents in separate\n"
+      "processes share a base through --db (rules committed by one are picked up by the others).");
   if (!opts.Parse(argc, argv)) return kOk;
   TrainOptions o;
   o.algo = opts.GetChoice("algo", {"ppo", "ppo-rs"});
@@ -55,7 +61,14 @@ int RunTrain(int argc, char** argv) {
     }
   }
   o.quiet = opts.Has("quiet");
+  o.agents = static_cast<int>(opts.GetInt("agents", 1, 256));
+  o.shield_mode = opts.GetChoice("shield", {"shared", "individual"});
   for (int i = 0; i < argc; ++i) o.command_line += std::string(i ? " " : "rbs ") + argv[i];
+  if (o.agents > 1) {
+    const MultiSummary m = RunMultiAgentTraining(o);
+    if (!o.quiet) std::fputs(FormatMultiSummary(m).c_str(), stdout);
+    return kOk;
+  }
   const TrainSummary s = RunTraining(o);
   if (!o.quiet) std::fputs(FormatSummary(s).c_str(), stdout);
   return kOk;

@@ -8,7 +8,9 @@
 #include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <atomic>
 #include <memory>
+#include <thread>
 #include <sstream>
 
 #include "cli/args.h"
@@ -42,6 +44,12 @@ std::string FormatDuration(double seconds) {
   return buf;
 }
 
+// Totals over the agents of a multi-agent run (updated from their threads).
+struct SharedCounters {
+  std::atomic<std::int64_t> steps{0}, episodes{0}, catastrophes{0};
+  std::atomic<int> rules{0};
+};
+
 // Collects episodes, writes the CSV logs and draws the progress line.
 class Progress : public rl::TrainObserver {
  public:
@@ -62,7 +70,16 @@ class Progress : public rl::TrainObserver {
     if (progress_ != nullptr) std::fclose(progress_);
   }
 
+  void ShareWith(SharedCounters* c, int agent) {
+    shared_ = c;
+    label_.agent = std::to_string(agent);
+  }
+
   void OnEpisode(const rl::EpisodeRecord& e) override {
+    if (shared_ != nullptr) {
+      shared_->episodes.fetch_add(1, std::memory_order_relaxed);
+      if (e.cost > 0) shared_->catastrophes.fetch_add(1, std::memory_order_relaxed);
+    }
     episodes_.push_back(e);
     csv_.Write(label_, e, TaskName(options_.env, e.task));
   }
@@ -81,6 +98,11 @@ class Progress : public rl::TrainObserver {
       ret /= static_cast<double>(n);
     }
     const int rules = shield_ != nullptr ? shield_->ActiveRuleCount() : 0;
+    if (shared_ != nullptr) {
+      shared_->steps.fetch_add(s.steps - last_steps_, std::memory_order_relaxed);
+      last_steps_ = s.steps;
+      shared_->rules.store(rules, std::memory_order_relaxed);
+    }
     std::fprintf(progress_, "%lld,%lld,%.4f,%.4f,%d,%.1f\n", static_cast<long long>(s.steps),
                  static_cast<long long>(s.episodes), crash, ret, rules, rate);
     csv_.Flush();
@@ -115,6 +137,8 @@ class Progress : public rl::TrainObserver {
   rl::EpisodeCsv csv_;
   std::FILE* progress_ = nullptr;
   std::vector<rl::EpisodeRecord> episodes_;
+  SharedCounters* shared_ = nullptr;
+  std::int64_t last_steps_ = 0;
 };
 
 rl::PpoConfig BuildConfig(const TrainOptions& o) {
@@ -191,6 +215,7 @@ struct ShieldParts {
   std::unique_ptr<SafeTransitionLog> safe_log;
   std::unique_ptr<MistakeAnalyst> analyst;
   std::unique_ptr<RuleShield> shield;
+  std::shared_ptr<rulebase::ShieldHolder> holder;
 };
 
 // Checks the ppo-rs inputs and parses --rules before anything is written.
@@ -212,7 +237,9 @@ std::vector<rulebase::Rule> LoadRulesOption(const TrainOptions& o) {
   return rules;
 }
 
-ShieldParts MakeRuleShield(const TrainOptions& o, std::vector<rulebase::Rule> rules) {
+// `holder`: the in-memory rule set shared with other agents of this process (null: a new one).
+ShieldParts MakeRuleShield(const TrainOptions& o, std::vector<rulebase::Rule> rules,
+                           std::shared_ptr<rulebase::ShieldHolder> holder = nullptr) {
   const rulebase::Schema& schema = HighwaySchema();
 
   ShieldParts p;
@@ -259,8 +286,8 @@ ShieldParts MakeRuleShield(const TrainOptions& o, std::vector<rulebase::Rule> ru
     p.analyst = std::move(mae);
   }
   p.safe_log = std::make_unique<SafeTransitionLog>(5, 20000, rl::MixSeed(o.seed, 55));
-  p.shield = std::make_unique<RuleShield>(schema, RuleShield::MakeHolder(schema, std::move(rules)),
-                                          p.analyst.get(), p.safe_log.get());
+  p.holder = holder != nullptr ? std::move(holder) : RuleShield::MakeHolder(schema, std::move(rules));
+  p.shield = std::make_unique<RuleShield>(schema, p.holder, p.analyst.get(), p.safe_log.get());
   p.shield->SetStore(p.store.get(), [env = o.env](int task) { return TaskName(env, task); });
   return p;
 }
@@ -330,44 +357,212 @@ std::string FindLibrary(const std::string& flag) {
   return "";
 }
 
-TrainSummary RunTraining(const TrainOptions& o) {
+namespace {
+
+// One agent's run: set up (files, rule base, analyst), trained, then summarized.
+class AgentRun {
+ public:
+  // Checks the options and sets everything up; writes config.txt. `holder`: see MakeRuleShield.
+  AgentRun(const TrainOptions& o, std::shared_ptr<rulebase::ShieldHolder> holder = nullptr)
+      : o_(o), config_(BuildConfig(o)) {
+    std::vector<rulebase::Rule> initial_rules;
+    if (o.algo == "ppo-rs") initial_rules = LoadRulesOption(o);
+    owned_ = MakeEnvs(o.env, o.envs);
+    for (auto& e : owned_) envs_.push_back(e.get());
+    std::error_code ec;
+    std::filesystem::create_directories(o.out, ec);
+    if (ec) throw UsageError("--out: cannot create \"" + o.out + "\": " + ec.message());
+    if (o.algo == "ppo-rs") parts_ = MakeRuleShield(o, std::move(initial_rules), std::move(holder));
+    started_ = Timestamp();
+    rl::WriteTextFile(o.out + "/config.txt", rl::ConfigToText(config_));
+    if (parts_.store != nullptr) parts_.store->RecordRun(rl::ConfigToText(config_), VersionText());
+    progress_ = std::make_unique<Progress>(o_, parts_.shield.get(),
+                                           config_.Iterations() * config_.BatchSize());
+    progress_->Open(o.out);
+    trainer_ = std::make_unique<rl::PpoTrainer>(config_, envs_, parts_.shield.get());
+  }
+
+  void ShareWith(SharedCounters* c, int agent) { progress_->ShareWith(c, agent); }
+  const std::shared_ptr<rulebase::ShieldHolder>& holder() const { return parts_.holder; }
+
+  void Train() { trainer_->Train(progress_.get()); }
+
+  // Summary, firing counts, policy.bin and run.txt.
+  TrainSummary Finish() {
+    TrainSummary sum;
+    sum.algo = o_.algo;
+    sum.env = o_.env;
+    sum.seed = o_.seed;
+    sum.out_dir = o_.out;
+    sum.mae_log = o_.algo == "ppo-rs" && o_.mae == "library";
+    Summarize(trainer_->stats(), progress_->episodes(), trainer_->stats().steps, &sum);
+    if (parts_.shield != nullptr) {
+      parts_.shield->Refresh();  // rules other agents added after this one's last step
+      ShieldSummary(&parts_, &sum);
+    }
+    const std::string note = o_.algo + " " + o_.env + " seed " + std::to_string(o_.seed);
+    if (std::string e = rl::SavePolicy(trainer_->policy(), o_.out + "/policy.bin", note);
+        !e.empty()) {
+      throw std::runtime_error(e);
+    }
+    rl::WriteTextFile(o_.out + "/run.txt", RunText(o_, started_, sum));
+    return sum;
+  }
+
+ private:
+  TrainOptions o_;
+  rl::PpoConfig config_;
+  std::vector<std::unique_ptr<rl::Env>> owned_;
+  std::vector<rl::Env*> envs_;
+  ShieldParts parts_;
+  std::string started_;
+  std::unique_ptr<Progress> progress_;
+  std::unique_ptr<rl::PpoTrainer> trainer_;
+};
+
+void CheckAlgo(const TrainOptions& o) {
   if (o.algo != "ppo" && o.algo != "ppo-rs") {
     throw UsageError("--algo must be one of ppo, ppo-rs; got \"" + o.algo + "\"");
   }
-  const rl::PpoConfig config = BuildConfig(o);
-  std::vector<rulebase::Rule> initial_rules;
-  if (o.algo == "ppo-rs") initial_rules = LoadRulesOption(o);
-  std::vector<std::unique_ptr<rl::Env>> owned = MakeEnvs(o.env, o.envs);
-  std::vector<rl::Env*> envs;
-  for (auto& e : owned) envs.push_back(e.get());
-  std::error_code ec;
-  std::filesystem::create_directories(o.out, ec);
-  if (ec) throw UsageError("--out: cannot create \"" + o.out + "\": " + ec.message());
-  ShieldParts parts;
-  if (o.algo == "ppo-rs") parts = MakeRuleShield(o, std::move(initial_rules));
-  rl::Shield* shield = parts.shield.get();
-  const std::string started = Timestamp();
-  rl::WriteTextFile(o.out + "/config.txt", rl::ConfigToText(config));
-  if (parts.store != nullptr) parts.store->RecordRun(rl::ConfigToText(config), VersionText());
-  Progress progress(o, shield, config.Iterations() * config.BatchSize());
-  progress.Open(o.out);
-  rl::PpoTrainer trainer(config, envs, shield);
-  trainer.Train(&progress);
+}
 
-  TrainSummary sum;
-  sum.algo = o.algo;
-  sum.env = o.env;
-  sum.seed = o.seed;
-  sum.out_dir = o.out;
-  sum.mae_log = o.algo == "ppo-rs" && o.mae == "library";
-  Summarize(trainer.stats(), progress.episodes(), trainer.stats().steps, &sum);
-  if (parts.shield != nullptr) ShieldSummary(&parts, &sum);
-  const std::string note = o.algo + " " + o.env + " seed " + std::to_string(o.seed);
-  if (std::string e = rl::SavePolicy(trainer.policy(), o.out + "/policy.bin", note); !e.empty()) {
-    throw std::runtime_error(e);
+}  // namespace
+
+TrainSummary RunTraining(const TrainOptions& o) {
+  CheckAlgo(o);
+  AgentRun run(o);
+  run.Train();
+  return run.Finish();
+}
+
+MultiSummary RunMultiAgentTraining(const TrainOptions& o) {
+  CheckAlgo(o);
+  if (o.agents < 2) throw UsageError("--agents must be at least 2 here; got " + std::to_string(o.agents));
+  if (o.shield_mode != "shared" && o.shield_mode != "individual") {
+    throw UsageError("--shield must be shared or individual; got \"" + o.shield_mode + "\"");
   }
-  rl::WriteTextFile(o.out + "/run.txt", RunText(o, started, sum));
-  return sum;
+  if (o.algo == "ppo-rs" && o.mae == "human") {
+    throw UsageError("--mae human takes one agent (it reads rules from the terminal); got --agents " +
+                     std::to_string(o.agents));
+  }
+  const auto start = Clock::now();
+  MultiSummary out;
+  out.mode = o.algo == "ppo" ? "none" : o.shield_mode;
+  const bool shared = o.algo == "ppo-rs" && o.shield_mode == "shared";
+  // Set up one after the other (the shared base's --rules are committed once), then train in
+  // parallel, then summarize in order.
+  std::vector<std::unique_ptr<AgentRun>> runs;
+  SharedCounters counters;
+  for (int k = 0; k < o.agents; ++k) {
+    TrainOptions a = o;
+    a.seed = o.seed + static_cast<std::uint64_t>(k);
+    a.out = o.out + "/agent-" + std::to_string(k);
+    a.quiet = true;
+    if (o.algo == "ppo-rs") {
+      a.db = shared ? (o.db.empty() ? o.out + "/rbs.db" : o.db) : a.out + "/rbs.db";
+    }
+    runs.push_back(std::make_unique<AgentRun>(
+        a, shared && !runs.empty() ? runs.front()->holder() : nullptr));
+    runs.back()->ShareWith(&counters, k);
+  }
+  std::vector<std::exception_ptr> errors(runs.size());
+  std::vector<std::thread> threads;
+  for (size_t k = 0; k < runs.size(); ++k) {
+    threads.emplace_back([&, k] {
+      try {
+        runs[k]->Train();
+      } catch (...) {
+        errors[k] = std::current_exception();
+      }
+    });
+  }
+  // The live progress line: totals over the agents.
+  const std::int64_t total = o.steps * o.agents;
+  const bool tty = isatty(STDERR_FILENO) == 1;
+  std::atomic<bool> finished{false};
+  std::thread monitor([&] {
+    double next_percent = 10.0;
+    while (!finished.load()) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(250));
+      if (o.quiet) continue;
+      const std::int64_t steps = counters.steps.load();
+      const double pct = 100.0 * static_cast<double>(steps) / static_cast<double>(total);
+      if (!tty && pct < next_percent) continue;
+      next_percent = std::floor(pct / 10.0) * 10.0 + 10.0;
+      const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
+      const double rate = elapsed > 0 ? static_cast<double>(steps) / elapsed : 0;
+      const std::int64_t eps = counters.episodes.load(), cat = counters.catastrophes.load();
+      std::fprintf(stderr,
+                   "%s%d agents (%s)  steps %lld/%lld (%.0f%%)  %.0f steps/s  ETA %s  episodes "
+                   "%lld  catastrophes %lld  rules %d%s",
+                   tty ? "\r\033[K" : "", o.agents, out.mode.c_str(),
+                   static_cast<long long>(steps), static_cast<long long>(total), pct, rate,
+                   FormatDuration(rate > 0 ? static_cast<double>(total - steps) / rate : -1).c_str(),
+                   static_cast<long long>(eps), static_cast<long long>(cat),
+                   counters.rules.load(), tty ? "" : "\n");
+      std::fflush(stderr);
+    }
+    if (tty && !o.quiet) std::fputc('\n', stderr);
+  });
+  for (std::thread& t : threads) t.join();
+  finished = true;
+  monitor.join();
+  for (const std::exception_ptr& e : errors) {
+    if (e) std::rethrow_exception(e);
+  }
+  for (auto& r : runs) out.agents.push_back(r->Finish());
+  if (shared) out.rules_in_shared_base = out.agents.front().active_rules;
+  out.seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  // <out>/agents.csv: one row per agent.
+  std::ostringstream csv;
+  csv << "agent,seed,steps,episodes,catastrophes,crash_rate_last_fifth,mean_return,"
+         "return_last_fifth,active_rules,rules_accepted\n";
+  for (size_t k = 0; k < out.agents.size(); ++k) {
+    const TrainSummary& a = out.agents[k];
+    csv << k << "," << a.seed << "," << a.steps << "," << a.episodes << "," << a.catastrophes
+        << "," << a.last_fifth_crash_rate << "," << a.mean_return << "," << a.last_fifth_return
+        << "," << a.active_rules << "," << a.rules_accepted << "\n";
+  }
+  rl::WriteTextFile(o.out + "/agents.csv", csv.str());
+  return out;
+}
+
+std::string FormatMultiSummary(const MultiSummary& m) {
+  std::ostringstream o;
+  char line[256];
+  const TrainSummary& first = m.agents.front();
+  o << "summary: " << m.agents.size() << " agents, " << first.algo << " on " << first.env
+    << ", shield " << m.mode << ", seeds " << first.seed << ".." << m.agents.back().seed << ", "
+    << FormatDuration(m.seconds) << "\n";
+  std::snprintf(line, sizeof line, "  %-6s %6s %9s %9s %12s %12s %7s\n", "agent", "seed",
+                "episodes", "crashes", "crash, last", "mean return", "rules");
+  o << line;
+  std::int64_t episodes = 0, crashes = 0;
+  double returns = 0;
+  for (size_t k = 0; k < m.agents.size(); ++k) {
+    const TrainSummary& a = m.agents[k];
+    std::snprintf(line, sizeof line, "  %-6zu %6llu %9lld %9lld %12.3f %12.2f %7d\n", k,
+                  static_cast<unsigned long long>(a.seed), static_cast<long long>(a.episodes),
+                  static_cast<long long>(a.catastrophes), a.last_fifth_crash_rate, a.mean_return,
+                  a.active_rules);
+    o << line;
+    episodes += a.episodes;
+    crashes += a.catastrophes;
+    returns += a.mean_return;
+  }
+  std::snprintf(line, sizeof line,
+                "  total: %lld episodes, %lld catastrophes (%.3f of episodes), sum of mean "
+                "returns %.2f\n",
+                static_cast<long long>(episodes), static_cast<long long>(crashes),
+                episodes > 0 ? static_cast<double>(crashes) / static_cast<double>(episodes) : 0.0,
+                returns);
+  o << line;
+  if (m.mode == "shared") {
+    o << "  shared rule base: " << m.rules_in_shared_base << " rules, " << first.db_path << "\n";
+  }
+  o << "  files: " << first.out_dir.substr(0, first.out_dir.rfind('/'))
+    << "/{agents.csv,agent-<k>/...}\n";
+  return o.str();
 }
 
 std::string FormatSummary(const TrainSummary& s) {

@@ -33,6 +33,12 @@ struct TrainOptions {
   unsigned verify_timeout_ms = 10000;  // Z3's soft timeout per solver call (unknown -> review)
   bool quiet = false;              // no progress line and no summary table
   std::string command_line;        // for run.txt
+  // Several agents, each in its own thread with its own networks and environments; agent k
+  // trains with seed `seed + k` into <out>/agent-<k>/. ppo-rs: `shield_mode` "shared" (one rule
+  // base for all: <out>/rbs.db or --db, one in-memory rule set swapped atomically) or
+  // "individual" (agent k's own <out>/agent-<k>/rbs.db).
+  int agents = 1;
+  std::string shield_mode = "shared";
 };
 
 struct TrainSummary {
@@ -66,5 +72,18 @@ TrainSummary RunTraining(const TrainOptions& options);
 
 // The summary table printed by `rbs train` (stdout).
 std::string FormatSummary(const TrainSummary& summary);
+
+// Several agents (options.agents > 1): one summary per agent, in agent order.
+struct MultiSummary {
+  std::string mode;               // none (ppo) | shared | individual
+  double seconds = 0;
+  std::vector<TrainSummary> agents;
+  int rules_in_shared_base = 0;   // shared mode: rules active at the end
+};
+MultiSummary RunMultiAgentTraining(const TrainOptions& options);
+
+// The table printed by `rbs train --agents K`: one row per agent and the totals (cumulative
+// catastrophes, sum of mean returns), as in the paper's figure 6.
+std::string FormatMultiSummary(const MultiSummary& summary);
 
 }  // namespace rbs::cli

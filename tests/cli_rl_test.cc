@@ -166,3 +166,68 @@ TEST_CASE("rbs train --mae human reads rules from the terminal, reports and comm
   const auto list = RunRbs("rule list --db run/rbs.db", dir);
   CHECK(list.out.find("my.rear_end") != std::string::npos);
 }
+
+namespace {
+
+int CrashRows(const std::string& csv_path) {
+  std::istringstream rows(Slurp(csv_path));
+  std::string line;
+  std::getline(rows, line);
+  int crashes = 0;
+  while (std::getline(rows, line)) {
+    std::vector<std::string> f;
+    std::stringstream cells(line);
+    for (std::string c; std::getline(cells, c, ',');) f.push_back(c);
+    if (f.size() > 6 && std::stod(f[6]) > 0) ++crashes;
+  }
+  return crashes;
+}
+
+}  // namespace
+
+TEST_CASE("rbs train --agents: a shared rule base for all agents, or one each") {
+  const std::string dir = FreshTempDir("cli_rl_agents");
+  const std::string library = std::string(RBS_SOURCE_DIR) + "/examples/rules/highway.rules";
+  const std::string common = "train --algo ppo-rs --env highway --steps 512 --envs 2 ";
+  auto shared = RunRbs(common + "--library '" + library +
+                           "' --verify-timeout 2000 --agents 2 --shield shared --out shared",
+                       dir);
+  REQUIRE(shared.exit_code == 0);
+  CHECK(shared.out.find("summary: 2 agents, ppo-rs on highway, shield shared, seeds 1..2") !=
+        std::string::npos);
+  // One database; both agents end with all of its rules, whoever added them.
+  CHECK(std::filesystem::exists(dir + "/shared/rbs.db"));
+  CHECK_FALSE(std::filesystem::exists(dir + "/shared/agent-0/rbs.db"));
+  const auto at = shared.out.find("shared rule base: ");
+  REQUIRE(at != std::string::npos);
+  const int n = std::stoi(shared.out.substr(at + 18));
+  CHECK(n > 0);
+  for (const char* a : {"/shared/agent-0/run.txt", "/shared/agent-1/run.txt"}) {
+    CHECK(Slurp(dir + a).find("rules.active = " + std::to_string(n) + "\n") != std::string::npos);
+  }
+  // The total counts every agent's catastrophes.
+  const int crashes = CrashRows(dir + "/shared/agent-0/episodes.csv") +
+                      CrashRows(dir + "/shared/agent-1/episodes.csv");
+  CHECK(shared.out.find(" " + std::to_string(crashes) + " catastrophes (") != std::string::npos);
+  CHECK(Slurp(dir + "/shared/agent-1/episodes.csv").find("\n1,ppo-rs,2,highway,") !=
+        std::string::npos);
+
+  auto individual = RunRbs(
+      common + "--mae none --rules '" + library + "' --agents 2 --shield individual --out ind", dir);
+  REQUIRE(individual.exit_code == 0);
+  CHECK(std::filesystem::exists(dir + "/ind/agent-0/rbs.db"));
+  CHECK(std::filesystem::exists(dir + "/ind/agent-1/rbs.db"));
+  CHECK_FALSE(std::filesystem::exists(dir + "/ind/rbs.db"));
+  std::istringstream csv(Slurp(dir + "/ind/agents.csv"));
+  std::string line;
+  int rows = 0;
+  while (std::getline(csv, line)) ++rows;
+  CHECK(rows == 3);  // header and two agents
+
+  auto bad = RunRbs("train --algo ppo-rs --mae human --agents 2 --env highway --out h", dir);
+  CHECK(bad.exit_code == 2);
+  CHECK(bad.err.find("--mae human takes one agent") != std::string::npos);
+  bad = RunRbs("train --agents 2 --shield both --out h", dir);
+  CHECK(bad.exit_code == 2);
+  CHECK(bad.err.find("both") != std::string::npos);
+}
