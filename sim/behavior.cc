@@ -183,12 +183,14 @@ void Road::ChangeLanePolicy(int i) {
   }
 }
 
+// MOBIL (behavior.py mobil). Values that cannot change the decision are not computed: the old
+// lane's neighbours when the route decides, and with politeness 0 (every scenario) the other
+// drivers' accelerations, since 0 * (finite accelerations) is +-0 and leaves `jerk < gain` as
+// it is (IDM accelerations are finite for finite states).
 bool Road::Mobil(int i, LaneIndex lane) {
   const auto [new_preceding, new_following] = NeighbourVehicles(i, lane);
-  const double new_following_a = IdmAcceleration(i, new_following, new_preceding);
   const double new_following_pred_a = IdmAcceleration(i, new_following, i);
   if (new_following_pred_a < -idm_.lane_change_max_braking_imposed) return false;
-  const auto [old_preceding, old_following] = NeighbourVehicles(i, vehicles_[i].lane_index);
   const double self_pred_a = IdmAcceleration(i, i, new_preceding);
   const Vehicle& v = vehicles_[i];
   if (v.has_route && !v.route.empty() && v.route[0].id >= 0) {
@@ -196,16 +198,20 @@ bool Road::Mobil(int i, LaneIndex lane) {
       return false;
     }
     if (self_pred_a < -idm_.lane_change_max_braking_imposed) return false;
-  } else {
-    const double self_a = IdmAcceleration(i, i, old_preceding);
+    return true;
+  }
+  const auto [old_preceding, old_following] = NeighbourVehicles(i, vehicles_[i].lane_index);
+  const double self_a = IdmAcceleration(i, i, old_preceding);
+  double jerk = self_pred_a - self_a;
+  if (idm_.politeness != 0.0) {
+    const double new_following_a = IdmAcceleration(i, new_following, new_preceding);
     const double old_following_a = IdmAcceleration(i, old_following, i);
     const double old_following_pred_a = IdmAcceleration(i, old_following, old_preceding);
-    const double jerk = self_pred_a - self_a +
-                        idm_.politeness * (new_following_pred_a - new_following_a +
-                                           old_following_pred_a - old_following_a);
-    if (jerk < idm_.lane_change_min_acc_gain) return false;
+    jerk = self_pred_a - self_a +
+           idm_.politeness * (new_following_pred_a - new_following_a + old_following_pred_a -
+                              old_following_a);
   }
-  return true;
+  return !(jerk < idm_.lane_change_min_acc_gain);
 }
 
 // NetworkGraph.position_heading_along_route.
