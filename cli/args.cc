@@ -211,4 +211,29 @@ std::string Options::Help() const {
   return out.str();
 }
 
+int RunGroup(const std::string& command, const std::vector<Subcommand>& subcommands,
+             const std::string& notes, int argc, char** argv) {
+  const std::string sub = argc >= 2 ? argv[1] : "";
+  std::string names;
+  for (const Subcommand& c : subcommands) {
+    if (c.name == sub) return c.run(argc, argv);
+    names += (names.empty() ? "" : ", ") + c.name;
+  }
+  if (sub == "--help" || sub == "-h") {
+    std::string alts;
+    for (const Subcommand& c : subcommands) alts += (alts.empty() ? "" : "|") + c.name;
+    std::printf("usage: %s <%s> [options]   (--help on each)\n\nsubcommands:\n", command.c_str(),
+                alts.c_str());
+    for (const Subcommand& c : subcommands) {
+      const std::string head = c.name + (c.usage.empty() ? "" : " " + c.usage);
+      std::printf("  %-16s %s\n", head.c_str(), c.summary.c_str());
+    }
+    if (!notes.empty()) std::printf("\n%s", notes.c_str());
+    return kOk;
+  }
+  throw UsageError(sub.empty() ? command + " needs a subcommand: " + names
+                               : "unknown subcommand '" + command.substr(command.find(' ') + 1) +
+                                     " " + sub + "' (" + names + ")");
+}
+
 }  // namespace rbs::cli

@@ -87,4 +87,15 @@ class Options {
   std::vector<std::string> positional_values_;
 };
 
+// A command made of subcommands ("rbs rule add|check|..."): dispatches on argv[1] to the
+// subcommand's function (called with the same argc/argv). `--help` prints the list of
+// subcommands and `notes` (shared options, examples); a missing or unknown subcommand is a
+// UsageError that lists the valid ones.
+struct Subcommand {
+  std::string name, usage, summary;  // usage: what follows the name in the list ("FILE")
+  int (*run)(int argc, char** argv);
+};
+int RunGroup(const std::string& command, const std::vector<Subcommand>& subcommands,
+             const std::string& notes, int argc, char** argv);
+
 }  // namespace rbs::cli

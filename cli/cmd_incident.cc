@@ -19,17 +19,6 @@
 namespace rbs::cli {
 namespace {
 
-const char* const kIncidentUsage =
-    "usage: rbs incident <list|show|replay|render> [options]   (--help on each)\n\n"
-    "subcommands:\n"
-    "  list       the stored incidents, a line each\n"
-    "  show N     an incident's trajectory, root cause and mistake class\n"
-    "  replay N   re-simulate incident N from its task, seed and actions; confirm the crash\n"
-    "  render N   write an SVG picture of incident N's episode\n\n"
-    "options: (of every subcommand)\n"
-    "  --db PATH       the rule database (default ./rbs.db)\n"
-    "  --help          show the subcommand's options\n";
-
 rulebase::IncidentRecord LoadIncident(const Options& opts, const rulebase::Schema& schema) {
   const auto store = OpenStore(opts, schema, /*read_only=*/true, /*must_exist=*/true);
   const std::string text = opts.Positional(0);
@@ -198,18 +187,18 @@ int IncidentRender(int argc, char** argv) {
 }  // namespace
 
 int RunIncident(int argc, char** argv) {
-  const std::string sub = argc > 1 ? argv[1] : "";
-  if (sub == "list") return IncidentList(argc, argv);
-  if (sub == "show") return IncidentShow(argc, argv);
-  if (sub == "replay") return IncidentReplay(argc, argv);
-  if (sub == "render") return IncidentRender(argc, argv);
-  if (sub == "--help" || sub == "-h") {
-    std::fputs(kIncidentUsage, stdout);
-    return kOk;
-  }
-  throw UsageError(sub.empty()
-                       ? "rbs incident needs a subcommand: list, show, replay, render"
-                       : "unknown subcommand 'incident " + sub + "' (list, show, replay, render)");
+  static const std::vector<Subcommand> kSubcommands = {
+      {"list", "", "the stored incidents, a line each", IncidentList},
+      {"show", "N", "an incident's trajectory, root cause and mistake class", IncidentShow},
+      {"replay", "N", "re-simulate incident N from its task, seed and actions; confirm the crash",
+       IncidentReplay},
+      {"render", "N", "write an SVG picture of incident N's episode", IncidentRender},
+  };
+  return RunGroup("rbs incident", kSubcommands,
+                  "options: (of every subcommand)\n"
+                  "  --db PATH       the rule database (default ./rbs.db)\n"
+                  "  --help          show the subcommand's options\n",
+                  argc, argv);
 }
 
 }  // namespace rbs::cli

@@ -105,22 +105,16 @@ int LogStats(int argc, char** argv) {
 }  // namespace
 
 int RunLog(int argc, char** argv) {
-  const std::string sub = argc >= 2 ? argv[1] : "";
-  if (sub == "import") return LogImport(argc, argv);
-  if (sub == "stats") return LogStats(argc, argv);
-  if (sub == "--help" || sub == "-h") {
-    std::puts("usage: rbs log <import|stats> [options]   (--help on each)\n\n"
-              "subcommands:\n"
-              "  import FILE.csv  add logged safe transitions from a CSV file\n"
-              "  stats            counts per task and action (--json)\n\n"
-              "options: (of every subcommand)\n"
-              "  --db PATH        the rule database (default ./rbs.db)\n"
-              "  --schema FILE    a JSON schema file (default: the built-in highway schema)\n"
-              "  --help           show the subcommand's options");
-    return kOk;
-  }
-  throw UsageError(sub.empty() ? "rbs log needs a subcommand: import, stats"
-                               : "unknown subcommand 'log " + sub + "' (import, stats)");
+  static const std::vector<Subcommand> kSubcommands = {
+      {"import", "FILE.csv", "add logged safe transitions from a CSV file", LogImport},
+      {"stats", "", "counts per task and action (--json)", LogStats},
+  };
+  return RunGroup("rbs log", kSubcommands,
+                  "options: (of every subcommand)\n"
+                  "  --db PATH        the rule database (default ./rbs.db)\n"
+                  "  --schema FILE    a JSON schema file (default: the built-in highway schema)\n"
+                  "  --help           show the subcommand's options\n",
+                  argc, argv);
 }
 
 }  // namespace rbs::cli

@@ -16,15 +16,7 @@ namespace {
 
 using rulebase::Json;
 
-const char* const kRuleUsage =
-    "usage: rbs rule <add|check|list|show|retire|export> [options]   (--help on each)\n\n"
-    "subcommands:\n"
-    "  add FILE        check the rules of FILE and commit the accepted ones\n"
-    "  check FILE      check the rules of FILE; changes nothing\n"
-    "  list            the active rules (--all: also retired ones; --json)\n"
-    "  show NAME       a rule's canonical text\n"
-    "  retire NAME     remove a rule from the active set (--why TEXT)\n"
-    "  export          the active rules as one rule file\n\n"
+const char* const kCommonOptions =
     "options: (of every subcommand)\n"
     "  --db PATH       the rule database (default ./rbs.db)\n"
     "  --schema FILE   a JSON schema file (default: the built-in highway schema)\n"
@@ -250,21 +242,17 @@ int RuleExport(int argc, char** argv) {
 }  // namespace
 
 int RunRule(int argc, char** argv) {
-  const std::string sub = argc >= 2 ? argv[1] : "";
-  if (sub == "add") return RuleCheckOrAdd(argc, argv, true);
-  if (sub == "check") return RuleCheckOrAdd(argc, argv, false);
-  if (sub == "list") return RuleList(argc, argv);
-  if (sub == "show") return RuleShow(argc, argv);
-  if (sub == "retire") return RuleRetire(argc, argv);
-  if (sub == "export") return RuleExport(argc, argv);
-  if (sub == "--help" || sub == "-h") {
-    std::fputs(kRuleUsage, stdout);
-    return kOk;
-  }
-  throw UsageError(sub.empty() ? "rbs rule needs a subcommand: add, check, list, show, retire, "
-                                 "export"
-                               : "unknown subcommand 'rule " + sub + "' (add, check, list, show, "
-                                 "retire, export)");
+  static const std::vector<Subcommand> kSubcommands = {
+      {"add", "FILE", "check the rules of FILE and commit the accepted ones",
+       [](int c, char** v) { return RuleCheckOrAdd(c, v, true); }},
+      {"check", "FILE", "check the rules of FILE; changes nothing",
+       [](int c, char** v) { return RuleCheckOrAdd(c, v, false); }},
+      {"list", "", "the active rules (--all: also retired ones; --json)", RuleList},
+      {"show", "NAME", "a rule's canonical text", RuleShow},
+      {"retire", "NAME", "remove a rule from the active set (--why TEXT)", RuleRetire},
+      {"export", "", "the active rules as one rule file", RuleExport},
+  };
+  return RunGroup("rbs rule", kSubcommands, kCommonOptions, argc, argv);
 }
 
 }  // namespace rbs::cli

@@ -74,21 +74,16 @@ int ShieldEval(int argc, char** argv) {
 }  // namespace
 
 int RunShield(int argc, char** argv) {
-  const std::string sub = argc >= 2 ? argv[1] : "";
-  if (sub == "eval") return ShieldEval(argc, argv);
-  if (sub == "--help" || sub == "-h") {
-    std::puts("usage: rbs shield eval OBS.csv [options]   (rbs shield eval --help)\n\n"
-              "subcommands:\n"
-              "  eval OBS.csv   forbidden actions and fired rules per observation\n\n"
-              "options:\n"
-              "  --db PATH      the rule database (default ./rbs.db)\n"
-              "  --schema FILE  a JSON schema file (default: the built-in highway schema)\n"
-              "  --rules FILE   evaluate this rule file instead of the database's rules\n"
-              "  --json         one JSON array with an object per row");
-    return kOk;
-  }
-  throw UsageError(sub.empty() ? "rbs shield needs a subcommand: eval"
-                               : "unknown subcommand 'shield " + sub + "' (eval)");
+  static const std::vector<Subcommand> kSubcommands = {
+      {"eval", "OBS.csv", "forbidden actions and fired rules per observation", ShieldEval},
+  };
+  return RunGroup("rbs shield", kSubcommands,
+                  "options:\n"
+                  "  --db PATH      the rule database (default ./rbs.db)\n"
+                  "  --schema FILE  a JSON schema file (default: the built-in highway schema)\n"
+                  "  --rules FILE   evaluate this rule file instead of the database's rules\n"
+                  "  --json         one JSON array with an object per row\n",
+                  argc, argv);
 }
 
 }  // namespace rbs::cli

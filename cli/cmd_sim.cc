@@ -213,21 +213,14 @@ int SimBench(int argc, char** argv) {
 }  // namespace
 
 int RunSim(int argc, char** argv) {
-  const std::string sub = argc > 1 ? argv[1] : "";
-  if (sub == "run") return SimRun(argc, argv);
-  if (sub == "replay") return SimReplay(argc, argv);
-  if (sub == "bench") return SimBench(argc, argv);
-  Options opts("rbs sim", "the driving simulator: run, replay, bench");
-  opts.Positional("SUBCOMMAND", "run | replay | bench");
-  opts.Epilog(
-      "subcommands:\n"
-      "  run     run episodes of a task (return, length, crash; --render FILE.svg)\n"
-      "  replay  replay a scene file, write its trace (--trace OUT.csv, --frames)\n"
-      "  bench   policy steps/s per task, 1 and K threads\n"
-      "See rbs sim <subcommand> --help.");
-  if (!opts.Parse(argc, argv)) return kOk;
-  if (sub.empty()) throw UsageError("rbs sim needs a subcommand: run, replay or bench");
-  throw UsageError("unknown subcommand \"" + sub + "\" for 'rbs sim' (run, replay, bench)");
+  static const std::vector<Subcommand> kSubcommands = {
+      {"run", "", "run episodes of a task (return, length, crash; --render FILE.svg)", SimRun},
+      {"replay", "SCENE", "replay a scene file, write its trace (--trace OUT.csv, --frames)",
+       SimReplay},
+      {"bench", "", "policy steps/s per task, 1 and K threads", SimBench},
+  };
+  return RunGroup("rbs sim", kSubcommands, "options: see rbs sim <subcommand> --help\n", argc,
+                  argv);
 }
 
 }  // namespace rbs::cli

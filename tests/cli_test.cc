@@ -33,6 +33,27 @@ TEST_CASE("an unknown command is one line on stderr and exit 2") {
   CHECK(r.err == "error: unknown command \"nosuchcommand\" (see rbs --help)\n");
 }
 
+TEST_CASE("a command of subcommands lists them on --help, and names a missing or bad one") {
+  const std::vector<std::pair<std::string, std::string>> groups = {
+      {"rule", "add, check, list, show, retire, export"},
+      {"log", "import, stats"},
+      {"shield", "eval"},
+      {"incident", "list, show, replay, render"},
+      {"sim", "run, replay, bench"}};
+  for (const auto& [group, subs] : groups) {
+    INFO(group);
+    auto r = RunRbs(group + " --help");
+    CHECK(r.exit_code == 0);
+    CHECK(r.out.rfind("usage: rbs " + group + " <", 0) == 0);
+    r = RunRbs(group + " nope");
+    CHECK(r.exit_code == 2);
+    CHECK(r.err == "error: unknown subcommand '" + group + " nope' (" + subs + ")\n");
+    r = RunRbs(group);
+    CHECK(r.exit_code == 2);
+    CHECK(r.err == "error: rbs " + group + " needs a subcommand: " + subs + "\n");
+  }
+}
+
 TEST_CASE("an unknown option is one line naming the option, without the usage text") {
   const auto r = RunRbs("version --bogus");
   CHECK(r.exit_code == 2);
