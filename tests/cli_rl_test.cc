@@ -212,6 +212,23 @@ TEST_CASE("rbs train --agents: a shared rule base for all agents, or one each") 
   CHECK(Slurp(dir + "/shared/agent-1/episodes.csv").find("\n1,ppo-rs,2,highway,") !=
         std::string::npos);
 
+  // The agents' incidents replay: the recorded crash happens again at the recorded step.
+  const auto incidents = RunRbs("incident list --db shared/rbs.db --json", dir);
+  REQUIRE(incidents.exit_code == 0);
+  if (crashes > 0) {
+    CHECK(incidents.out.find("\"id\": 1") != std::string::npos);
+    const auto replay = RunRbs("incident replay 1 --db shared/rbs.db", dir);
+    CHECK(replay.exit_code == 0);
+    CHECK(replay.out.find("incident 1: crash reproduced") != std::string::npos);
+    const auto show = RunRbs("incident show 1 --db shared/rbs.db", dir);
+    CHECK(show.exit_code == 0);
+    CHECK(show.out.find("crash at step") != std::string::npos);
+    const auto render = RunRbs("incident render 1 --db shared/rbs.db --out inc.svg", dir);
+    CHECK(render.exit_code == 0);
+    CHECK(Slurp(dir + "/inc.svg").rfind("<svg", 0) == 0);
+  }
+  CHECK(RunRbs("incident replay 99999 --db shared/rbs.db", dir).exit_code == 2);
+
   auto individual = RunRbs(
       common + "--mae none --rules '" + library + "' --agents 2 --shield individual --out ind", dir);
   REQUIRE(individual.exit_code == 0);
