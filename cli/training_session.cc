@@ -482,12 +482,15 @@ MultiSummary RunMultiAgentTraining(const TrainOptions& o) {
   std::atomic<bool> finished{false};
   std::thread monitor([&] {
     double next_percent = 10.0;
-    while (!finished.load()) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(250));
+    std::int64_t printed = -1;
+    for (bool last = false; !last;) {
+      last = finished.load();  // one more line after the agents finished: the final totals
+      if (!last) std::this_thread::sleep_for(std::chrono::milliseconds(250));
       if (o.quiet) continue;
       const std::int64_t steps = counters.steps.load();
       const double pct = 100.0 * static_cast<double>(steps) / static_cast<double>(total);
-      if (!tty && pct < next_percent) continue;
+      if ((!last && !tty && pct < next_percent) || steps == printed) continue;
+      printed = steps;
       next_percent = std::floor(pct / 10.0) * 10.0 + 10.0;
       const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
       const double rate = elapsed > 0 ? static_cast<double>(steps) / elapsed : 0;
