@@ -71,25 +71,28 @@ std::shared_ptr<rulebase::ShieldHolder> RuleShield::MakeHolder(
       rulebase::CompiledShield::Compile(schema, std::move(rules)));
 }
 
-void RuleShield::Count(std::span<const double> obs, std::uint32_t forbidden) {
-  if (forbidden == 0) return;
-  // Only observations where something is forbidden pay for the detailed evaluation.
-  const rulebase::ShieldResult r = evaluator_.Evaluate(obs, false);
-  const auto& rules = evaluator_.shield()->rules();
-  for (int i : r.fired) ++blocks_[rules[i].name];
-}
-
 std::uint32_t RuleShield::Forbidden(std::span<const double> obs) {
-  const std::uint32_t m = evaluator_.Forbidden(obs);
-  Count(obs, m);
-  return m;
+  // One evaluation gives the mask and, per forbidden action, the first rule that fired.
+  evaluator_.Evaluate(obs, false, &scratch_);
+  if (index_blocks_.size() != evaluator_.shield()->rules().size()) {
+    index_blocks_.resize(evaluator_.shield()->rules().size(), 0);
+  }
+  for (int i : scratch_.fired) ++index_blocks_[static_cast<size_t>(i)];
+  return scratch_.forbidden;
 }
 
 void RuleShield::ForbiddenBatch(std::span<const double> obs, int count,
                                 std::span<std::uint32_t> out) {
-  evaluator_.ForbiddenBatch(obs, count, out);
   const int n = schema_.size();
-  for (int i = 0; i < count; ++i) Count(obs.subspan(static_cast<size_t>(i) * n, n), out[i]);
+  for (int i = 0; i < count; ++i) out[i] = Forbidden(obs.subspan(static_cast<size_t>(i) * n, n));
+}
+
+void RuleShield::FoldCounts() {
+  const auto& rules = evaluator_.shield()->rules();
+  for (size_t i = 0; i < index_blocks_.size() && i < rules.size(); ++i) {
+    if (index_blocks_[i] != 0) blocks_[rules[i].name] += index_blocks_[i];
+  }
+  index_blocks_.assign(rules.size(), 0);
 }
 
 int RuleShield::OnIncident(const rl::Incident& incident) {
@@ -137,7 +140,11 @@ void RuleShield::Refresh() {
     std::lock_guard<std::mutex> lock(AddMutex());
     holder_->Publish(rulebase::CompiledShield::Compile(schema_, std::move(head)));
   }
-  holder_->Refresh(&evaluator_, &generation_);
+  if (holder_->generation() != generation_) {
+    FoldCounts();  // counts belong to the set they were made with
+    holder_->Refresh(&evaluator_, &generation_);
+    index_blocks_.assign(evaluator_.shield()->rules().size(), 0);
+  }
 }
 
 int RuleShield::ActiveRuleCount() const {
@@ -145,8 +152,13 @@ int RuleShield::ActiveRuleCount() const {
 }
 
 std::vector<rl::RuleBlockCount> RuleShield::BlockCounts() const {
+  std::map<std::string, std::int64_t> all = blocks_;
+  const auto& rules = evaluator_.shield()->rules();
+  for (size_t i = 0; i < index_blocks_.size() && i < rules.size(); ++i) {
+    if (index_blocks_[i] != 0) all[rules[i].name] += index_blocks_[i];
+  }
   std::vector<rl::RuleBlockCount> out;
-  for (const auto& [name, n] : blocks_) out.push_back({name, n});
+  for (const auto& [name, n] : all) out.push_back({name, n});
   return out;
 }
 

@@ -120,7 +120,8 @@ class RuleShield : public rl::Shield {
   const std::vector<rulebase::Rule>& rules() const { return evaluator_.shield()->rules(); }
 
  private:
-  void Count(std::span<const double> obs, std::uint32_t forbidden);
+  // Adds the per-index counts of the current rule set to blocks_ and zeroes them.
+  void FoldCounts();
 
   const rulebase::Schema& schema_;
   std::shared_ptr<rulebase::ShieldHolder> holder_;
@@ -130,6 +131,8 @@ class RuleShield : public rl::Shield {
   SafeTransitionLog* safe_log_;
   RuleShieldStats stats_;
   std::map<std::string, std::int64_t> blocks_;  // rule name -> times it fired first
+  std::vector<std::int64_t> index_blocks_;      // the same for the current set, by rule index
+  rulebase::ShieldResult scratch_;
   TrainingStore* store_ = nullptr;
   std::function<std::string(int)> task_name_;
   int refreshes_ = 0;

@@ -137,6 +137,8 @@ class ShieldEvaluator {
   // (in evaluation order) that fired, deduplicated (what firing counts use); true: every rule
   // that fires, ascending.
   ShieldResult Evaluate(std::span<const double> obs, bool all_rules);
+  // The same into `out` (cleared first), reusing its storage: no allocation per call.
+  void Evaluate(std::span<const double> obs, bool all_rules, ShieldResult* out);
 
   // Masks for `count` observations stored contiguously (count * schema().size() doubles).
   void ForbiddenBatch(std::span<const double> obs, int count, std::span<std::uint32_t> out);

@@ -276,6 +276,14 @@ std::uint32_t ShieldEvaluator::Forbidden(std::span<const double> obs) {
 
 ShieldResult ShieldEvaluator::Evaluate(std::span<const double> obs, bool all_rules) {
   ShieldResult out;
+  Evaluate(obs, all_rules, &out);
+  return out;
+}
+
+void ShieldEvaluator::Evaluate(std::span<const double> obs, bool all_rules, ShieldResult* result) {
+  ShieldResult& out = *result;
+  out.forbidden = 0;
+  out.fired.clear();
   if (!all_rules) {
     Load(obs);
     const int actions = static_cast<int>(s_->groups_.size());
@@ -293,7 +301,7 @@ ShieldResult ShieldEvaluator::Evaluate(std::span<const double> obs, bool all_rul
       }
     next_action:;
     }
-    return out;
+    return;
   }
   Load(obs);
   for (int r = 0; r < static_cast<int>(s_->rules_.size()); ++r) {
@@ -302,7 +310,6 @@ ShieldResult ShieldEvaluator::Evaluate(std::span<const double> obs, bool all_rul
     out.fired.push_back(r);
     for (int a : s_->rules_[static_cast<std::size_t>(r)].actions) out.forbidden |= 1u << a;
   }
-  return out;
 }
 
 void ShieldEvaluator::ForbiddenBatch(std::span<const double> obs, int count,
