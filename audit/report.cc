@@ -80,6 +80,7 @@ SubmissionReport CheckSubmission(const rulebase::Schema& schema, solver::Checker
   if (options.incident) report.incident_id = options.incident->id;
   std::map<std::string, std::string> keys;  // duplicate key -> rule name
   for (const auto& r : active) keys.emplace(rulebase::RuleKey(r, schema), r.name);
+  std::vector<rulebase::Rule> base = active;  // the checker's base, for FindObservedDeadlock
   for (const auto& rule : candidates) {
     RuleReport rr;
     rr.rule = rule;
@@ -95,6 +96,9 @@ SubmissionReport CheckSubmission(const rulebase::Schema& schema, solver::Checker
       continue;
     }
     rr.duplicate = Passed();
+    const std::span<const double> incident_obs =
+        options.incident ? std::span<const double>(options.incident->observation)
+                         : std::span<const double>();
     rr.vacuous = checker.Vacuous(rule);
     rr.tautology = rr.vacuous.result == Result::kFail ? Skipped() : checker.Tautology(rule);
     if (options.incident) {
@@ -104,8 +108,12 @@ SubmissionReport CheckSubmission(const rulebase::Schema& schema, solver::Checker
         rr.vacuous.result == Result::kFail || rr.tautology.result == Result::kFail;
     if (!degenerate) {
       rr.redundant = checker.Redundant(rule);
-      rr.subsumes = checker.Subsumes(rule);
-      rr.deadlock = checker.Deadlock(rule);
+      rr.subsumes =
+          checker.Subsumes(rule, FindStillNeeded(schema, base, rule, options.log, incident_obs));
+      // An observed state settles a deadlock in milliseconds; the solver is asked otherwise.
+      std::optional<solver::DeadlockResult> observed =
+          FindObservedDeadlock(schema, base, rule, options.log, incident_obs);
+      rr.deadlock = observed ? std::move(*observed) : checker.Deadlock(rule);
       if (options.log) {
         rr.false_positives = ScanFalsePositives(schema, rule, *options.log, options.max_examples);
       }
@@ -113,6 +121,7 @@ SubmissionReport CheckSubmission(const rulebase::Schema& schema, solver::Checker
     DecideVerdict(&rr);
     if (options.chain && rr.verdict == Verdict::kAccept) {
       checker.AddRule(rule);
+      base.push_back(rule);
       keys.emplace(key, rule.name);
     }
     report.rules.push_back(std::move(rr));

@@ -12,6 +12,12 @@
 // the solver checks after it. Verdicts: reject when duplicate, vacuous, tautology, incident or
 // redundant fails; otherwise review when deadlock or false_positives fails or any check is
 // unknown (unknown is never a pass); otherwise accept.
+//
+// Observed states (the incident's and the logged transitions) answer two questions before the
+// solver is asked, exactly confirmed: a state where every action is forbidden is the deadlock
+// witness (FindObservedDeadlock), and an active rule that is the only one forbidding an action
+// somewhere is not asked about subsumption (FindStillNeeded). The answers are the solver's,
+// found in milliseconds.
 #include <optional>
 #include <string>
 #include <vector>

@@ -69,4 +69,133 @@ FalsePositiveResult ScanFalsePositives(const rulebase::Schema& schema, const rul
   return out;
 }
 
+namespace {
+
+bool InRanges(const rulebase::Schema& schema, std::span<const double> obs) {
+  const auto& flat = schema.flat();
+  for (size_t i = 0; i < flat.size(); ++i) {
+    if (!(obs[i] >= flat[i].lo && obs[i] <= flat[i].hi)) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+std::optional<solver::DeadlockResult> FindObservedDeadlock(
+    const rulebase::Schema& schema, const std::vector<rulebase::Rule>& base,
+    const rulebase::Rule& rule, const TransitionLog* log, std::span<const double> incident) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const int actions = schema.action_count();
+  const std::uint32_t all = actions >= 32 ? ~0u : (1u << actions) - 1u;
+  std::vector<rulebase::Rule> rules = base;
+  rules.push_back(rule);
+  rulebase::ShieldEvaluator with_rule(rulebase::CompiledShield::Compile(schema, rules));
+  rulebase::ShieldEvaluator only_rule(rulebase::CompiledShield::Compile(schema, {rule}));
+  const size_t width = static_cast<size_t>(schema.size());
+  std::optional<solver::DeadlockResult> found;
+  std::string where;
+  // Compiled evaluation never forbids less than the exact semantics: a candidate is confirmed
+  // exactly, action by action.
+  auto consider = [&](std::span<const double> obs) {
+    if (found || obs.size() != width) return false;
+    if ((with_rule.Forbidden(obs) & all) != all || only_rule.Forbidden(obs) == 0) return false;
+    if (!InRanges(schema, obs) || !rulebase::EvaluateExact(rule, schema, obs)) return false;
+    solver::DeadlockWitness w;
+    w.observation.assign(obs.begin(), obs.end());
+    w.fired.resize(static_cast<size_t>(actions));
+    for (int a = 0; a < actions; ++a) {
+      for (const rulebase::Rule* r = &rules.back(); w.fired[a].empty(); --r) {
+        if (std::find(r->actions.begin(), r->actions.end(), a) != r->actions.end() &&
+            rulebase::EvaluateExact(*r, schema, obs)) {
+          w.fired[a] = r->name;
+        }
+        if (r == &rules.front()) break;
+      }
+      if (w.fired[a].empty()) return false;  // within a compiled margin only
+    }
+    w.exact = true;
+    found.emplace();
+    found->check.result = solver::Result::kFail;
+    found->witness = std::move(w);
+    return true;
+  };
+  if (consider(incident)) where = "the incident's observation";
+  if (!found && log != nullptr) {
+    log->ForEachBatch([&](const TransitionBatch& b) {
+      for (int i = 0; i < b.count && !found; ++i) {
+        if (consider(b.observations.subspan(i * width, width))) {
+          const TransitionRef ref = b.ref ? b.ref(i) : TransitionRef{};
+          where = "a logged state";
+          if (!ref.run.empty()) {
+            where += " (run " + ref.run + ", episode " + std::to_string(ref.episode) + ", step " +
+                     std::to_string(ref.step) + (ref.task.empty() ? "" : ", task " + ref.task) +
+                     ")";
+          }
+        }
+      }
+    });
+  }
+  if (!found) return std::nullopt;
+  found->check.reason = "there is a state where every action is forbidden: " + where;
+  found->check.ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return found;
+}
+
+std::vector<std::string> FindStillNeeded(const rulebase::Schema& schema,
+                                         const std::vector<rulebase::Rule>& base,
+                                         const rulebase::Rule& rule, const TransitionLog* log,
+                                         std::span<const double> incident) {
+  std::uint32_t rule_mask = 0;
+  for (int a : rule.actions) rule_mask |= 1u << a;
+  std::vector<rulebase::Rule> rules = base;
+  rules.push_back(rule);
+  const int n = static_cast<int>(base.size());
+  std::vector<std::uint32_t> masks(rules.size(), 0);
+  std::vector<char> open(static_cast<size_t>(n), 0);  // shares an action, not yet shown needed
+  int remaining = 0;
+  for (int i = 0; i < n; ++i) {
+    for (int a : rules[i].actions) masks[i] |= 1u << a;
+    if (masks[i] & rule_mask) open[i] = 1, ++remaining;
+  }
+  for (int a : rule.actions) masks[n] |= 1u << a;
+  std::vector<std::string> out;
+  if (remaining == 0) return out;
+  rulebase::ShieldEvaluator eval(rulebase::CompiledShield::Compile(schema, rules));
+  rulebase::ShieldResult fired;
+  const size_t width = static_cast<size_t>(schema.size());
+  auto consider = [&](std::span<const double> obs) {
+    if (obs.size() != width) return;
+    // Compiled evaluation fires at least wherever the exact semantics does: a rule that is the
+    // only one fired for an action is exactly the only one there, once it is confirmed to fire.
+    eval.Evaluate(obs, true, &fired);
+    std::uint32_t once = 0, twice = 0;
+    for (int i : fired.fired) {
+      twice |= once & masks[i];
+      once |= masks[i];
+    }
+    const std::uint32_t sole = once & ~twice;
+    if (sole == 0) return;
+    bool in_ranges = false, checked = false;
+    for (int i : fired.fired) {
+      if (i >= n || !open[i] || (masks[i] & sole) == 0) continue;
+      if (!checked) in_ranges = InRanges(schema, obs), checked = true;
+      if (!in_ranges || !rulebase::EvaluateExact(rules[i], schema, obs)) continue;
+      open[i] = 0;
+      --remaining;
+      out.push_back(rules[i].name);
+    }
+  };
+  consider(incident);
+  if (log != nullptr && remaining > 0) {
+    log->ForEachBatch([&](const TransitionBatch& b) {
+      for (int i = 0; i < b.count && remaining > 0; ++i) {
+        consider(b.observations.subspan(i * width, width));
+      }
+    });
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
 }  // namespace rbs::audit

@@ -12,8 +12,11 @@
 #include <string>
 #include <vector>
 
+#include <optional>
+
 #include "rulebase/expr.h"
 #include "rulebase/schema.h"
+#include "solver/verifier.h"
 
 namespace rbs::audit {
 
@@ -78,5 +81,23 @@ struct FalsePositiveResult {
 // forbids less than the exact semantics), each hit confirmed by the exact reference evaluator.
 FalsePositiveResult ScanFalsePositives(const rulebase::Schema& schema, const rulebase::Rule& rule,
                                        const TransitionLog& log, int max_examples = 5);
+
+// A concrete answer to the deadlock check before the solver is asked: an observed state (the
+// incident's, then the logged ones) inside the schema's ranges where `rule` fires and `base`
+// together with `rule` forbids every action, confirmed by the exact evaluator. Such a state is
+// a witness of the same question the solver answers (solver::Checker::Deadlock), found in
+// milliseconds instead of seconds. nullopt when none is found (the solver decides then).
+std::optional<solver::DeadlockResult> FindObservedDeadlock(
+    const rulebase::Schema& schema, const std::vector<rulebase::Rule>& base,
+    const rulebase::Rule& rule, const TransitionLog* log, std::span<const double> incident);
+
+// Active rules of `base` that share an action with `rule` and stay needed once `rule` is
+// added, shown by an observed state (the incident's or a logged one, inside the schema's ranges)
+// where the rule fires and is the only one, `rule` included, forbidding one of its actions. The
+// subsumption check need not ask the solver about them (solver::Checker::Subsumes).
+std::vector<std::string> FindStillNeeded(const rulebase::Schema& schema,
+                                         const std::vector<rulebase::Rule>& base,
+                                         const rulebase::Rule& rule, const TransitionLog* log,
+                                         std::span<const double> incident);
 
 }  // namespace rbs::audit

@@ -269,7 +269,8 @@ CheckResult Verifier::Redundant(const rulebase::Rule& rule) {
   return out;
 }
 
-CheckResult Verifier::Subsumes(const rulebase::Rule& rule) {
+CheckResult Verifier::Subsumes(const rulebase::Rule& rule,
+                               const std::vector<std::string>& still_needed) {
   Impl& m = *impl_;
   Stopwatch sw;
   const BaseEntry e = m.MakeEntry(rule);
@@ -280,6 +281,9 @@ CheckResult Verifier::Subsumes(const rulebase::Rule& rule) {
     const bool shares = std::any_of(old.actions.begin(), old.actions.end(),
                                     [&](int a) { return HasAction(rule, a); });
     if (!shares) continue;
+    if (std::find(still_needed.begin(), still_needed.end(), old.name) != still_needed.end()) {
+      continue;
+    }
     Result verdict = Result::kFail;  // fail = redundant for every action so far
     for (int a : old.actions) {
       const Result r = m.RuleSubsumedFor(e, victim, a, &out);

@@ -65,7 +65,12 @@ std::string Dispatch(Verifier& v, const std::string& request) {
         wire::WriteCheck(w, v.Redundant(wire::ReadRule(r)));
         break;
       case Kind::kSubsumes:
-        wire::WriteCheck(w, v.Subsumes(wire::ReadRule(r)));
+      {
+        const rulebase::Rule rule = wire::ReadRule(r);
+        std::vector<std::string> still_needed(r.U64());
+        for (auto& name : still_needed) name = r.Str();
+        wire::WriteCheck(w, v.Subsumes(rule, still_needed));
+      }
         break;
       case Kind::kDeadlock:
         wire::WriteDeadlock(w, v.Deadlock(wire::ReadRule(r)));
@@ -291,8 +296,12 @@ CheckResult SupervisedVerifier::Redundant(const rulebase::Rule& rule) {
   return impl_->Check(Kind::kRedundant, RuleBody(rule));
 }
 
-CheckResult SupervisedVerifier::Subsumes(const rulebase::Rule& rule) {
-  return impl_->Check(Kind::kSubsumes, RuleBody(rule));
+CheckResult SupervisedVerifier::Subsumes(const rulebase::Rule& rule,
+                                         const std::vector<std::string>& still_needed) {
+  wire::Writer w;
+  w.U64(still_needed.size());
+  for (const std::string& name : still_needed) w.Str(name);
+  return impl_->Check(Kind::kSubsumes, RuleBody(rule) + w.bytes());
 }
 
 DeadlockResult SupervisedVerifier::Deadlock(const rulebase::Rule& rule) {

@@ -40,7 +40,8 @@ class SupervisedVerifier final : public Checker {
   CheckResult Vacuous(const rulebase::Rule& rule) override;
   CheckResult Tautology(const rulebase::Rule& rule) override;
   CheckResult Redundant(const rulebase::Rule& rule) override;
-  CheckResult Subsumes(const rulebase::Rule& rule) override;
+  CheckResult Subsumes(const rulebase::Rule& rule,
+                       const std::vector<std::string>& still_needed = {}) override;
   DeadlockResult Deadlock(const rulebase::Rule& rule) override;
   DeadlockResult BaseDeadlock() override;
   CheckResult RedundantInBase(const std::string& name) override;

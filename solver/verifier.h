@@ -98,8 +98,10 @@ class Checker {
   // fires; `rules` = the implying rules (union of the unsat cores over the rule's actions).
   virtual CheckResult Redundant(const rulebase::Rule& rule) = 0;
   // Informational: `rules` = active rules that are redundant once `rule` is added (result kPass
-  // when none, kFail when some, kUnknown when a query was undecided).
-  virtual CheckResult Subsumes(const rulebase::Rule& rule) = 0;
+  // when none, kFail when some, kUnknown when a query was undecided). `still_needed`: active
+  // rules known to stay needed (a concrete state shows it), which are not queried.
+  virtual CheckResult Subsumes(const rulebase::Rule& rule,
+                               const std::vector<std::string>& still_needed = {}) = 0;
   // fail = with `rule` added there is a state where every action is forbidden.
   virtual DeadlockResult Deadlock(const rulebase::Rule& rule) = 0;
   // Whether the whole active base leaves some state with every action forbidden.
@@ -131,7 +133,8 @@ class Verifier final : public Checker {
   CheckResult Vacuous(const rulebase::Rule& rule) override;
   CheckResult Tautology(const rulebase::Rule& rule) override;
   CheckResult Redundant(const rulebase::Rule& rule) override;
-  CheckResult Subsumes(const rulebase::Rule& rule) override;
+  CheckResult Subsumes(const rulebase::Rule& rule,
+                       const std::vector<std::string>& still_needed = {}) override;
   DeadlockResult Deadlock(const rulebase::Rule& rule) override;
   DeadlockResult BaseDeadlock() override;
   CheckResult RedundantInBase(const std::string& name) override;

@@ -8,6 +8,7 @@
 #include "rulebase/eval_exact.h"
 #include "rulebase/json.h"
 #include "rulebase/rule_gen.h"
+#include "solver/supervised.h"
 #include "solver/verifier.h"
 #include "tests/solver_fixtures.h"
 
@@ -199,4 +200,99 @@ rule jam: forbid slower when exists v in vehicles: v.x < 0 and v.x > -10 and abs
 }
 
 }  // namespace
+}  // namespace rbs::audit
+
+namespace rbs::audit {
+namespace {
+
+// Ego at x = 0; vehicles at the given (x, y), in slot order.
+std::vector<double> Placed(const std::vector<std::pair<double, double>>& vehicles) {
+  std::vector<double> obs(ToySchema().size(), 0.0);
+  obs[1] = 20;  // ego.vx
+  for (size_t s = 0; s < vehicles.size(); ++s) {
+    obs[2 + 4 * s] = 1;
+    obs[3 + 4 * s] = vehicles[s].first;
+    obs[4 + 4 * s] = vehicles[s].second;
+  }
+  return obs;
+}
+
+}  // namespace
+
+TEST_CASE("a deadlock seen in the logged states is reported without asking the solver") {
+  const auto& schema = ToySchema();
+  const auto active = Parse(kActive);
+  const auto jam = One("rule jam: forbid slower when exists v in vehicles: v.x < 0 and v.x > -10 "
+                       "and abs(v.y) < 2");
+  // Boxed in: ahead in the lane, behind it, and on both sides.
+  const auto boxed = Placed({{5, 0}, {-5, 0}, {0, -2}, {0, 2}});
+  const auto open_behind = Placed({{5, 0}, {-40, 0}, {0, -2}, {0, 2}});
+  MemoryTransitionLog log = SmallLog(500, 9);
+  log.Add(open_behind, 1, {"run8", 3, 4, "highway"});
+  CHECK_FALSE(FindObservedDeadlock(schema, active, jam, &log, {}));
+  log.Add(boxed, 1, {"run8", 3, 5, "highway"});
+  const auto found = FindObservedDeadlock(schema, active, jam, &log, {});
+  REQUIRE(found);
+  CHECK(found->check.result == Result::kFail);
+  CHECK(found->check.reason.find("run run8, episode 3, step 5, task highway") != std::string::npos);
+  REQUIRE(found->witness);
+  CHECK(found->witness->exact);
+  CHECK(found->witness->observation == boxed);
+  CHECK(found->witness->fired[4] == "jam");
+  CHECK(found->witness->fired[3] == "origin");
+  // The incident's own observation is looked at first.
+  const auto from_incident = FindObservedDeadlock(schema, active, jam, nullptr, boxed);
+  REQUIRE(from_incident);
+  CHECK(from_incident->check.reason.find("the incident's observation") != std::string::npos);
+  // Without the rule that completes it, the base alone is not reported (the rule must fire).
+  const auto other = One("rule far: forbid slower when ego.vx > 39");
+  CHECK_FALSE(FindObservedDeadlock(schema, active, other, &log, {}));
+  // The report uses it: the same verdict as the solver's, with the logged state as witness.
+  solver::Verifier v(schema);
+  v.SetBase(active);
+  SubmissionOptions o;
+  o.log = &log;
+  const SubmissionReport r = CheckSubmission(schema, v, active, {jam}, o);
+  REQUIRE(r.rules.size() == 1);
+  CHECK(r.rules[0].verdict == Verdict::kReview);
+  CHECK(r.rules[0].deadlock.check.reason.find("a logged state") != std::string::npos);
+  solver::Verifier fresh(schema);
+  fresh.SetBase(active);
+  CHECK(fresh.Deadlock(jam).check.result == Result::kFail);
+}
+
+}  // namespace rbs::audit
+
+namespace rbs::audit {
+
+TEST_CASE("rules an observed state shows to stay needed are not asked about subsumption") {
+  const auto& schema = ToySchema();
+  const auto active = Parse(kActive);
+  MemoryTransitionLog log = SmallLog(2000, 11);
+  log.Add(Placed({{10, 0}}), 1, {"run9", 0, 0, "highway"});  // origin alone forbids faster
+  const auto wide = One("rule wide: forbid faster when exists v in vehicles: v.x > 0 and "
+                        "v.x < 40 and abs(v.y) < 2");
+  const auto narrow = One("rule narrow: forbid faster when exists v in vehicles: v.x > 20 and "
+                          "v.x < 35 and abs(v.y) < 2");
+  // wide covers origin everywhere: no state can show origin is still needed.
+  const auto for_wide = FindStillNeeded(schema, active, wide, &log, {});
+  CHECK(std::find(for_wide.begin(), for_wide.end(), "origin") == for_wide.end());
+  const auto for_narrow = FindStillNeeded(schema, active, narrow, &log, {});
+  CHECK(std::find(for_narrow.begin(), for_narrow.end(), "origin") != for_narrow.end());
+  // Only rules sharing an action with the new one are listed.
+  for (const std::string& name : for_narrow) CHECK(name == "origin");
+  // The solver's answer is the same with or without the hint.
+  solver::Verifier v(schema);
+  v.SetBase(active);
+  CHECK(v.Subsumes(wide, for_wide).rules == std::vector<std::string>{"origin"});
+  CHECK(v.Subsumes(wide).rules == std::vector<std::string>{"origin"});
+  CHECK(v.Subsumes(narrow, for_narrow).rules.empty());
+  CHECK(v.Subsumes(narrow).rules.empty());
+  // The hint reaches the supervised worker: a rule named there is not queried at all.
+  solver::SupervisedVerifier worker(schema);
+  worker.SetBase(active);
+  CHECK(worker.Subsumes(wide, for_wide).rules == std::vector<std::string>{"origin"});
+  CHECK(worker.Subsumes(wide, {"origin"}).rules.empty());
+}
+
 }  // namespace rbs::audit
