@@ -286,7 +286,8 @@ ShieldParts MakeRuleShield(const TrainOptions& o, std::vector<rulebase::Rule> ru
     p.analyst = std::move(mae);
   }
   p.safe_log = std::make_unique<SafeTransitionLog>(5, 20000, rl::MixSeed(o.seed, 55));
-  p.holder = holder != nullptr ? std::move(holder) : RuleShield::MakeHolder(schema, std::move(rules));
+  p.holder =
+      holder != nullptr ? std::move(holder) : RuleShield::MakeHolder(schema, std::move(rules));
   p.shield = std::make_unique<RuleShield>(schema, p.holder, p.analyst.get(), p.safe_log.get());
   p.shield->SetStore(p.store.get(), [env = o.env](int task) { return TaskName(env, task); });
   return p;
@@ -437,13 +438,16 @@ TrainSummary RunTraining(const TrainOptions& o) {
 
 MultiSummary RunMultiAgentTraining(const TrainOptions& o) {
   CheckAlgo(o);
-  if (o.agents < 2) throw UsageError("--agents must be at least 2 here; got " + std::to_string(o.agents));
+  if (o.agents < 2) {
+    throw UsageError("--agents must be at least 2 here; got " + std::to_string(o.agents));
+  }
   if (o.shield_mode != "shared" && o.shield_mode != "individual") {
     throw UsageError("--shield must be shared or individual; got \"" + o.shield_mode + "\"");
   }
   if (o.algo == "ppo-rs" && o.mae == "human") {
-    throw UsageError("--mae human takes one agent (it reads rules from the terminal); got --agents " +
-                     std::to_string(o.agents));
+    throw UsageError(
+        "--mae human takes one agent (it reads rules from the terminal); got --agents " +
+        std::to_string(o.agents));
   }
   const auto start = Clock::now();
   MultiSummary out;
@@ -495,14 +499,15 @@ MultiSummary RunMultiAgentTraining(const TrainOptions& o) {
       const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
       const double rate = elapsed > 0 ? static_cast<double>(steps) / elapsed : 0;
       const std::int64_t eps = counters.episodes.load(), cat = counters.catastrophes.load();
-      std::fprintf(stderr,
-                   "%s%d agents (%s)  steps %lld/%lld (%.0f%%)  %.0f steps/s  ETA %s  episodes "
-                   "%lld  catastrophes %lld  rules %d%s",
-                   tty ? "\r\033[K" : "", o.agents, out.mode.c_str(),
-                   static_cast<long long>(steps), static_cast<long long>(total), pct, rate,
-                   FormatDuration(rate > 0 ? static_cast<double>(total - steps) / rate : -1).c_str(),
-                   static_cast<long long>(eps), static_cast<long long>(cat),
-                   counters.rules.load(), tty ? "" : "\n");
+      std::fprintf(
+          stderr,
+          "%s%d agents (%s)  steps %lld/%lld (%.0f%%)  %.0f steps/s  ETA %s  episodes "
+          "%lld  catastrophes %lld  rules %d%s",
+          tty ? "\r\033[K" : "", o.agents, out.mode.c_str(), static_cast<long long>(steps),
+          static_cast<long long>(total), pct, rate,
+          FormatDuration(rate > 0 ? static_cast<double>(total - steps) / rate : -1).c_str(),
+          static_cast<long long>(eps), static_cast<long long>(cat), counters.rules.load(),
+          tty ? "" : "\n");
       std::fflush(stderr);
     }
     if (tty && !o.quiet) std::fputc('\n', stderr);

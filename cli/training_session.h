@@ -58,7 +58,8 @@ struct TrainSummary {
   std::int64_t shield_interventions = 0, shield_fallbacks = 0;
   std::vector<std::pair<std::string, std::int64_t>> block_counts;  // rule -> times it fired
   std::string out_dir, db_path, audit_path;
-  bool mae_log = false;  // <out>/mae.log was written (library analyst)  // audit_path "" when no audit was written
+  bool mae_log = false;  // <out>/mae.log was written (library analyst); audit_path "" when no
+                         // audit was written
   std::vector<std::string> notes;   // plain statements about what was (not) done
 };
 

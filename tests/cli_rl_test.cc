@@ -230,7 +230,8 @@ TEST_CASE("rbs train --agents: a shared rule base for all agents, or one each") 
   CHECK(RunRbs("incident replay 99999 --db shared/rbs.db", dir).exit_code == 2);
 
   auto individual = RunRbs(
-      common + "--mae none --rules '" + library + "' --agents 2 --shield individual --out ind", dir);
+      common + "--mae none --rules '" + library + "' --agents 2 --shield individual --out ind",
+      dir);
   REQUIRE(individual.exit_code == 0);
   CHECK(std::filesystem::exists(dir + "/ind/agent-0/rbs.db"));
   CHECK(std::filesystem::exists(dir + "/ind/agent-1/rbs.db"));
