@@ -208,7 +208,7 @@ TEST_CASE("rbs train --agents: a shared rule base for all agents, or one each") 
   // The total counts every agent's catastrophes.
   const int crashes = CrashRows(dir + "/shared/agent-0/episodes.csv") +
                       CrashRows(dir + "/shared/agent-1/episodes.csv");
-  CHECK(shared.out.find(" " + std::to_string(crashes) + " catastrophes (") != std::string::npos);
+  CHECK(shared.out.find("episodes, " + std::to_string(crashes) + " catastrophes (") != std::string::npos);
   CHECK(Slurp(dir + "/shared/agent-1/episodes.csv").find("\n1,ppo-rs,2,highway,") !=
         std::string::npos);
 
