@@ -132,10 +132,12 @@ void RuleShield::OnEpisodeEnd(const rl::Incident& trajectory, bool catastrophe) 
   }
 }
 
-void RuleShield::Refresh() {
+void RuleShield::Refresh() { Refresh(++refreshes_ % 256 == 0); }
+
+void RuleShield::Refresh(bool look_at_store) {
   // Another process sharing the database may have committed rules: look every 256 steps
   // (PRAGMA data_version, cheap) and adopt the store's head rule set.
-  if (store_ != nullptr && ++refreshes_ % 256 == 0 && store_->Changed()) {
+  if (store_ != nullptr && look_at_store && store_->Changed()) {
     std::vector<rulebase::Rule> head = store_->ActiveRules();
     std::lock_guard<std::mutex> lock(AddMutex());
     holder_->Publish(rulebase::CompiledShield::Compile(schema_, std::move(head)));

@@ -105,6 +105,9 @@ class RuleShield : public rl::Shield {
   int OnIncident(const rl::Incident& incident) override;
   void OnEpisodeEnd(const rl::Incident& trajectory, bool catastrophe) override;
   void Refresh() override;
+  // The same; `look_at_store` also adopts rules other processes committed to the store (Refresh
+  // does that every 256 calls).
+  void Refresh(bool look_at_store);
   int ActiveRuleCount() const override;
   std::vector<rl::RuleBlockCount> BlockCounts() const override;
 

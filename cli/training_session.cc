@@ -398,7 +398,7 @@ class AgentRun {
     sum.mae_log = o_.algo == "ppo-rs" && o_.mae == "library";
     Summarize(trainer_->stats(), progress_->episodes(), trainer_->stats().steps, &sum);
     if (parts_.shield != nullptr) {
-      parts_.shield->Refresh();  // rules other agents added after this one's last step
+      parts_.shield->Refresh(true);  // rules other agents added after this one's last step
       ShieldSummary(&parts_, &sum);
     }
     const std::string note = o_.algo + " " + o_.env + " seed " + std::to_string(o_.seed);

@@ -2,7 +2,9 @@
 #include "rulebase/sqlite_store.h"
 
 #include <algorithm>
+#include <chrono>
 #include <set>
+#include <thread>
 
 #include "rulebase/json.h"
 #include "rulebase/rules.h"
@@ -184,15 +186,9 @@ void SqliteStore::CheckIdentity(bool fresh) {
     // Large pages keep the 360 KB observation BLOBs of a transition chunk in short overflow
     // chains (set before the first table exists).
     Exec(db_, "PRAGMA page_size = 65536");
-    Exec(db_, "PRAGMA journal_mode = WAL");
-    Migrate(0);
-    return;
+    EnsureWal();
   }
-  std::int64_t version = 0;
-  {
-    Stmt v(db_, "PRAGMA user_version");
-    if (v.Step()) version = v.Int(0);
-  }
+  const std::int64_t version = UserVersion();
   if (version > kStoreVersion) {
     throw StoreError("'" + path_ + "' was written by a newer rbs (store version " +
                      std::to_string(version) + "; this rbs reads versions up to " +
@@ -203,7 +199,7 @@ void SqliteStore::CheckIdentity(bool fresh) {
       throw StoreError("'" + path_ + "' has store version " + std::to_string(version) +
                        " and needs a migration: open it once without read-only");
     }
-    Migrate(static_cast<int>(version));
+    Migrate();
   }
   Stmt m(db_, "SELECT value FROM meta WHERE key = 'schema_digest'");
   const std::string stored = m.Step() ? m.Text(0) : "";
@@ -217,8 +213,33 @@ void SqliteStore::CheckIdentity(bool fresh) {
   }
 }
 
-void SqliteStore::Migrate(int from) {
+void SqliteStore::EnsureWal() {
+  // Switching the journal mode needs the file to itself; SQLite reports BUSY at once instead of
+  // waiting, so wait here while another connection is creating the same new file.
+  for (int waited_ms = 0;; waited_ms += 5) {
+    const int rc = sqlite3_exec(db_, "PRAGMA journal_mode = WAL", nullptr, nullptr, nullptr);
+    if (rc == SQLITE_OK) return;
+    if ((rc != SQLITE_BUSY && rc != SQLITE_LOCKED) || waited_ms >= options_.busy_timeout_ms) {
+      throw StoreError("cannot switch '" + path_ + "' to WAL: " + sqlite3_errmsg(db_));
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+}
+
+std::int64_t SqliteStore::UserVersion() {
+  Stmt v(db_, "PRAGMA user_version");
+  return v.Step() ? v.Int(0) : 0;
+}
+
+void SqliteStore::Migrate() {
   Transaction txn(db_);
+  // Under the write lock: another process opening the same new file may have migrated it
+  // between our first look and now.
+  const int from = static_cast<int>(UserVersion());
+  if (from >= kStoreVersion) {
+    txn.Commit();
+    return;
+  }
   for (int v = from; v < kStoreVersion; ++v) Exec(db_, kMigrations[v]);
   if (from == 0) {
     const std::string now = sqlite::NowUtc();

@@ -48,7 +48,11 @@ class SqliteStore final : public Store {
  private:
   void OpenFile();
   void CheckIdentity(bool fresh);
-  void Migrate(int from);
+  // Brings the layout to kStoreVersion in one write transaction (a no-op when another
+  // connection already did).
+  void Migrate();
+  std::int64_t UserVersion();
+  void EnsureWal();
   sqlite::Stmt& Prepared(const std::string& sql) const;  // cached prepared statement
   void Audit(const std::string& event, const std::string& payload_json);
   std::int64_t NewRuleSet(const std::vector<std::int64_t>& members, const std::string& note);

@@ -6,6 +6,8 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <thread>
+#include <vector>
 
 #include "rulebase/store.h"
 #include "tests/rulebase_test_util.h"
@@ -182,6 +184,32 @@ TEST_CASE("store: WAL, and a reader notices another connection's commit via data
   CHECK(reader->Changed());
   CHECK(reader->ActiveRules().empty());
   CHECK_THROWS_WITH(reader->AddRules({New(kRuleB)}, ""), Catch::Contains("open read-only"));
+}
+
+TEST_CASE("store: connections that create the same new file at once all open it") {
+  // What agents in separate processes do on a fresh --db: each connection finds the file
+  // empty, and only one may lay out the tables.
+  for (int round = 0; round < 8; ++round) {
+    const std::string path = FreshDb("race" + std::to_string(round));
+    std::vector<std::string> errors(4);
+    std::vector<std::thread> threads;
+    for (size_t k = 0; k < errors.size(); ++k) {
+      threads.emplace_back([&, k] {
+        try {
+          auto s = Store::Open(path, HighwaySchema());
+          s->AddRules({New("rule t" + std::to_string(k) + ": forbid idle when ego.vx > " +
+                           std::to_string(10 + k))},
+                      "");
+        } catch (const std::exception& e) {
+          errors[k] = e.what();
+        }
+      });
+    }
+    for (auto& t : threads) t.join();
+    for (const std::string& e : errors) CHECK(e == "");
+    auto s = Store::Open(path, HighwaySchema());
+    CHECK(s->ActiveRules().size() == 4);
+  }
 }
 
 TEST_CASE("store: foreign, newer, other-schema and missing databases are refused") {
