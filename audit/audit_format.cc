@@ -251,7 +251,29 @@ std::string AuditHtml(const BaseAudit& a, const rulebase::Schema& schema,
          Html(std::string(DescribeMistakeClass(c.mistake_class))) + "</td><td>" +
          std::to_string(c.incidents) + "</td><td>" + Html(Join(c.rules)) + "</td></tr>\n";
   }
-  s += "</table>\n<h2>Rules over time</h2>\n" + OverTimeSvg(a.over_time) + "\n</body></html>\n";
+  s += "</table>\n";
+  if (!a.recent.empty()) {
+    s += "<h2>Recent incidents</h2>\n<p>The state before the root-cause action (before the "
+         "crashing action when the incident is unexplained). <code>rbs incident show N</code> "
+         "and <code>rbs incident render N</code> give the whole episode.</p>\n";
+    for (const IncidentSummary& i : a.recent) {
+      const std::string caption =
+          "incident " + std::to_string(i.id) + ", " + i.task + ", crash at step " +
+          std::to_string(i.crash_step) +
+          (i.explained ? ", root cause at step " + std::to_string(i.root_cause_step) + " (" +
+                             i.mistake_class + (i.rules.empty() ? "" : "; " + Join(i.rules)) +
+                             ")"
+                       : ", unexplained");
+      s += "<figure><figcaption>" + Html(caption) + "</figcaption>";
+      if (render) {
+        s += render(i.observation);
+      } else {
+        s += "<p>(no picture for this schema)</p>";
+      }
+      s += "</figure>\n";
+    }
+  }
+  s += "<h2>Rules over time</h2>\n" + OverTimeSvg(a.over_time) + "\n</body></html>\n";
   return s;
 }
 

@@ -74,6 +74,9 @@ BaseAudit AuditBase(const rulebase::Schema& schema, solver::Checker& checker,
   }
   if (!audit.retirable.empty()) checker.SetBase(input.active);
   audit.classes = Classes(input.incidents);
+  for (auto it = input.incidents.rbegin(); it != input.incidents.rend(); ++it) {
+    if (!it->observation.empty()) audit.recent.push_back(*it);
+  }
   std::vector<std::string> times;
   for (const auto& ra : audit.rules) times.push_back(ra.meta.added);
   std::sort(times.begin(), times.end());

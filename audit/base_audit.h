@@ -38,6 +38,11 @@ struct IncidentSummary {
   std::string mistake_class;  // "" when unexplained
   bool explained = false;
   std::vector<std::string> rules;  // rules that explain it
+  std::int64_t crash_step = 0;
+  std::int64_t root_cause_step = -1;  // -1 when unexplained
+  // The observation before the root-cause action (before the crashing one when unexplained);
+  // empty when not loaded (AuditInputFromStore loads the most recent incidents only).
+  std::vector<double> observation;
 };
 
 struct AuditInput {
@@ -65,6 +70,7 @@ struct BaseAudit {
   std::vector<std::string> retirable;  // a set that can be retired together, newest first
   solver::DeadlockResult deadlock;
   std::vector<ClassSummary> classes;  // mistake_class.h order, then other, then unexplained
+  std::vector<IncidentSummary> recent;  // incidents with an observation, newest first
   std::vector<std::pair<std::string, int>> over_time;  // (added time, active rules after it)
   solver::Limits limits;
 };

@@ -1,5 +1,6 @@
 #include "audit/store_bridge.h"
 
+#include <algorithm>
 #include <map>
 
 #include "audit/json_writer.h"
@@ -129,13 +130,26 @@ AuditInput AuditInputFromStore(const rulebase::Store& store, std::vector<rulebas
     in.meta.push_back(m);
     if (r.incident_id) explained_by[*r.incident_id].push_back(r.name);
   }
-  for (const auto& i : store.ListIncidents()) {
+  const std::vector<rulebase::IncidentRecord> incidents = store.ListIncidents();
+  for (size_t k = 0; k < incidents.size(); ++k) {
+    const rulebase::IncidentRecord& i = incidents[k];
     IncidentSummary s;
     s.id = i.id;
     s.task = i.scenario;
     s.mistake_class = i.mistake_class;
     s.explained = !i.mistake_class.empty() && i.root_cause_step >= 0;
     s.rules = explained_by[i.id];
+    s.crash_step = i.step;
+    s.root_cause_step = s.explained ? i.root_cause_step : -1;
+    if (k + kIncidentPictures >= incidents.size()) {
+      // The most recent ones carry the observation the audit page draws.
+      if (const auto full = store.GetIncident(i.id); full && !full->observations.empty()) {
+        const std::int64_t at = s.root_cause_step >= 0 ? s.root_cause_step : i.step;
+        const size_t row = static_cast<size_t>(
+            std::clamp<std::int64_t>(at, 0, static_cast<std::int64_t>(full->observations.size()) - 1));
+        s.observation = full->observations[row];
+      }
+    }
     in.incidents.push_back(std::move(s));
   }
   return in;

@@ -36,6 +36,9 @@ std::vector<rulebase::CheckRecord> CheckRecords(const RuleReport& report,
                                                 const solver::Limits& limits,
                                                 const rulebase::Schema& schema);
 
+// How many of the most recent incidents AuditInputFromStore loads with their observation.
+inline constexpr std::size_t kIncidentPictures = 12;
+
 // Metadata, firing counts and incidents of the store for AuditBase.
 AuditInput AuditInputFromStore(const rulebase::Store& store,
                                std::vector<rulebase::Rule> active);

@@ -31,10 +31,11 @@ rule d.slower: forbid slower when exists v in vehicles: v.x < 0 and v.x > -10 an
   in.meta = {{"origin", "ana", 1, "2026-01-01T10:00:00Z", 12, false},
              {"tight", "bo", 2, "2026-01-02T10:00:00Z", 0, false},
              {"twin", "bo", std::nullopt, "2026-01-03T10:00:00Z", 0, true}};
-  in.incidents = {{1, "highway", "rear_end", true, {"origin"}},
-                  {2, "merge", "rear_end", true, {"tight"}},
-                  {3, "merge", "", false, {}},
-                  {4, "highway", "obstacle", true, {"d.idle"}}};
+  const std::vector<double> zeros(ToySchema().size(), 0.0), ones(ToySchema().size(), 1.0);
+  in.incidents = {{1, "highway", "rear_end", true, {"origin"}, 7, 6, {}},
+                  {2, "merge", "rear_end", true, {"tight"}, 5, 4, {}},
+                  {3, "merge", "", false, {}, 3, -1, zeros},
+                  {4, "highway", "obstacle", true, {"d.idle"}, 9, 8, ones}};
   return in;
 }
 
@@ -86,8 +87,16 @@ TEST_CASE("the audit renders as text, JSON and a self-contained HTML page") {
     ++rendered;
     return "<svg id='witness' data-n='" + std::to_string(obs.size()) + "'></svg>";
   });
-  CHECK(rendered == 1);
+  CHECK(rendered == 3);  // the deadlock witness and the two incidents with an observation
   CHECK(html.find("<svg id='witness'") != std::string::npos);
+  // Newest first, with the root cause, or marked unexplained.
+  const auto four = html.find("incident 4, highway, crash at step 9, root cause at step 8 "
+                              "(obstacle; d.idle)");
+  const auto three = html.find("incident 3, merge, crash at step 3, unexplained");
+  CHECK(four != std::string::npos);
+  CHECK(three != std::string::npos);
+  CHECK(four < three);
+  CHECK(html.find("incident 1,") == std::string::npos);  // no observation loaded
   CHECK(html.find("active rules over time") != std::string::npos);
   CHECK(html.find("http") == html.find("http://www.w3.org/2000/svg"));  // no external resource
   CHECK(html.rfind("</html>") != std::string::npos);

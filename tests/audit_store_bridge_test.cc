@@ -66,6 +66,7 @@ TEST_CASE("incident targets, check records and audit metadata come from the stor
     obs[1] = 10.0 * t;  // ego.vx
     inc.observations.push_back(obs);
   }
+  inc.step = 2;
   inc.root_cause_step = 1;
   inc.mistake_class = "rear_end";
   const std::int64_t id = store->AddIncident(inc);
@@ -103,6 +104,10 @@ TEST_CASE("incident targets, check records and audit metadata come from the stor
   REQUIRE(in.incidents.size() == 1);
   CHECK(in.incidents[0].explained);
   CHECK(in.incidents[0].rules == std::vector<std::string>{"r"});
+  // The audit page draws the state before the root-cause action.
+  CHECK(in.incidents[0].crash_step == 2);
+  CHECK(in.incidents[0].root_cause_step == 1);
+  CHECK(in.incidents[0].observation == inc.observations[1]);
 }
 
 }  // namespace
