@@ -47,16 +47,26 @@ BaseAudit AuditBase(const rulebase::Schema& schema, solver::Checker& checker,
   checker.SetBase(input.active);
   std::map<std::string, RuleMeta> meta;
   for (const auto& m : input.meta) meta[m.name] = m;
+  // Logged states settle part of it: rules shown needed are not redundant, and a state with
+  // every action forbidden is the deadlock witness. The solver decides the rest.
+  const std::vector<std::string> needed =
+      input.log ? FindNeededInBase(schema, input.active, input.log) : std::vector<std::string>{};
   for (const auto& r : input.active) {
     RuleAudit ra;
     ra.rule = r;
     const auto it = meta.find(r.name);
     ra.meta = it != meta.end() ? it->second : RuleMeta{r.name, "", std::nullopt, "", 0, false};
     if (input.log) ra.false_positives = ScanFalsePositives(schema, r, *input.log);
-    ra.redundant = checker.RedundantInBase(r.name);
+    if (std::binary_search(needed.begin(), needed.end(), r.name)) {
+      ra.redundant.result = solver::Result::kPass;  // the only rule forbidding an action somewhere
+    } else {
+      ra.redundant = checker.RedundantInBase(r.name);
+    }
     audit.rules.push_back(std::move(ra));
   }
-  audit.deadlock = checker.BaseDeadlock();
+  std::optional<solver::DeadlockResult> observed =
+      input.log ? FindObservedBaseDeadlock(schema, input.active, input.log) : std::nullopt;
+  audit.deadlock = observed ? std::move(*observed) : checker.BaseDeadlock();
   // Greedy retirement, newest first: each candidate must still be implied by what remains.
   std::vector<const RuleAudit*> candidates;
   for (const auto& ra : audit.rules) {

@@ -79,18 +79,21 @@ bool InRanges(const rulebase::Schema& schema, std::span<const double> obs) {
   return true;
 }
 
-}  // namespace
-
-std::optional<solver::DeadlockResult> FindObservedDeadlock(
-    const rulebase::Schema& schema, const std::vector<rulebase::Rule>& base,
-    const rulebase::Rule& rule, const TransitionLog* log, std::span<const double> incident) {
+// A state where `rules` forbid every action, and `must_fire` (when given) fires.
+std::optional<solver::DeadlockResult> ObservedDeadlock(const rulebase::Schema& schema,
+                                                       const std::vector<rulebase::Rule>& rules,
+                                                       const rulebase::Rule* must_fire,
+                                                       const TransitionLog* log,
+                                                       std::span<const double> incident) {
   const auto t0 = std::chrono::steady_clock::now();
   const int actions = schema.action_count();
   const std::uint32_t all = actions >= 32 ? ~0u : (1u << actions) - 1u;
-  std::vector<rulebase::Rule> rules = base;
-  rules.push_back(rule);
+  if (rules.empty()) return std::nullopt;
   rulebase::ShieldEvaluator with_rule(rulebase::CompiledShield::Compile(schema, rules));
-  rulebase::ShieldEvaluator only_rule(rulebase::CompiledShield::Compile(schema, {rule}));
+  std::optional<rulebase::ShieldEvaluator> only_rule;
+  if (must_fire != nullptr) {
+    only_rule.emplace(rulebase::CompiledShield::Compile(schema, {*must_fire}));
+  }
   const size_t width = static_cast<size_t>(schema.size());
   std::optional<solver::DeadlockResult> found;
   std::string where;
@@ -98,8 +101,10 @@ std::optional<solver::DeadlockResult> FindObservedDeadlock(
   // exactly, action by action.
   auto consider = [&](std::span<const double> obs) {
     if (found || obs.size() != width) return false;
-    if ((with_rule.Forbidden(obs) & all) != all || only_rule.Forbidden(obs) == 0) return false;
-    if (!InRanges(schema, obs) || !rulebase::EvaluateExact(rule, schema, obs)) return false;
+    if ((with_rule.Forbidden(obs) & all) != all) return false;
+    if (must_fire != nullptr && only_rule->Forbidden(obs) == 0) return false;
+    if (!InRanges(schema, obs)) return false;
+    if (must_fire != nullptr && !rulebase::EvaluateExact(*must_fire, schema, obs)) return false;
     solver::DeadlockWitness w;
     w.observation.assign(obs.begin(), obs.end());
     w.fired.resize(static_cast<size_t>(actions));
@@ -142,25 +147,19 @@ std::optional<solver::DeadlockResult> FindObservedDeadlock(
   return found;
 }
 
-std::vector<std::string> FindStillNeeded(const rulebase::Schema& schema,
-                                         const std::vector<rulebase::Rule>& base,
-                                         const rulebase::Rule& rule, const TransitionLog* log,
-                                         std::span<const double> incident) {
-  std::uint32_t rule_mask = 0;
-  for (int a : rule.actions) rule_mask |= 1u << a;
-  std::vector<rulebase::Rule> rules = base;
-  rules.push_back(rule);
-  const int n = static_cast<int>(base.size());
-  std::vector<std::uint32_t> masks(rules.size(), 0);
-  std::vector<char> open(static_cast<size_t>(n), 0);  // shares an action, not yet shown needed
-  int remaining = 0;
-  for (int i = 0; i < n; ++i) {
-    for (int a : rules[i].actions) masks[i] |= 1u << a;
-    if (masks[i] & rule_mask) open[i] = 1, ++remaining;
-  }
-  for (int a : rule.actions) masks[n] |= 1u << a;
+// Rules (flagged in `open`) that are the only one of `rules` forbidding one of their actions in
+// an observed state; their names, sorted.
+std::vector<std::string> SoleForbidders(const rulebase::Schema& schema,
+                                        const std::vector<rulebase::Rule>& rules,
+                                        std::vector<char> open, const TransitionLog* log,
+                                        std::span<const double> incident) {
   std::vector<std::string> out;
+  int remaining = static_cast<int>(std::count(open.begin(), open.end(), 1));
   if (remaining == 0) return out;
+  std::vector<std::uint32_t> masks(rules.size(), 0);
+  for (size_t i = 0; i < rules.size(); ++i) {
+    for (int a : rules[i].actions) masks[i] |= 1u << a;
+  }
   rulebase::ShieldEvaluator eval(rulebase::CompiledShield::Compile(schema, rules));
   rulebase::ShieldResult fired;
   const size_t width = static_cast<size_t>(schema.size());
@@ -178,7 +177,7 @@ std::vector<std::string> FindStillNeeded(const rulebase::Schema& schema,
     if (sole == 0) return;
     bool in_ranges = false, checked = false;
     for (int i : fired.fired) {
-      if (i >= n || !open[i] || (masks[i] & sole) == 0) continue;
+      if (!open[i] || (masks[i] & sole) == 0) continue;
       if (!checked) in_ranges = InRanges(schema, obs), checked = true;
       if (!in_ranges || !rulebase::EvaluateExact(rules[i], schema, obs)) continue;
       open[i] = 0;
@@ -196,6 +195,43 @@ std::vector<std::string> FindStillNeeded(const rulebase::Schema& schema,
   }
   std::sort(out.begin(), out.end());
   return out;
+}
+
+}  // namespace
+
+std::optional<solver::DeadlockResult> FindObservedDeadlock(
+    const rulebase::Schema& schema, const std::vector<rulebase::Rule>& base,
+    const rulebase::Rule& rule, const TransitionLog* log, std::span<const double> incident) {
+  std::vector<rulebase::Rule> rules = base;
+  rules.push_back(rule);
+  return ObservedDeadlock(schema, rules, &rules.back(), log, incident);
+}
+
+std::optional<solver::DeadlockResult> FindObservedBaseDeadlock(
+    const rulebase::Schema& schema, const std::vector<rulebase::Rule>& rules,
+    const TransitionLog* log) {
+  return ObservedDeadlock(schema, rules, nullptr, log, {});
+}
+
+std::vector<std::string> FindNeededInBase(const rulebase::Schema& schema,
+                                          const std::vector<rulebase::Rule>& rules,
+                                          const TransitionLog* log) {
+  return SoleForbidders(schema, rules, std::vector<char>(rules.size(), 1), log, {});
+}
+
+std::vector<std::string> FindStillNeeded(const rulebase::Schema& schema,
+                                         const std::vector<rulebase::Rule>& base,
+                                         const rulebase::Rule& rule, const TransitionLog* log,
+                                         std::span<const double> incident) {
+  std::uint32_t rule_mask = 0;
+  for (int a : rule.actions) rule_mask |= 1u << a;
+  std::vector<rulebase::Rule> rules = base;
+  rules.push_back(rule);
+  std::vector<char> open(rules.size(), 0);  // base rules sharing an action with `rule`
+  for (size_t i = 0; i < base.size(); ++i) {
+    for (int a : base[i].actions) open[i] |= (rule_mask >> a & 1u) ? 1 : 0;
+  }
+  return SoleForbidders(schema, rules, std::move(open), log, incident);
 }
 
 }  // namespace rbs::audit

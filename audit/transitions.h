@@ -91,6 +91,16 @@ std::optional<solver::DeadlockResult> FindObservedDeadlock(
     const rulebase::Schema& schema, const std::vector<rulebase::Rule>& base,
     const rulebase::Rule& rule, const TransitionLog* log, std::span<const double> incident);
 
+// The same questions for a whole base (the audit): a state where `rules` forbid every action,
+// and the rules that are the only one forbidding one of their actions somewhere (so not
+// redundant), from the logged states.
+std::optional<solver::DeadlockResult> FindObservedBaseDeadlock(
+    const rulebase::Schema& schema, const std::vector<rulebase::Rule>& rules,
+    const TransitionLog* log);
+std::vector<std::string> FindNeededInBase(const rulebase::Schema& schema,
+                                          const std::vector<rulebase::Rule>& rules,
+                                          const TransitionLog* log);
+
 // Active rules of `base` that share an action with `rule` and stay needed once `rule` is
 // added, shown by an observed state (the incident's or a logged one, inside the schema's ranges)
 // where the rule fires and is the only one, `rule` included, forbidding one of its actions. The

@@ -68,6 +68,47 @@ TEST_CASE("the audit finds redundant rules, a retirable set and the deadlock wit
   CHECK(v.RedundantInBase("twin").result == Result::kFail);
 }
 
+TEST_CASE("logged states give the audit a real deadlock witness and the same redundancy") {
+  const auto& schema = ToySchema();
+  // Boxed in: a vehicle 5 m ahead, one 5 m behind, one on each side (ego at x = 0, 20 m/s).
+  std::vector<double> boxed(schema.size(), 0.0);
+  boxed[1] = 20;
+  const double at[4][2] = {{5, 0}, {-5, 0}, {0, -2}, {0, 2}};
+  for (int k = 0; k < 4; ++k) {
+    boxed[2 + 4 * k] = 1;
+    boxed[3 + 4 * k] = at[k][0];
+    boxed[4 + 4 * k] = at[k][1];
+  }
+  std::vector<double> free_road(schema.size(), 0.0);
+  free_road[1] = 20;
+  free_road[2] = 1;
+  free_road[3] = 15;  // one vehicle ahead: only faster is forbidden, by several rules
+  MemoryTransitionLog log(schema.size());
+  log.Add(free_road, 1, {"run3", 0, 1, "highway"});
+  log.Add(boxed, 1, {"run3", 0, 2, "highway"});
+  AuditInput in = Input();
+  solver::Verifier plain(schema);
+  const BaseAudit without = AuditBase(schema, plain, in);
+  in.log = &log;
+  solver::Verifier v(schema);
+  const BaseAudit with = AuditBase(schema, v, in);
+  REQUIRE(with.deadlock.check.result == Result::kFail);
+  CHECK(with.deadlock.check.reason.find("a logged state (run run3, episode 0, step 2") !=
+        std::string::npos);
+  REQUIRE(with.deadlock.witness);
+  CHECK(with.deadlock.witness->observation == boxed);
+  CHECK(with.deadlock.witness->exact);
+  REQUIRE(with.rules.size() == without.rules.size());
+  for (size_t i = 0; i < with.rules.size(); ++i) {
+    INFO(with.rules[i].rule.name);
+    CHECK(with.rules[i].redundant.result == without.rules[i].redundant.result);
+  }
+  CHECK(with.retirable == without.retirable);
+  const auto needed = FindNeededInBase(schema, in.active, &log);
+  CHECK(std::find(needed.begin(), needed.end(), "d.slower") != needed.end());
+  CHECK(std::find(needed.begin(), needed.end(), "twin") == needed.end());
+}
+
 TEST_CASE("the audit renders as text, JSON and a self-contained HTML page") {
   const auto& schema = ToySchema();
   solver::Verifier v(schema);
