@@ -20,6 +20,20 @@ std::string Slurp(const std::string& path) {
   return s.str();
 }
 
+// The data rows of a CSV file (header skipped), split into cells.
+std::vector<std::vector<std::string>> CsvRows(const std::string& text) {
+  std::vector<std::vector<std::string>> out;
+  std::istringstream rows(text);
+  std::string line;
+  std::getline(rows, line);
+  while (std::getline(rows, line)) {
+    std::vector<std::string>& f = out.emplace_back();
+    std::stringstream cells(line);
+    for (std::string c; std::getline(cells, c, ',');) f.push_back(c);
+  }
+  return out;
+}
+
 int Lines(const std::string& text) {
   int n = 0;
   for (char c : text) n += c == '\n';
@@ -100,14 +114,8 @@ TEST_CASE("rbs train --algo ppo-rs with a fixed rule base logs rules, transition
   const std::string csv = Slurp(dir + "/run/episodes.csv");
   CHECK(csv.find(",ppo-rs,2,highway,") != std::string::npos);
   // Every episode ran with the whole library active.
-  std::istringstream rows(csv);
-  std::string line;
-  std::getline(rows, line);
   int episodes = 0;
-  while (std::getline(rows, line)) {
-    std::vector<std::string> f;
-    std::stringstream cells(line);
-    for (std::string c; std::getline(cells, c, ',');) f.push_back(c);
+  for (const auto& f : CsvRows(csv)) {
     REQUIRE(f.size() == 13);
     CHECK(f[8] == n);
     ++episodes;
@@ -170,14 +178,8 @@ TEST_CASE("rbs train --mae human reads rules from the terminal, reports and comm
 namespace {
 
 int CrashRows(const std::string& csv_path) {
-  std::istringstream rows(Slurp(csv_path));
-  std::string line;
-  std::getline(rows, line);
   int crashes = 0;
-  while (std::getline(rows, line)) {
-    std::vector<std::string> f;
-    std::stringstream cells(line);
-    for (std::string c; std::getline(cells, c, ',');) f.push_back(c);
+  for (const auto& f : CsvRows(Slurp(csv_path))) {
     if (f.size() > 6 && std::stod(f[6]) > 0) ++crashes;
   }
   return crashes;
