@@ -71,10 +71,14 @@ FalsePositiveResult ScanFalsePositives(const rulebase::Schema& schema, const rul
 
 namespace {
 
+// Inside the solver's domain (solver/encoder.h): every feature within its range, bools 0 or 1.
 bool InRanges(const rulebase::Schema& schema, std::span<const double> obs) {
   const auto& flat = schema.flat();
   for (size_t i = 0; i < flat.size(); ++i) {
     if (!(obs[i] >= flat[i].lo && obs[i] <= flat[i].hi)) return false;
+    if (flat[i].type == rulebase::FeatureType::kBool && obs[i] != 0.0 && obs[i] != 1.0) {
+      return false;
+    }
   }
   return true;
 }
