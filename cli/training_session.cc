@@ -444,6 +444,10 @@ MultiSummary RunMultiAgentTraining(const TrainOptions& o) {
   if (o.shield_mode != "shared" && o.shield_mode != "individual") {
     throw UsageError("--shield must be shared or individual; got \"" + o.shield_mode + "\"");
   }
+  if (o.algo == "ppo-rs" && o.shield_mode == "individual" && !o.db.empty()) {
+    throw UsageError("--db names one shared rule base; with --shield individual every agent has "
+                     "its own (<out>/agent-<k>/rbs.db)");
+  }
   if (o.algo == "ppo-rs" && o.mae == "human") {
     throw UsageError(
         "--mae human takes one agent (it reads rules from the terminal); got --agents " +

@@ -247,6 +247,10 @@ TEST_CASE("rbs train --agents: a shared rule base for all agents, or one each") 
   auto bad = RunRbs("train --algo ppo-rs --mae human --agents 2 --env highway --out h", dir);
   CHECK(bad.exit_code == 2);
   CHECK(bad.err.find("--mae human takes one agent") != std::string::npos);
+  bad = RunRbs("train --algo ppo-rs --agents 2 --shield individual --db x.db --out h", dir);
+  CHECK(bad.exit_code == 2);
+  CHECK(bad.err.find("--db names one shared rule base") != std::string::npos);
+  CHECK_FALSE(std::filesystem::exists(dir + "/h"));
   bad = RunRbs("train --agents 2 --shield both --out h", dir);
   CHECK(bad.exit_code == 2);
   CHECK(bad.err.find("both") != std::string::npos);
