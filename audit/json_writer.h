@@ -4,39 +4,11 @@
 #include <cstdio>
 #include <string>
 
+#include "rulebase/json.h"
+
 namespace rbs::audit::json {
 
-inline std::string Quote(const std::string& s) {
-  std::string out = "\"";
-  for (const char c : s) {
-    switch (c) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      case '\r':
-        out += "\\r";
-        break;
-      default:
-        if (static_cast<unsigned char>(c) < 0x20) {
-          char b[8];
-          std::snprintf(b, sizeof b, "\\u%04x", c);
-          out += b;
-        } else {
-          out += c;
-        }
-    }
-  }
-  return out + "\"";
-}
+inline std::string Quote(const std::string& s) { return rulebase::JsonQuote(s); }
 
 // Shortest round-trip representation; JSON has no NaN/inf (null).
 inline std::string Number(double v) {

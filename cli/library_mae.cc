@@ -5,28 +5,9 @@
 
 #include "audit/store_bridge.h"
 #include "cli/args.h"
+#include "rulebase/json.h"
 
 namespace rbs::cli {
-namespace {
-
-std::string JsonString(const std::string& s) {
-  std::string out = "\"";
-  for (char c : s) {
-    if (c == '"' || c == '\\') {
-      out += '\\';
-      out += c;
-    } else if (static_cast<unsigned char>(c) < 0x20) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\u%04x", c);
-      out += buf;
-    } else {
-      out += c;
-    }
-  }
-  return out + "\"";
-}
-
-}  // namespace
 
 SafeLogView::SafeLogView(const SafeTransitionLog& log, int observation_size, std::string run_id,
                          const std::function<std::string(int)>* task_name)
@@ -94,12 +75,12 @@ void LibraryMae::Record(const audit::AnalystSubmission& s, std::int64_t incident
     if (r.verdict != audit::Verdict::kAccept) {
       std::string reasons = "[";
       for (size_t i = 0; i < r.reasons.size(); ++i) {
-        reasons += (i ? ", " : "") + JsonString(r.reasons[i]);
+        reasons += (i ? ", " : "") + rulebase::JsonQuote(r.reasons[i]);
       }
       store_->Decision(forced ? "rule_forced"
                        : r.verdict == audit::Verdict::kReject ? "rule_rejected"
                                                               : "rule_needs_review",
-                       "{\"name\": " + JsonString(r.rule.name) + ", \"verdict\": \"" +
+                       "{\"name\": " + rulebase::JsonQuote(r.rule.name) + ", \"verdict\": \"" +
                            audit::VerdictName(r.verdict) + "\", \"author\": \"library\", " +
                            "\"incident\": " + std::to_string(incident_id) +
                            ", \"reasons\": " + reasons + "]}");
