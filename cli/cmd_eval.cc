@@ -109,12 +109,8 @@ int RunEval(int argc, char** argv) {
   cfg.episodes = static_cast<int>(opts.GetInt("episodes", 1, 10000000));
   cfg.seed = opts.GetSeed("seed");
   cfg.greedy = !opts.Has("sample");
-  const std::string fb =
-      opts.GetChoice("fallback", {"uniform_valid", "policy_valid", "fixed_action"});
-  for (rl::ShieldFallback f : {rl::ShieldFallback::kUniformValid, rl::ShieldFallback::kPolicyValid,
-                               rl::ShieldFallback::kFixedAction}) {
-    if (fb == rl::FallbackName(f)) cfg.fallback = f;
-  }
+  cfg.fallback = *rl::ParseFallback(
+      opts.GetChoice("fallback", {"uniform_valid", "policy_valid", "fixed_action"}));
   cfg.fallback_action = static_cast<int>(opts.GetInt("fallback-action", 0, 31));
   std::unique_ptr<rl::ActorCritic> policy;
   std::string note;

@@ -98,11 +98,9 @@ const std::map<std::string, Setter>& Setters() {
       {"normalize_observations", BoolField(&PpoConfig::normalize_observations)},
       {"fallback",
        [](const std::string& v, PpoConfig* c) {
-         for (ShieldFallback f : {ShieldFallback::kUniformValid, ShieldFallback::kPolicyValid,
-                                  ShieldFallback::kFixedAction}) {
-           if (v == FallbackName(f)) return (c->fallback = f, true);
-         }
-         return false;
+         const std::optional<ShieldFallback> f = ParseFallback(v);
+         if (f) c->fallback = *f;
+         return f.has_value();
        }},
       {"fallback_action", IntField(&PpoConfig::fallback_action)},
   };
@@ -110,6 +108,14 @@ const std::map<std::string, Setter>& Setters() {
 }
 
 }  // namespace
+
+std::optional<ShieldFallback> ParseFallback(const std::string& name) {
+  for (ShieldFallback f : {ShieldFallback::kUniformValid, ShieldFallback::kPolicyValid,
+                           ShieldFallback::kFixedAction}) {
+    if (name == FallbackName(f)) return f;
+  }
+  return std::nullopt;
+}
 
 const char* FallbackName(ShieldFallback fallback) {
   switch (fallback) {

@@ -3,6 +3,7 @@
 // (../shared/reference/safe-rl.md section 2.1) unless noted; rl.md's documented options are
 // fields here. Validate() once at the boundary; a run never starts from an invalid config.
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -64,6 +65,8 @@ struct PpoConfig {
 
 // "uniform_valid", "policy_valid", "fixed_action".
 const char* FallbackName(ShieldFallback fallback);
+// The fallback named `name` (FallbackName's spelling); nullopt for any other text.
+std::optional<ShieldFallback> ParseFallback(const std::string& name);
 
 // The config as "key = value" lines (the --config file format), in field order.
 std::string ConfigToText(const PpoConfig& config);
