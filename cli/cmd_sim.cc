@@ -192,18 +192,11 @@ int SimBench(int argc, char** argv) {
     if (which == "all" || c.name == which || c.name == which + " (paper task)") cases.push_back(c);
   }
   if (cases.empty()) throw UsageError("--task: unknown case \"" + which + "\"");
-  std::printf("%-26s %10s %10s %10s %8s %7s %9s %9s %8s %10s %7s\n", "task", "steps/s",
-              "cpu st/s", "frames/s",
-              "ep.len", "crash%", "xPython", "xEnvpool", "target", "steps/s@K", "scale");
+  std::fputs(sim::BenchTableHeader().c_str(), stdout);
   for (const sim::BenchCase& c : cases) {
     const sim::BenchResult one = sim::RunBenchmark(c, steps, 1);
     const sim::BenchResult many = sim::RunBenchmark(c, steps, threads);
-    std::printf("%-26s %10.0f %10.0f %10.0f %8.1f %7.1f %9.0f %9.2f %8.0f %10.0f %7.2f\n",
-                c.name.c_str(), one.steps_per_second, one.steps_per_cpu_second, one.frames_per_second,
-                one.mean_episode_length, 100 * one.crash_fraction,
-                c.python > 0 ? one.steps_per_second / c.python : 0.0,
-                c.envpool > 0 ? one.steps_per_second / c.envpool : 0.0, c.target,
-                many.steps_per_second, many.steps_per_second / one.steps_per_second);
+    std::fputs(sim::BenchTableRow(c, one, many).c_str(), stdout);
     std::fflush(stdout);
   }
   std::printf("(K = %d threads)\n", threads);

@@ -1,6 +1,7 @@
 #include "sim/benchmark.h"
 
 #include <chrono>
+#include <cstdio>
 #include <ctime>
 #include <thread>
 
@@ -99,6 +100,26 @@ BenchResult RunBenchmark(const BenchCase& c, long steps, int threads, std::uint6
   r.mean_episode_length = total.episodes ? double(total.steps) / total.episodes : 0;
   r.crash_fraction = total.episodes ? double(total.crashes) / total.episodes : 0;
   return r;
+}
+
+std::string BenchTableHeader() {
+  char b[256];
+  std::snprintf(b, sizeof b, "%-26s %10s %10s %10s %8s %7s %9s %9s %8s %10s %7s\n", "task",
+                "steps/s", "cpu st/s", "frames/s", "ep.len", "crash%", "xPython", "xEnvpool",
+                "target", "steps/s@K", "scale");
+  return b;
+}
+
+std::string BenchTableRow(const BenchCase& c, const BenchResult& one, const BenchResult& many) {
+  char b[256];
+  std::snprintf(b, sizeof b,
+                "%-26s %10.0f %10.0f %10.0f %8.1f %7.1f %9.0f %9.2f %8.0f %10.0f %7.2f\n",
+                c.name.c_str(), one.steps_per_second, one.steps_per_cpu_second,
+                one.frames_per_second, one.mean_episode_length, 100 * one.crash_fraction,
+                c.python > 0 ? one.steps_per_second / c.python : 0.0,
+                c.envpool > 0 ? one.steps_per_second / c.envpool : 0.0, c.target,
+                many.steps_per_second, many.steps_per_second / one.steps_per_second);
+  return b;
 }
 
 }  // namespace rbs::sim

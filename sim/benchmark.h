@@ -36,4 +36,9 @@ struct BenchResult {
 // seeds), resets included in the time.
 BenchResult RunBenchmark(const BenchCase& c, long steps, int threads, std::uint64_t seed = 0);
 
+// The table `rbs sim bench` and bench/sim_bench print: the header line, and one line per case
+// from its 1-thread and K-thread results (both end with a newline).
+std::string BenchTableHeader();
+std::string BenchTableRow(const BenchCase& c, const BenchResult& one, const BenchResult& many);
+
 }  // namespace rbs::sim
