@@ -10,15 +10,9 @@
 
 using rbs::test::FreshTempDir;
 using rbs::test::RunRbs;
+using rbs::test::Slurp;
 
 namespace {
-
-std::string Slurp(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 // The data rows of a CSV file (header skipped), split into cells.
 std::vector<std::vector<std::string>> CsvRows(const std::string& text) {

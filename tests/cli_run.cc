@@ -8,7 +8,6 @@
 #include <sstream>
 
 namespace rbs::test {
-namespace {
 
 std::string Slurp(const std::string& path) {
   std::ifstream in(path);
@@ -16,8 +15,6 @@ std::string Slurp(const std::string& path) {
   s << in.rdbuf();
   return s.str();
 }
-
-}  // namespace
 
 int CountRules(const std::string& path) {
   std::ifstream in(path);

@@ -18,6 +18,9 @@ CliResult RunRbs(const std::string& args, const std::string& cwd = "");
 // break when the expert library grows.
 int CountRules(const std::string& path);
 
+// The whole content of a file ("" when it cannot be read).
+std::string Slurp(const std::string& path);
+
 // A fresh empty directory under the build tree for one test.
 std::string FreshTempDir(const std::string& name);
 

@@ -9,15 +9,9 @@
 
 using rbs::test::FreshTempDir;
 using rbs::test::RunRbs;
+using rbs::test::Slurp;
 
 namespace {
-
-std::string ReadFile(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 void WriteFile(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
 
@@ -29,7 +23,7 @@ TEST_CASE("rbs schema --json reproduces the features of examples/schemas/highway
   rbs::sim::JsonValue ours, file;
   std::string error;
   REQUIRE(rbs::sim::ParseJson(r.out, &ours, &error));
-  REQUIRE(rbs::sim::ParseJson(ReadFile(std::string(RBS_SOURCE_DIR) + "/examples/schemas/highway.json"),
+  REQUIRE(rbs::sim::ParseJson(Slurp(std::string(RBS_SOURCE_DIR) + "/examples/schemas/highway.json"),
                               &file, &error));
   const auto& a = ours.Find("features")->array();
   const auto& b = file.Find("features")->array();
@@ -62,7 +56,7 @@ TEST_CASE("rbs sim run prints episodes and a summary, deterministically") {
   const auto j = RunRbs("sim run --task multi_task --episodes 2 --json --render " + dir + "/e.svg");
   CHECK(j.exit_code == 0);
   CHECK(j.out.find("\"crash_rate\"") != std::string::npos);
-  CHECK(ReadFile(dir + "/e.svg").rfind("<svg", 0) == 0);
+  CHECK(Slurp(dir + "/e.svg").rfind("<svg", 0) == 0);
   const auto bad = RunRbs("sim run --task moon");
   CHECK(bad.exit_code == 2);
   CHECK(bad.err.rfind("error: --task must be one of", 0) == 0);
@@ -80,7 +74,7 @@ TEST_CASE("rbs sim replay writes the trace; bad scenes exit 2 naming the JSON pa
   const auto r = RunRbs("sim replay " + dir + "/s.json --trace " + dir + "/t.csv --render " + dir +
                         "/t.svg");
   REQUIRE(r.exit_code == 0);
-  const std::string csv = ReadFile(dir + "/t.csv");
+  const std::string csv = Slurp(dir + "/t.csv");
   CHECK(csv.rfind("step,index,role,x,y,heading,speed,lane_from,lane_to,lane_id,crashed\n"
                   "0,0,ego,0.000000,0.000000,0.000000,20.000000,0,1,0,0\n", 0) == 0);
   CHECK(csv.find("\n3,0,ego,") != std::string::npos);
