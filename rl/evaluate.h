@@ -29,7 +29,7 @@ struct EvalConfig {
   int max_steps = 100000;   // per episode, a guard for environments without a time limit
   ShieldFallback fallback = ShieldFallback::kUniformValid;
   int fallback_action = 1;
-  std::function<void(const EvalStep&)> on_step;  // optional: called after every step
+  std::function<void(const EvalStep&)> on_step = nullptr;  // optional: after every step
 };
 
 struct EvalEpisode {
