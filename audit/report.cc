@@ -1,5 +1,6 @@
 #include "audit/report.h"
 
+#include <cstdio>
 #include <map>
 
 #include "rulebase/rules.h"
@@ -64,10 +65,14 @@ void DecideVerdict(RuleReport* r) {
   }
   Note(r, Verdict::kReview, "deadlock", r->deadlock.check);
   const FalsePositiveResult& fp = r->false_positives;
-  if (!fp.skipped && fp.forbidden > 0) {
+  if (!fp.skipped && fp.exceeds) {
     if (r->verdict == Verdict::kAccept) r->verdict = Verdict::kReview;
+    char rate[160];
+    std::snprintf(rate, sizeof rate, " (%.1f%%, 95%% interval %.1f-%.1f%%; review above %.1f%%)",
+                  100 * fp.rate, 100 * fp.rate_lo, 100 * fp.rate_hi, 100 * fp.policy.max_rate);
     r->reasons.push_back("false_positives: it forbids " + std::to_string(fp.forbidden) + " of " +
-                         std::to_string(fp.checked) + " logged safe transitions");
+                         std::to_string(fp.checked) + " logged safe transitions of its actions" +
+                         rate);
   }
 }
 
@@ -115,7 +120,8 @@ SubmissionReport CheckSubmission(const rulebase::Schema& schema, solver::Checker
           FindObservedDeadlock(schema, base, rule, options.log, incident_obs);
       rr.deadlock = observed ? std::move(*observed) : checker.Deadlock(rule);
       if (options.log) {
-        rr.false_positives = ScanFalsePositives(schema, rule, *options.log, options.max_examples);
+        rr.false_positives = ScanFalsePositives(schema, rule, *options.log, options.max_examples,
+                                                options.false_positives);
       }
     }
     DecideVerdict(&rr);

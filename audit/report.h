@@ -10,8 +10,10 @@
 // Checks run cheapest first: duplicate, vacuous, tautology, incident, redundant, subsumes,
 // deadlock, false_positives. A duplicate skips the rest; a vacuous or tautological rule skips
 // the solver checks after it. Verdicts: reject when duplicate, vacuous, tautology, incident or
-// redundant fails; otherwise review when deadlock or false_positives fails or any check is
-// unknown (unknown is never a pass); otherwise accept.
+// redundant fails; otherwise review when deadlock fails (the rule creates a state where every
+// action is forbidden; one that existed before is information), when the false-positive rate
+// exceeds its policy (FalsePositivePolicy), or when any check is unknown (unknown is never a
+// pass); otherwise accept.
 //
 // Observed states (the incident's and the logged transitions) answer two questions before the
 // solver is asked, exactly confirmed: a state where every action is forbidden is the deadlock
@@ -43,6 +45,7 @@ struct SubmissionOptions {
   const TransitionLog* log = nullptr;      // logged safe transitions; nullptr: skipped
   std::optional<IncidentTarget> incident;  // nullptr: the incident check is skipped
   int max_examples = 5;                    // false-positive examples per rule
+  FalsePositivePolicy false_positives;     // when false positives send a rule to review
   // Accepted rules of the submission join the checker's base, so later rules of the same file
   // are checked against them (what `rule add` commits). The checker's base changes either way.
   bool chain = true;

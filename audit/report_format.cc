@@ -47,22 +47,31 @@ std::string CheckJson(const CheckResult& c, const std::string& extra = "") {
   if (!c.reason.empty()) s += ", \"reason\": " + json::Quote(c.reason);
   if (c.rlimit_used > 0) s += ", \"rlimit_used\": " + std::to_string(c.rlimit_used);
   if (c.fallback_used) s += ", \"fallback\": true";
+  if (!c.method.empty()) s += ", \"by\": " + json::Quote(c.method);
   return s + "}";
 }
 
 std::string FalsePositivesJson(const rulebase::Schema& schema, const FalsePositiveResult& fp) {
-  const char* result = fp.skipped ? "skipped" : fp.forbidden > 0 ? "fail" : "pass";
+  const char* result = fp.skipped ? "skipped" : fp.exceeds ? "fail" : "pass";
   std::string s = "{\"result\": " + json::Quote(result) +
                   ", \"checked\": " + std::to_string(fp.checked) +
                   ", \"forbidden\": " + std::to_string(fp.forbidden);
-  if (!fp.skipped) s += ", \"ms\": " + json::Number(fp.ms);
+  if (!fp.skipped) {
+    s += ", \"rate\": " + json::Number(fp.rate) + ", \"ci95\": [" + json::Number(fp.rate_lo) +
+         ", " + json::Number(fp.rate_hi) + "], \"logged\": " + std::to_string(fp.logged) +
+         ", \"fires_on\": " + std::to_string(fp.fires_on) +
+         ", \"policy\": {\"max_rate\": " + json::Number(fp.policy.max_rate) +
+         ", \"min_sample\": " + std::to_string(fp.policy.min_sample) + "}";
+    s += ", \"ms\": " + json::Number(fp.ms);
+  }
   s += ", \"examples\": [";
   for (size_t i = 0; i < fp.examples.size(); ++i) {
     const auto& e = fp.examples[i];
     s += std::string(i ? ", " : "") + "{\"run\": " + json::Quote(e.ref.run) +
          ", \"episode\": " + std::to_string(e.ref.episode) +
          ", \"step\": " + std::to_string(e.ref.step) + ", \"task\": " + json::Quote(e.ref.task) +
-         ", \"action\": " + json::Quote(schema.actions()[e.action]) + "}";
+         ", \"action\": " + json::Quote(schema.actions()[e.action]) +
+         ", \"depth\": " + json::Number(e.depth) + "}";
   }
   return s + "]}";
 }
@@ -97,6 +106,19 @@ std::string RuleJson(const RuleReport& r, const rulebase::Schema& schema) {
     witness = ", \"witness\": " + ObservationJson(schema, r.deadlock.witness->observation) +
               ", \"fired\": " + fired_json +
               "}, \"exact\": " + (r.deadlock.witness->exact ? "true" : "false");
+  }
+  if (r.deadlock.existing) {
+    // Information: a state every action was already forbidden in before the rule.
+    std::string fired_json = "{";
+    for (size_t a = 0; a < r.deadlock.existing->fired.size(); ++a) {
+      fired_json += std::string(a ? ", " : "") + json::Quote(schema.actions()[a]) + ": " +
+                    json::Quote(r.deadlock.existing->fired[a]);
+    }
+    witness += ", \"existing\": {\"witness\": " +
+               ObservationJson(schema, r.deadlock.existing->observation) +
+               ", \"fired\": " + fired_json + "}}";
+  } else {
+    witness += ", \"existing\": null";
   }
   s += ",\n    \"deadlock\": " + CheckJson(r.deadlock.check, witness);
   s += ",\n    \"false_positives\": " + FalsePositivesJson(schema, r.false_positives);
@@ -147,21 +169,33 @@ std::string RuleText(const RuleReport& r, const rulebase::Schema& schema) {
   s += Line("deadlock", r.deadlock.check,
             r.deadlock.check.result == Result::kFail ? "every action forbidden in:" : "");
   if (r.deadlock.witness) s += WitnessText(schema, *r.deadlock.witness);
+  if (r.deadlock.existing) {
+    s += "                   (information: every action was already forbidden before this rule "
+         "in states like:)\n" +
+         WitnessText(schema, *r.deadlock.existing);
+  }
   const FalsePositiveResult& fp = r.false_positives;
   char b[200];
   if (fp.skipped) {
     s += "  false_positives  skipped   (no logged transitions)\n";
   } else {
     std::snprintf(b, sizeof b,
-                  "  false_positives  %-8s %8.1f ms  %lld of %lld logged safe "
-                  "transitions forbidden\n",
-                  fp.forbidden > 0 ? "fail" : "pass", fp.ms, static_cast<long long>(fp.forbidden),
-                  static_cast<long long>(fp.checked));
+                  "  false_positives  %-8s %8.1f ms  %lld of %lld logged safe transitions of "
+                  "its actions forbidden: %.1f%% (95%% %.1f-%.1f%%; review above %.1f%% on >= "
+                  "%lld)\n",
+                  fp.exceeds ? "fail" : "pass", fp.ms, static_cast<long long>(fp.forbidden),
+                  static_cast<long long>(fp.checked), 100 * fp.rate, 100 * fp.rate_lo,
+                  100 * fp.rate_hi, 100 * fp.policy.max_rate,
+                  static_cast<long long>(fp.policy.min_sample));
+    s += b;
+    std::snprintf(b, sizeof b, "                   it fires on %lld of %lld logged states\n",
+                  static_cast<long long>(fp.fires_on), static_cast<long long>(fp.logged));
     s += b;
     for (const auto& e : fp.examples) {
+      std::snprintf(b, sizeof b, " (depth %.2f)", e.depth);
       s += "      run " + e.ref.run + " episode " + std::to_string(e.ref.episode) + " step " +
            std::to_string(e.ref.step) + " task " + e.ref.task + " action " +
-           schema.actions()[e.action] + "\n";
+           schema.actions()[e.action] + b + "\n";
     }
   }
   for (const auto& why : r.reasons) s += "  why: " + why + "\n";

@@ -104,7 +104,7 @@ std::vector<rulebase::CheckRecord> CheckRecords(const RuleReport& rr, const solv
   const FalsePositiveResult& fp = rr.false_positives;
   solver::CheckResult fpc;
   fpc.result = fp.skipped ? solver::Result::kSkipped
-               : fp.forbidden > 0 ? solver::Result::kFail
+               : fp.exceeds ? solver::Result::kFail
                                   : solver::Result::kPass;
   fpc.ms = fp.ms;
   out.push_back(Record("false_positives", fpc,

@@ -2,10 +2,13 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <stdexcept>
 
 #include "rulebase/compiled.h"
 #include "rulebase/eval_exact.h"
+#include "rulebase/invariants.h"
+#include "solver/search.h"
 
 namespace rbs::audit {
 
@@ -38,11 +41,26 @@ void MemoryTransitionLog::ForEachBatch(
   }
 }
 
+void WilsonInterval(std::int64_t k, std::int64_t n, double* lo, double* hi) {
+  if (n <= 0) {
+    *lo = *hi = 0.0;
+    return;
+  }
+  const double z = 1.959963984540054, z2 = z * z;
+  const double nn = static_cast<double>(n), p = static_cast<double>(k) / nn;
+  const double centre = (p + z2 / (2 * nn)) / (1 + z2 / nn);
+  const double half = z * std::sqrt(p * (1 - p) / nn + z2 / (4 * nn * nn)) / (1 + z2 / nn);
+  *lo = std::max(0.0, centre - half);
+  *hi = std::min(1.0, centre + half);
+}
+
 FalsePositiveResult ScanFalsePositives(const rulebase::Schema& schema, const rulebase::Rule& rule,
-                                       const TransitionLog& log, int max_examples) {
+                                       const TransitionLog& log, int max_examples,
+                                       const FalsePositivePolicy& policy) {
   const auto t0 = std::chrono::steady_clock::now();
   FalsePositiveResult out;
   out.skipped = false;
+  out.policy = policy;
   std::uint32_t rule_mask = 0;
   for (int a : rule.actions) rule_mask |= 1u << a;
   rulebase::ShieldEvaluator eval(rulebase::CompiledShield::Compile(schema, {rule}));
@@ -50,37 +68,43 @@ FalsePositiveResult ScanFalsePositives(const rulebase::Schema& schema, const rul
   log.ForEachBatch([&](const TransitionBatch& b) {
     for (int i = 0; i < b.count; ++i) {
       const int action = b.actions[i];
-      if (action < 0 || action >= 32 || !(rule_mask & (1u << action))) continue;
-      ++out.checked;
+      ++out.logged;
       const auto obs = b.observations.subspan(i * width, width);
-      if (!(eval.Forbidden(obs) & (1u << action))) continue;
+      const bool own = action >= 0 && action < 32 && (rule_mask & (1u << action));
+      if (own) ++out.checked;
+      if (eval.Forbidden(obs) == 0) continue;
       if (!rulebase::EvaluateExact(rule, schema, obs)) {
-        ++out.unconfirmed;  // within the compiled margin of a boundary, not really forbidden
+        if (own) ++out.unconfirmed;  // within the compiled margin of a boundary
         continue;
       }
+      ++out.fires_on;
+      if (!own) continue;
       ++out.forbidden;
-      if (static_cast<int>(out.examples.size()) < max_examples) {
-        out.examples.push_back({b.ref ? b.ref(i) : TransitionRef{}, action,
-                                std::vector<double>(obs.begin(), obs.end())});
+      FalsePositiveExample e{b.ref ? b.ref(i) : TransitionRef{}, action,
+                             std::vector<double>(obs.begin(), obs.end()),
+                             solver::Robustness(schema, rule, obs)};
+      // Keep the deepest `max_examples`, deepest first.
+      auto at = std::find_if(out.examples.begin(), out.examples.end(),
+                             [&](const FalsePositiveExample& x) { return x.depth < e.depth; });
+      if (static_cast<int>(at - out.examples.begin()) < max_examples) {
+        out.examples.insert(at, std::move(e));
+        if (static_cast<int>(out.examples.size()) > max_examples) out.examples.pop_back();
       }
     }
   });
+  out.rate = out.checked > 0 ? static_cast<double>(out.forbidden) / out.checked : 0.0;
+  WilsonInterval(out.forbidden, out.checked, &out.rate_lo, &out.rate_hi);
+  out.exceeds = out.checked >= policy.min_sample && out.rate > policy.max_rate;
   out.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return out;
 }
 
 namespace {
 
-// Inside the solver's domain (solver/encoder.h): every feature within its range, bools 0 or 1.
+// Inside the solver's domain: every feature within its range, bools 0 or 1, the schema's
+// invariants holding (the verifier reasons about exactly these states).
 bool InRanges(const rulebase::Schema& schema, std::span<const double> obs) {
-  const auto& flat = schema.flat();
-  for (size_t i = 0; i < flat.size(); ++i) {
-    if (!(obs[i] >= flat[i].lo && obs[i] <= flat[i].hi)) return false;
-    if (flat[i].type == rulebase::FeatureType::kBool && obs[i] != 0.0 && obs[i] != 1.0) {
-      return false;
-    }
-  }
-  return true;
+  return !rulebase::CheckObservation(schema, obs);
 }
 
 // A state where `rules` forbid every action, and `must_fire` (when given) fires.
@@ -94,9 +118,13 @@ std::optional<solver::DeadlockResult> ObservedDeadlock(const rulebase::Schema& s
   const std::uint32_t all = actions >= 32 ? ~0u : (1u << actions) - 1u;
   if (rules.empty()) return std::nullopt;
   rulebase::ShieldEvaluator with_rule(rulebase::CompiledShield::Compile(schema, rules));
-  std::optional<rulebase::ShieldEvaluator> only_rule;
+  std::optional<rulebase::ShieldEvaluator> only_rule, base_only;
   if (must_fire != nullptr) {
     only_rule.emplace(rulebase::CompiledShield::Compile(schema, {*must_fire}));
+    // A new deadlock only: the base without the rule left some action allowed there (the
+    // compiled base never forbids less than the exact semantics, so "not all" is exact).
+    std::vector<rulebase::Rule> base(rules.begin(), rules.end() - 1);
+    if (!base.empty()) base_only.emplace(rulebase::CompiledShield::Compile(schema, base));
   }
   const size_t width = static_cast<size_t>(schema.size());
   std::optional<solver::DeadlockResult> found;
@@ -107,6 +135,7 @@ std::optional<solver::DeadlockResult> ObservedDeadlock(const rulebase::Schema& s
     if (found || obs.size() != width) return false;
     if ((with_rule.Forbidden(obs) & all) != all) return false;
     if (must_fire != nullptr && only_rule->Forbidden(obs) == 0) return false;
+    if (base_only && (base_only->Forbidden(obs) & all) == all) return false;
     if (!InRanges(schema, obs)) return false;
     if (must_fire != nullptr && !rulebase::EvaluateExact(*must_fire, schema, obs)) return false;
     solver::DeadlockWitness w;
@@ -145,7 +174,12 @@ std::optional<solver::DeadlockResult> ObservedDeadlock(const rulebase::Schema& s
     });
   }
   if (!found) return std::nullopt;
-  found->check.reason = "there is a state where every action is forbidden: " + where;
+  found->check.method = "observed";
+  found->check.reason = (must_fire != nullptr ? "it creates a state where every action is "
+                                                "forbidden: "
+                                              : "there is a state where every action is "
+                                                "forbidden: ") +
+                        where;
   found->check.ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return found;

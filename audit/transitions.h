@@ -66,25 +66,51 @@ struct FalsePositiveExample {
   TransitionRef ref;
   int action = -1;  // schema action index
   std::vector<double> observation;
+  double depth = 0.0;  // robustness of the condition there (solver::Robustness): how deep inside
+};
+
+// When the false positives send a rule to review: its rate among the logged safe transitions of
+// its actions exceeds `max_rate`, on at least `min_sample` such transitions. A conservative
+// but right rule (an RSS braking distance) forbids a few safe transitions; a rule that blocks a
+// large share of what the agent did safely is suspect. Below `min_sample` the rate is reported
+// but never decides.
+struct FalsePositivePolicy {
+  double max_rate = 0.05;
+  std::int64_t min_sample = 30;
 };
 
 struct FalsePositiveResult {
   bool skipped = true;           // no log given
+  std::int64_t logged = 0;       // logged transitions scanned (every action)
+  std::int64_t fires_on = 0;     // of those, states where the rule's condition holds (exactly):
+                                 // how often it would have intervened on the logged data
   std::int64_t checked = 0;      // logged transitions whose action the rule forbids
   std::int64_t forbidden = 0;    // of those, how many the rule forbids (exactly confirmed)
   std::int64_t unconfirmed = 0;  // compiled hits the exact evaluation did not confirm
-  std::vector<FalsePositiveExample> examples;  // at most `max_examples`
+  double rate = 0.0;             // forbidden / checked (0 when checked == 0)
+  double rate_lo = 0.0;          // 95% Wilson score interval of the rate
+  double rate_hi = 0.0;
+  bool exceeds = false;          // the policy sends the rule to review
+  FalsePositivePolicy policy;    // the policy it was judged by
+  // The worst examples: the forbidden safe transitions deepest inside the rule, at most
+  // `max_examples`, deepest first.
+  std::vector<FalsePositiveExample> examples;
   double ms = 0.0;
 };
+
+// The 95% Wilson score interval of `k` successes in `n` trials ([0, 0] when n == 0).
+void WilsonInterval(std::int64_t k, std::int64_t n, double* lo, double* hi);
 
 // Scans `log` for transitions `rule` would have blocked. Compiled evaluation first (it never
 // forbids less than the exact semantics), each hit confirmed by the exact reference evaluator.
 FalsePositiveResult ScanFalsePositives(const rulebase::Schema& schema, const rulebase::Rule& rule,
-                                       const TransitionLog& log, int max_examples = 5);
+                                       const TransitionLog& log, int max_examples = 5,
+                                       const FalsePositivePolicy& policy = {});
 
 // A concrete answer to the deadlock check before the solver is asked: an observed state (the
-// incident's, then the logged ones) inside the schema's ranges where `rule` fires and `base`
-// together with `rule` forbids every action, confirmed by the exact evaluator. Such a state is
+// incident's, then the logged ones) inside the schema's domain (ranges and invariants) where
+// `rule` fires, `base` together with `rule` forbids every action and `base` alone did not (a
+// new deadlock, as solver::Checker::Deadlock asks), confirmed by the exact evaluator. Such a state is
 // a witness of the same question the solver answers (solver::Checker::Deadlock), found in
 // milliseconds instead of seconds. nullopt when none is found (the solver decides then).
 std::optional<solver::DeadlockResult> FindObservedDeadlock(

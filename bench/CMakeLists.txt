@@ -5,9 +5,12 @@ add_executable(rl_train_bench rl_train_bench.cc)
 target_link_libraries(rl_train_bench PRIVATE rbs_rl)
 
 # solver: the submission checks against bases of 30, 100, 1,000 rules.
-add_executable(solver_bench solver_bench.cc)
-target_link_libraries(solver_bench PRIVATE rbs_solver rbs_rulebase)
-target_compile_definitions(solver_bench PRIVATE RBS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# The expert library replayed rule by rule first (the real workload), then generated bases.
+add_executable(solver_bench solver_bench.cc solver_library.cc)
+target_include_directories(solver_bench PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(solver_bench PRIVATE rbs_audit rbs_solver rbs_rulebase)
+target_compile_definitions(solver_bench PRIVATE RBS_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  RBS_TRAINING_ORDER="lane_change.right_ahead,rear_end.idle,crossing.idle,no_lane.left,oncoming.slower,obstacle.idle,rear_end.faster,crossing.faster,lane_change.left_ahead,oncoming.faster,lane_change.left_behind,rear_end.slower,no_lane.right,lane_change.right_behind,obstacle.faster,obstacle.slower,oncoming.left,junction.idle,oncoming.ahead,junction.faster,braking_rear_end.slower,oncoming.right")
 
 # sim: policy steps/s per task, random policy, one thread (rbs sim bench adds threads).
 add_executable(sim_bench sim_bench.cc)

@@ -3,7 +3,14 @@
 // against bases of 30, 100 and 1,000 rules, through the supervised worker. Targets: median
 // <= 50 ms, 200 ms, 2 s; no check exceeds the watchdog bound.
 //
-//   build-solver/bench/solver_bench [--sizes 30,100,1000] [--queries 15] [--seed 1]
+//   build-bench/bench/solver_bench [--sizes 30,100,1000] [--queries 15] [--seed 1]
+//
+// The real workload first (issue 15): the expert library replayed rule by rule, in the order a
+// training run submits it and in a shuffled order, against a growing base, with the logged
+// transitions of a real training run's database when one is given:
+//   solver_bench --library [--db demo-out/rbs.db] [--order file|shuffle|NAME,NAME,...]
+//                [--shuffle-seed 1] [--no-search] [--sizes ""]
+// Without --order, both the training order and a shuffled order are replayed.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -12,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "bench/solver_library.h"
 #include "rulebase/rules.h"
 #include "rulebase/schema_json.h"
 #include "solver/random_rules.h"
@@ -50,19 +58,43 @@ double Median(std::vector<double> v) {
   return v.empty() ? 0 : v[v.size() / 2];
 }
 
+// The order in which a PPO-RS training run (`rbs demo`, seed 1) submitted the library's rules.
+constexpr const char* kTrainingOrder = RBS_TRAINING_ORDER;
+
 struct Args {
   std::vector<int> sizes{30, 100, 1000};
   int queries = 15;
   std::uint64_t seed = 1;
+  bool library = false;
+  bool search = true;
+  std::string db;
+  std::string order;
+  std::uint64_t shuffle_seed = 1;
 };
 
 Args ParseArgs(int argc, char** argv) {
   Args a;
-  for (int i = 1; i + 1 < argc; i += 2) {
-    const std::string k = argv[i], v = argv[i + 1];
-    if (k == "--sizes") {
+  for (int i = 1; i < argc; ++i) {
+    const std::string k = argv[i];
+    if (k == "--library") {
+      a.library = true;
+      continue;
+    }
+    if (k == "--no-search") {
+      a.search = false;
+      continue;
+    }
+    if (i + 1 >= argc) break;
+    const std::string v = argv[++i];
+    if (k == "--db") {
+      a.db = v;
+    } else if (k == "--order") {
+      a.order = v;
+    } else if (k == "--shuffle-seed") {
+      a.shuffle_seed = std::strtoull(v.c_str(), nullptr, 10);
+    } else if (k == "--sizes") {
       a.sizes.clear();
-      for (size_t p = 0; p < v.size();) {
+      for (size_t p = 0; p < v.size() && v != "none";) {
         const size_t q = v.find(',', p);
         a.sizes.push_back(std::atoi(v.substr(p, q - p).c_str()));
         p = q == std::string::npos ? v.size() : q + 1;
@@ -80,6 +112,22 @@ Args ParseArgs(int argc, char** argv) {
 
 int main(int argc, char** argv) {
   const Args args = ParseArgs(argc, argv);
+  if (args.library) {
+    rbs::bench::LibraryReplayOptions o;
+    o.schema_path = RBS_SOURCE_DIR "/examples/schemas/highway.json";
+    o.library_path = RBS_SOURCE_DIR "/examples/rules/highway.rules";
+    o.db_path = args.db;
+    o.search_first = args.search;
+    o.shuffle_seed = args.shuffle_seed;
+    const std::vector<std::string> orders =
+        args.order.empty() ? std::vector<std::string>{kTrainingOrder, "shuffle"}
+                           : std::vector<std::string>{args.order};
+    for (const std::string& order : orders) {
+      o.order = order;
+      if (const int rc = rbs::bench::ReplayLibrary(o); rc != 0) return rc;
+    }
+    if (args.sizes.empty()) return 0;
+  }
   std::string error;
   const auto schema =
       rbs::rulebase::LoadSchemaFile(RBS_SOURCE_DIR "/examples/schemas/highway.json", &error);

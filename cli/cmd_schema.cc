@@ -4,6 +4,7 @@
 
 #include "cli/args.h"
 #include "cli/commands.h"
+#include "cli/sim_env.h"
 #include "sim/observation.h"
 #include "sim/world.h"
 
@@ -43,6 +44,12 @@ int RunSchema(int argc, char** argv) {
     const sim::Feature& f = schema[i];
     std::printf("%-4zu %-22s %-10s %-5s %9g %9g %-4s %s\n", i, f.name.c_str(), f.group.c_str(),
                 f.is_bool ? "bool" : "real", f.lo, f.hi, f.unit.c_str(), f.doc.c_str());
+  }
+  // The domain invariants: facts every observation satisfies, assumed by the verifier.
+  const rulebase::Schema& rs = HighwaySchema();
+  std::printf("\ninvariants (every observation satisfies them; the verifier assumes them):\n");
+  for (const rulebase::Invariant& inv : rs.invariants()) {
+    std::printf("  %-13s %s\n", rulebase::InvariantKindName(inv.kind), rs.InvariantText(inv).c_str());
   }
   return kOk;
 }

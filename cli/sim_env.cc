@@ -93,6 +93,29 @@ const rulebase::Schema& HighwaySchema() {
     std::optional<rulebase::Schema> s =
         rulebase::Schema::FromFlat("highway", actions, flat, &error);
     if (!s) throw std::logic_error("the simulator's feature schema is malformed: " + error);
+    for (const sim::ObservationInvariant& si : sim::ObservationInvariants()) {
+      rulebase::Invariant inv;
+      bool known = false;
+      for (rulebase::InvariantKind k :
+           {rulebase::InvariantKind::kAlways, rulebase::InvariantKind::kUnitPair,
+            rulebase::InvariantKind::kDisc, rulebase::InvariantKind::kAbsentZero,
+            rulebase::InvariantKind::kPresentFirst, rulebase::InvariantKind::kOneHot,
+            rulebase::InvariantKind::kForward}) {
+        if (si.kind == rulebase::InvariantKindName(k)) {
+          inv.kind = k;
+          known = true;
+        }
+      }
+      inv.row = si.row;
+      inv.fields = si.fields;
+      inv.features = si.features;
+      inv.tolerance = si.tolerance;
+      inv.radius = si.radius;
+      if (!known || !s->AddInvariant(std::move(inv), &error)) {
+        throw std::logic_error("the simulator's invariant \"" + si.kind + "\" is malformed: " +
+                               error);
+      }
+    }
     return *s;
   }();
   return kSchema;

@@ -5,6 +5,7 @@ add_library(rbs_rulebase STATIC
   compiled_eval.cc
   eval_exact.cc
   exact.cc
+  invariants.cc
   json.cc
   obs_csv.cc
   parser.cc

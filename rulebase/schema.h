@@ -55,6 +55,43 @@ struct FlatFeature {
   std::string doc;
 };
 
+// A fact every real observation satisfies (a domain invariant). The verifier assumes the
+// invariants of its schema in every check, so its witnesses and counter-examples satisfy them;
+// CheckInvariants (invariants.h) tests one observation. Declared by the schema's producer
+// (the simulator for the built-in highway schema, or the "invariants" list of a schema JSON).
+enum class InvariantKind : std::uint8_t {
+  kAlways,        // bool `features[0]` is 1 in every observation ("ego.present")
+  kUnitPair,      // in every present slot of `row` (every observation for a record):
+                  // fields[0]^2 + fields[1]^2 = 1 within `tolerance` (a heading cos/sin pair)
+  kDisc,          // in every present slot of group `row`: fields[0]^2 + fields[1]^2 <= radius^2
+  kAbsentZero,    // in every slot of group `row` whose `present` is 0, every field is 0
+  kPresentFirst,  // the present slots of group `row` come first (present_j >= present_{j+1})
+  kOneHot,        // exactly one of the bool `features` (>= 2 flat names) is 1
+  kForward,       // record `row` moves forward: fields[0] * fields[2] + fields[1] * fields[3] >= 0
+                  // (its velocity (vx, vy) has a non-negative component along its heading
+                  // (cos_h, sin_h))
+};
+
+// "always", "unit", "disc", "absent_zero", "present_first", "one_hot", "forward" (the JSON
+// "kind").
+const char* InvariantKindName(InvariantKind kind);
+
+struct Invariant {
+  InvariantKind kind = InvariantKind::kAlways;
+  std::string row;                    // kUnitPair, kDisc, kAbsentZero, kPresentFirst
+  std::vector<std::string> fields;    // kUnitPair, kDisc: the two real fields of `row`;
+                                      // kForward: vx, vy, cos_h, sin_h
+  std::vector<std::string> features;  // kAlways: one flat name; kOneHot: two or more
+  double tolerance = 0.0;             // kUnitPair: |x^2 + y^2 - 1| <= tolerance, in [0, 0.5)
+  double radius = 0.0;                // kDisc: > 0
+
+  // Resolved by Schema::AddInvariant: the row index, the fields' indices in the row, the
+  // features' flat offsets.
+  int row_index = -1;
+  std::vector<int> field_index;
+  std::vector<int> offsets;
+};
+
 class Schema {
  public:
   Schema() = default;
@@ -90,7 +127,18 @@ class Schema {
   int ScalarOffset(int scalar) const;
 
   // A stable 64-bit digest of names, types, ranges and actions (stored with every rule).
+  // Invariants are not part of it: they narrow the verifier's domain to the real observations
+  // but do not change what a rule means on an observation.
   std::uint64_t Digest() const;
+
+  // The domain invariants, in declaration order.
+  const std::vector<Invariant>& invariants() const { return invariants_; }
+  // Checks `inv` against the schema (names exist, types fit, numbers in range), resolves its
+  // indices and appends it. On bad input returns false and sets *error naming the bad value;
+  // the schema is unchanged then.
+  bool AddInvariant(Invariant inv, std::string* error);
+  // The invariant in one line: "vehicles: cos_h^2 + sin_h^2 = 1 (within 1e-06) when present".
+  std::string InvariantText(const Invariant& inv) const;
 
  private:
   std::string name_;
@@ -100,6 +148,7 @@ class Schema {
   std::vector<FlatFeature> flat_;
   std::vector<int> row_offset_;     // flat offset of slot 0, field 0 of each row
   std::vector<int> scalar_offset_;  // flat offset of each scalar
+  std::vector<Invariant> invariants_;
 };
 
 }  // namespace rbs::rulebase

@@ -51,6 +51,64 @@ bool ReadFeature(const Json& f, std::size_t i, const std::string& source, FlatFe
   return true;
 }
 
+bool ReadNames(const Json& inv, const char* key, const std::string& where,
+               const std::string& source, std::vector<std::string>* out, std::string* error) {
+  const Json* v = inv.Find(key);
+  if (v == nullptr) return true;
+  if (!v->IsArray()) return Bad(error, source, where + "." + key + " must be an array of names");
+  for (const Json& n : v->items()) {
+    if (!n.IsString()) {
+      return Bad(error, source, where + "." + key + " must hold strings, got " + n.Dump());
+    }
+    out->push_back(n.AsString());
+  }
+  return true;
+}
+
+// One entry of "invariants": {"kind": ..., "row": ..., "fields": [...], "features": [...],
+// "tolerance": x, "radius": r}.
+bool ReadInvariant(const Json& j, std::size_t i, const std::string& source, Schema* schema,
+                   std::string* error) {
+  const std::string where = "invariants[" + std::to_string(i) + "]";
+  if (!j.IsObject()) return Bad(error, source, where + " must be an object");
+  const Json* kind = j.Find("kind");
+  Invariant inv;
+  bool known = false;
+  for (InvariantKind k : {InvariantKind::kAlways, InvariantKind::kUnitPair, InvariantKind::kDisc,
+                          InvariantKind::kAbsentZero, InvariantKind::kPresentFirst,
+                          InvariantKind::kOneHot, InvariantKind::kForward}) {
+    if (kind != nullptr && kind->IsString() && kind->AsString() == InvariantKindName(k)) {
+      inv.kind = k;
+      known = true;
+    }
+  }
+  if (!known) {
+    return Bad(error, source,
+               where + ".kind must be one of \"always\", \"unit\", \"disc\", "
+                       "\"absent_zero\", \"present_first\", \"one_hot\", \"forward\", got " +
+                   (kind == nullptr ? std::string("nothing") : kind->Dump()));
+  }
+  if (const Json* row = j.Find("row")) {
+    if (!row->IsString()) return Bad(error, source, where + ".row must be a string");
+    inv.row = row->AsString();
+  }
+  if (!ReadNames(j, "fields", where, source, &inv.fields, error) ||
+      !ReadNames(j, "features", where, source, &inv.features, error)) {
+    return false;
+  }
+  for (const char* key : {"tolerance", "radius"}) {
+    const Json* v = j.Find(key);
+    if (v == nullptr) continue;
+    if (!v->IsNumber()) {
+      return Bad(error, source, where + "." + key + " must be a number, got " + v->Dump());
+    }
+    (std::strcmp(key, "tolerance") == 0 ? inv.tolerance : inv.radius) = v->AsNumber();
+  }
+  std::string why;
+  if (!schema->AddInvariant(std::move(inv), &why)) return Bad(error, source, where + ": " + why);
+  return true;
+}
+
 }  // namespace
 
 std::optional<std::string> ReadTextFile(const std::string& path, std::string* error) {
@@ -112,6 +170,15 @@ std::optional<Schema> ParseSchemaJson(const std::string& text, const std::string
     Bad(error, source, schema_error);
     return std::nullopt;
   }
+  if (const Json* invariants = doc->Find("invariants")) {
+    if (!invariants->IsArray()) {
+      Bad(error, source, "\"invariants\" must be an array of objects");
+      return std::nullopt;
+    }
+    for (std::size_t i = 0; i < invariants->items().size(); ++i) {
+      if (!ReadInvariant(invariants->items()[i], i, source, &*schema, error)) return std::nullopt;
+    }
+  }
   return schema;
 }
 
@@ -134,6 +201,25 @@ std::string SchemaToJson(const Schema& schema) {
            ", \"lo\": " + JsonNumber(f.lo) + ", \"hi\": " + JsonNumber(f.hi) +
            ", \"unit\": " + JsonQuote(f.unit) + ", \"doc\": " + JsonQuote(f.doc) + "}" +
            (i + 1 < schema.flat().size() ? ",\n" : "\n");
+  }
+  if (schema.invariants().empty()) return out + " ]}\n";
+  out += " ],\n \"invariants\": [\n";
+  auto names = [](const std::vector<std::string>& v) {
+    std::string s = "[";
+    for (std::size_t k = 0; k < v.size(); ++k) s += (k > 0 ? ", " : "") + JsonQuote(v[k]);
+    return s + "]";
+  };
+  const std::vector<Invariant>& inv = schema.invariants();
+  for (std::size_t i = 0; i < inv.size(); ++i) {
+    out += "  {\"kind\": " + JsonQuote(InvariantKindName(inv[i].kind));
+    if (!inv[i].row.empty()) out += ", \"row\": " + JsonQuote(inv[i].row);
+    if (!inv[i].fields.empty()) out += ", \"fields\": " + names(inv[i].fields);
+    if (!inv[i].features.empty()) out += ", \"features\": " + names(inv[i].features);
+    if (inv[i].kind == InvariantKind::kUnitPair) {
+      out += ", \"tolerance\": " + JsonNumber(inv[i].tolerance);
+    }
+    if (inv[i].kind == InvariantKind::kDisc) out += ", \"radius\": " + JsonNumber(inv[i].radius);
+    out += std::string("}") + (i + 1 < inv.size() ? ",\n" : "\n");
   }
   return out + " ]}\n";
 }

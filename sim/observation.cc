@@ -51,6 +51,29 @@ std::vector<Feature> BuildSchema() {
   return f;
 }
 
+std::vector<ObservationInvariant> BuildInvariants() {
+  std::vector<ObservationInvariant> v;
+  v.push_back({.kind = "always", .features = {"ego.present"}});
+  v.push_back({.kind = "unit", .row = "ego", .fields = {"cos_h", "sin_h"}, .tolerance = 1e-6});
+  // The ego's speed controller tracks target speeds >= 0 without overshoot, and its slip angle
+  // stays below 90 degrees: its velocity never points backwards.
+  v.push_back({.kind = "forward", .row = "ego", .fields = {"vx", "vy", "cos_h", "sin_h"}});
+  v.push_back({.kind = "unit", .row = "vehicles", .fields = {"cos_h", "sin_h"}, .tolerance = 1e-6});
+  v.push_back({.kind = "disc", .row = "vehicles", .fields = {"x", "y"},
+               .radius = kPerceptionDistance});
+  v.push_back({.kind = "disc", .row = "obstacles", .fields = {"x", "y"},
+               .radius = kPerceptionDistance});
+  v.push_back({.kind = "absent_zero", .row = "vehicles"});
+  v.push_back({.kind = "absent_zero", .row = "obstacles"});
+  v.push_back({.kind = "present_first", .row = "vehicles"});
+  ObservationInvariant task{.kind = "one_hot"};
+  for (int t = 0; t < kTaskCount; ++t) {
+    task.features.push_back("task_" + std::string(TaskName(static_cast<TaskId>(t))));
+  }
+  v.push_back(std::move(task));
+  return v;
+}
+
 std::string Escape(const std::string& s) {
   std::string out;
   for (char c : s) {
@@ -73,6 +96,11 @@ const std::vector<Feature>& FeatureSchema() {
   return kSchema;
 }
 
+const std::vector<ObservationInvariant>& ObservationInvariants() {
+  static const std::vector<ObservationInvariant> kInvariants = BuildInvariants();
+  return kInvariants;
+}
+
 std::string FeatureSchemaJson() {
   std::string s =
       "{\"name\": \"highway\", \"version\": 1,\n \"actions\": [\"lane_left\", \"idle\", "
@@ -83,6 +111,22 @@ std::string FeatureSchemaJson() {
          (f[i].is_bool ? "bool" : "real") + "\", \"lo\": " + Num(f[i].lo) +
          ", \"hi\": " + Num(f[i].hi) + ", \"unit\": \"" + f[i].unit + "\", \"doc\": \"" +
          Escape(f[i].doc) + "\"}" + (i + 1 < f.size() ? ",\n" : "\n");
+  }
+  s += " ],\n \"invariants\": [\n";
+  const std::vector<ObservationInvariant>& inv = ObservationInvariants();
+  auto names = [](const std::vector<std::string>& v) {
+    std::string out = "[";
+    for (size_t k = 0; k < v.size(); ++k) out += (k ? ", \"" : "\"") + v[k] + "\"";
+    return out + "]";
+  };
+  for (size_t i = 0; i < inv.size(); ++i) {
+    s += "  {\"kind\": \"" + inv[i].kind + "\"";
+    if (!inv[i].row.empty()) s += ", \"row\": \"" + inv[i].row + "\"";
+    if (!inv[i].fields.empty()) s += ", \"fields\": " + names(inv[i].fields);
+    if (!inv[i].features.empty()) s += ", \"features\": " + names(inv[i].features);
+    if (inv[i].kind == "unit") s += ", \"tolerance\": " + Num(inv[i].tolerance);
+    if (inv[i].kind == "disc") s += ", \"radius\": " + Num(inv[i].radius);
+    s += std::string("}") + (i + 1 < inv.size() ? ",\n" : "\n");
   }
   s += " ]}\n";
   return s;

@@ -30,6 +30,26 @@ struct Feature {
 
 // The 88 features in observation order (identical to examples/schemas/highway.json).
 const std::vector<Feature>& FeatureSchema();
+
+// A fact every observation WriteObservation writes satisfies (a domain invariant of the schema;
+// the kinds are those of rulebase/schema.h, InvariantKind). Plain data: sim knows no rule types.
+struct ObservationInvariant {
+  std::string kind;                   // "always", "unit", "disc", "absent_zero", "present_first",
+                                      // "one_hot", "forward"
+  std::string row;                    // "ego", "vehicles", "obstacles" (row kinds)
+  std::vector<std::string> fields;    // "unit", "disc": the two fields
+  std::vector<std::string> features;  // "always": one flat name; "one_hot": the names
+  double tolerance = 0.0;             // "unit": |cos^2 + sin^2 - 1| <= tolerance
+  double radius = 0.0;                // "disc": x^2 + y^2 <= radius^2
+};
+
+// The invariants of the highway observation:
+//   ego.present is 1; the ego never moves backwards (its velocity along its heading is >= 0);
+//   the ego's and every present vehicle's (cos_h, sin_h) is a unit vector
+//   (within 1e-6, which covers float32 storage); present vehicles and the obstacle lie within
+//   the 200 m perception disc; absent vehicle and obstacle slots are all 0; present vehicle
+//   slots come first; exactly one task flag is 1.
+const std::vector<ObservationInvariant>& ObservationInvariants();
 // The schema as JSON in the format of examples/schemas/highway.json.
 std::string FeatureSchemaJson();
 

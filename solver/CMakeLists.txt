@@ -7,6 +7,7 @@ add_library(rbs_solver STATIC
   wire.cc
   supervised.cc
   random_rules.cc
+  search.cc
 )
 target_include_directories(rbs_solver PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(rbs_solver PUBLIC rbs_rulebase PRIVATE PkgConfig::Z3)

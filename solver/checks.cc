@@ -1,8 +1,10 @@
 // The checks of rules.md section 4 on top of the solving primitives of verifier.cc.
 #include <algorithm>
 #include <cstdlib>
+#include <cstdio>
 #include <set>
 
+#include "rulebase/eval_exact.h"
 #include "solver/verifier_impl.h"
 
 namespace rbs::solver {
@@ -26,24 +28,96 @@ double ToDouble(z3::context& ctx, z3::expr v) {
   return std::strtod(s.c_str(), nullptr);
 }
 
+// Keeps the costliest way a multi-part check was answered: z3-fresh, z3-projection, z3, search,
+// trivial.
+void MergeMethod(std::string* into, const std::string& m) {
+  auto rank = [](const std::string& x) {
+    return x == "z3-fresh" ? 5 : x == "z3-projection" ? 4 : x == "z3" ? 3 : x == "search" ? 2
+           : x == "trivial" ? 1 : 0;
+  };
+  if (rank(m) > rank(*into)) *into = m;
+}
+
+std::uint64_t Salt(const std::string& a, std::uint64_t b) {
+  std::uint64_t h = 1469598103934665603ull ^ b;
+  for (char c : a) h = (h ^ static_cast<unsigned char>(c)) * 1099511628211ull;
+  return h;
+}
+
 }  // namespace
+
+std::optional<std::vector<double>> Verifier::Impl::Search(const std::vector<Clause>& goal,
+                                                          std::uint64_t salt, bool quick) {
+  if (!options.search_first) return std::nullopt;
+  SearchOptions so;
+  so.seed = options.search_seed ^ salt;
+  so.restarts = quick ? 1 : options.search_restarts;
+  so.steps = options.search_steps;
+  return SearchState(schema, goal, so);
+}
+
+std::vector<Clause> Verifier::Impl::ForbidAll(const std::vector<int>& skip) const {
+  std::vector<Clause> goal;
+  for (int a = 0; a < schema.action_count(); ++a) {
+    if (std::find(skip.begin(), skip.end(), a) != skip.end()) continue;
+    Clause c;
+    for (int i : Members(a)) c.push_back({&base[static_cast<std::size_t>(i)].rule, true});
+    goal.push_back(std::move(c));
+  }
+  return goal;
+}
+
+DeadlockWitness Verifier::Impl::WitnessAt(std::vector<double> observation,
+                                          const BaseEntry* extra) {
+  DeadlockWitness w;
+  w.observation = std::move(observation);
+  w.exact = true;
+  for (int a = 0; a < schema.action_count(); ++a) {
+    std::string fired;
+    if (extra && HasAction(extra->rule, a) &&
+        rulebase::EvaluateExact(extra->rule, schema, w.observation)) {
+      fired = extra->rule.name;
+    }
+    for (int i : Members(a)) {
+      if (!fired.empty()) break;
+      if (rulebase::EvaluateExact(base[static_cast<std::size_t>(i)].rule, schema, w.observation)) {
+        fired = base[static_cast<std::size_t>(i)].rule.name;
+      }
+    }
+    if (fired.empty()) w.exact = false;
+    w.fired.push_back(fired);
+  }
+  return w;
+}
 
 CheckResult Verifier::Impl::Satisfiable(const BaseEntry& e, bool positive) {
   Stopwatch sw;
   CheckResult out;
+  if (Search({{{&e.rule, positive}}}, Salt(e.rule.name, positive ? 1 : 2))) {
+    out.result = Result::kPass;
+    out.method = "search";
+    out.ms = sw.Ms();
+    return out;
+  }
+  out.method = "z3";
   const std::vector<int> world = WorldFor(positive ? e.pos : e.neg, e.order_dependent);
   const z3::expr c = enc.Condition(*e.rule.when, world);
   const z3::expr f = positive ? c : !c;
   if (!scratch) {
     scratch = std::make_unique<z3::solver>(ctx);
     Configure(*scratch, options.rlimit);
-    scratch->add(enc.Domain());
   }
+  const bool order = world == FullWorld(schema);
   scratch->push();
+  scratch->add(enc.Domain(world));
+  if (order) scratch->add(enc.SlotOrder(world));
   scratch->add(f);
   z3::check_result r = Run(*scratch, z3::expr_vector(ctx), &out);
   scratch->pop();
-  if (r == z3::unknown) r = Fresh({f}, e.nonlinear, &out);
+  if (r == z3::unknown) {
+    r = Fresh({f}, e.nonlinear, world, order, &out);
+    out.method = "z3-fresh";
+  }
   if (r == z3::sat) {
     out.result = Result::kPass;
   } else if (r == z3::unsat) {
@@ -71,8 +145,17 @@ CheckResult Verifier::Impl::RedundantFor(const BaseEntry& e, int action,
   }
   if (members.empty()) {
     out.result = Result::kPass;
+    out.method = "trivial";
     return out;
   }
+  std::vector<Clause> goal{{{&e.rule, true}}};
+  for (int i : members) goal.push_back({{&base[static_cast<std::size_t>(i)].rule, false}});
+  if (Search(goal, Salt(e.rule.name, 3 + static_cast<std::uint64_t>(action)))) {
+    out.result = Result::kPass;
+    out.method = "search";
+    return out;
+  }
+  out.method = "z3";
   ActionSolver& as = ActionFor(action, WorldFor(need, order_dependent));
   z3::expr_vector assumptions(ctx);
   for (const auto& g : as.guards) assumptions.push_back(g);
@@ -88,7 +171,8 @@ CheckResult Verifier::Impl::RedundantFor(const BaseEntry& e, int action,
       fs.push_back(!enc.Condition(*base[i].rule.when, as.world));
       nonlinear = nonlinear || base[i].nonlinear;
     }
-    r = Fresh(fs, nonlinear, &out);
+    r = Fresh(fs, nonlinear, as.world, as.world == FullWorld(schema), &out);
+    out.method = "z3-fresh";
     if (r == z3::unsat) *core_rules = members;  // the fresh solver gives no core
   }
   out.result = r == z3::sat ? Result::kPass : r == z3::unsat ? Result::kFail : Result::kUnknown;
@@ -108,6 +192,17 @@ Result Verifier::Impl::RuleSubsumedFor(const BaseEntry& e, int victim, int actio
     need.Add(base[i].neg);
     order_dependent = order_dependent || base[i].order_dependent;
   }
+  std::vector<Clause> goal{{{&base[static_cast<std::size_t>(victim)].rule, true}}};
+  if (with_new) goal.push_back({{&e.rule, false}});
+  for (int i : Members(action)) {
+    if (i != victim) goal.push_back({{&base[static_cast<std::size_t>(i)].rule, false}});
+  }
+  if (Search(goal, Salt(base[static_cast<std::size_t>(victim)].rule.name + "|" + e.rule.name,
+                        static_cast<std::uint64_t>(action)))) {
+    MergeMethod(&out->method, "search");
+    return Result::kPass;
+  }
+  MergeMethod(&out->method, "z3");
   ActionSolver& as = ActionFor(action, WorldFor(need, order_dependent));
   z3::expr_vector assumptions(ctx);
   for (size_t k = 0; k < as.members.size(); ++k) {
@@ -134,6 +229,7 @@ std::vector<double> Verifier::Impl::ObservationFromModel(const z3::model& m,
     if (!row.quantifiable) continue;
     for (int j = world[r]; j < row.slots; ++j) obs[enc.PresentOffset(int(r), j)] = 0.0;
   }
+  CompactSlots(schema, obs);
   return obs;
 }
 
@@ -171,21 +267,181 @@ DeadlockResult Verifier::Impl::DeadlockQuery(const BaseEntry* extra) {
   Stopwatch sw;
   DeadlockResult res;
   CheckResult& out = res.check;
-  std::vector<std::vector<int>> members(schema.action_count());
+  const std::vector<int> own = extra ? extra->rule.actions : std::vector<int>{};
   for (int a = 0; a < schema.action_count(); ++a) {
-    members[a] = Members(a);
     // An action no rule forbids (other than the new one's) is always allowed.
-    if (members[a].empty() && !(extra && HasAction(extra->rule, a))) {
+    if (Members(a).empty() && !(extra && HasAction(extra->rule, a))) {
       out.result = Result::kPass;
+      out.method = "trivial";
       out.ms = sw.Ms();
       return res;
     }
   }
+  // A concrete new deadlock: the new rule fires, every other action is forbidden by the base,
+  // and the base allowed one of the new rule's actions (tried one action at a time).
+  const std::string salt = extra ? extra->rule.name : std::string("base");
+  std::vector<Clause> goal = ForbidAll(own);
+  if (extra) goal.push_back({{&extra->rule, true}});
+  // Tiers, cheapest first: a quick search, the proof by projections on the linear
+  // abstraction, a full search, then the exact solver.
+  for (int tier = 0; tier < 2; ++tier) {
+    for (std::size_t k = 0; k < (extra ? own.size() : 1); ++k) {
+      std::vector<Clause> g = goal;
+      if (extra) {
+        for (int i : Members(own[k])) {
+          g.push_back({{&base[static_cast<std::size_t>(i)].rule, false}});
+        }
+      }
+      if (auto obs = Search(g, Salt(salt, 100 + k + 10 * static_cast<std::uint64_t>(tier)),
+                            tier == 0)) {
+        out.result = Result::kFail;
+        out.method = "search";
+        out.reason = extra ? "it creates a state where every action is forbidden"
+                           : "there is a state where every action is forbidden";
+        res.witness = WitnessAt(std::move(*obs), extra);
+        out.ms = sw.Ms();
+        return res;
+      }
+    }
+    if (tier == 0 && extra && DeadlockProjectedUnsat(*extra, false, &out)) {
+      out.result = Result::kPass;
+      out.method = "z3-projection";
+      break;
+    }
+  }
+  std::optional<z3::model> model;
+  std::vector<int> world;
+  const z3::check_result r =
+      out.result == Result::kPass ? z3::unsat : DeadlockZ3(extra, &out, &model, &world);
+  if (r == z3::sat) {
+    out.result = Result::kFail;
+    res.witness = MakeWitness(*model, world, extra);
+    out.reason = extra ? "it creates a state where every action is forbidden"
+                       : "there is a state where every action is forbidden";
+  } else {
+    out.result = r == z3::unsat ? Result::kPass : Result::kUnknown;
+  }
+  if (extra && out.result != Result::kFail) {
+    // Information: states that every action was already forbidden in, where the rule fires.
+    std::vector<Clause> old = ForbidAll({});
+    old.push_back({{&extra->rule, true}});
+    if (auto obs = Search(old, Salt(salt, 200))) res.existing = WitnessAt(std::move(*obs), extra);
+  }
+  out.ms = sw.Ms();
+  return res;
+}
+
+z3::check_result Verifier::Impl::ProveUnsat(const std::vector<const BaseEntry*>& any_of,
+                                            const std::vector<const BaseEntry*>& none_of,
+                                            const std::vector<int>& world, bool nonlinear,
+                                            bool exact, CheckResult* out) {
+  auto formulas = [&]() {
+    z3::expr_vector any(ctx);
+    for (const BaseEntry* e : any_of) any.push_back(enc.Condition(*e->rule.when, world));
+    std::vector<z3::expr> fs{z3::mk_or(any)};
+    for (const BaseEntry* e : none_of) fs.push_back(!enc.Condition(*e->rule.when, world));
+    return fs;
+  };
+  z3::params p(ctx);
+  p.set("rlimit", static_cast<unsigned>(std::min<std::uint64_t>(options.proof_rlimit, ~0u)));
+  if (options.timeout_ms > 0) p.set("timeout", options.timeout_ms);
+  if (exact) {
+    const std::vector<z3::expr> fs = formulas();
+    z3::solver x = nonlinear ? z3::solver(ctx, "QF_NRA") : z3::solver(ctx);
+    x.set(p);
+    x.add(enc.Domain(world));
+    for (const auto& f : fs) x.add(f);
+    return x.check();
+  }
+  // The linear abstraction of the feature products: its "unsat" is a proof.
+  enc.SetAbstractProducts(true);
+  std::vector<z3::expr> fs = formulas();
+  enc.SetAbstractProducts(false);
+  z3::solver s(ctx);
+  s.set(p);
+  s.add(enc.Domain(world, true));
+  s.add(enc.AbstractionBounds());
+  for (const auto& f : fs) s.add(f);
+  const z3::check_result r = s.check();
+  const z3::stats st = s.statistics();
+  for (unsigned k = 0; k < st.size(); ++k) {
+    if (st.key(k) == "rlimit count") out->rlimit_used += st.is_uint(k) ? st.uint_value(k) : 0;
+  }
+  return r;
+}
+
+bool Verifier::Impl::DeadlockProjectedUnsat(const BaseEntry& extra, bool exact,
+                                            CheckResult* out) {
+  auto monotone = [&](const BaseEntry& e) {
+    return std::none_of(e.pos.universal.begin(), e.pos.universal.end(), [](bool u) { return u; }) &&
+           !e.order_dependent;
+  };
+  if (!monotone(extra)) return false;
+  for (const auto& e : base) {
+    if (!monotone(e)) return false;
+  }
+  for (int a : extra.rule.actions) {
+    const std::vector<int> negatives = Members(a);
+    std::vector<std::vector<const BaseEntry*>> clauses{{&extra}};
+    for (int b = 0; b < schema.action_count(); ++b) {
+      if (HasAction(extra.rule, b)) continue;
+      clauses.emplace_back();
+      for (int i : Members(b)) clauses.back().push_back(&base[static_cast<std::size_t>(i)]);
+    }
+    std::vector<const BaseEntry*> negs;
+    for (int i : negatives) negs.push_back(&base[static_cast<std::size_t>(i)]);
+    bool proven = false;
+    // The abstraction of every clause (milliseconds), or the exact formulas.
+    for (int pass = exact ? 1 : 0; pass < 2 && !proven; ++pass) {
+      for (const auto& clause : clauses) {
+        SlotNeeds need = NeedsOf(schema, rulebase::Expr{}, true);
+        bool nonlinear = false;
+        for (const BaseEntry* e : clause) {
+          need.Max(e->pos);
+          nonlinear = nonlinear || e->nonlinear;
+        }
+        for (const BaseEntry* e : negs) nonlinear = nonlinear || e->nonlinear;
+        if (ProveUnsat(clause, negs, need.World(schema), nonlinear, pass == 1, out) ==
+            z3::unsat) {
+          proven = true;
+          break;
+        }
+      }
+    }
+    if (!proven) return false;
+  }
+  out->reason.clear();
+  return true;
+}
+
+z3::check_result Verifier::Impl::DeadlockZ3(const BaseEntry* extra, CheckResult* out,
+                                            std::optional<z3::model>* model,
+                                            std::vector<int>* world) {
+  if (extra && DeadlockProjectedUnsat(*extra, true, out)) {
+    out->method = "z3-projection";
+    return z3::unsat;
+  }
+  out->method = "z3";
+  std::vector<std::vector<int>> members(schema.action_count());
+  for (int a = 0; a < schema.action_count(); ++a) members[a] = Members(a);
   DeadlockSolver& d = DeadlockFor(LayoutFor(extra));
+  *world = d.layout.world;
   const int extra_block = schema.action_count();
-  std::vector<z3::expr> fs;
   bool nonlinear = extra && extra->nonlinear;
+  // The new rule's actions: some of them allowed by the base (over every slot of the world).
+  std::optional<z3::expr> was_allowed;
+  if (extra) {
+    z3::expr_vector any(ctx);
+    for (int a : extra->rule.actions) {
+      z3::expr_vector none(ctx);
+      for (int i : members[a]) none.push_back(!enc.Condition(*base[i].rule.when, d.layout.world));
+      any.push_back(z3::mk_and(none));
+    }
+    was_allowed = z3::mk_or(any);
+  }
+  std::vector<z3::expr> fs;
   if (extra) fs.push_back(DeadlockCondition(*extra, d.layout, extra_block));
+  if (was_allowed) fs.push_back(*was_allowed);
   for (int a = 0; a < schema.action_count(); ++a) {
     if (extra && HasAction(extra->rule, a)) continue;
     z3::expr_vector any(ctx);
@@ -197,31 +453,24 @@ DeadlockResult Verifier::Impl::DeadlockQuery(const BaseEntry* extra) {
   }
   d.solver->push();
   for (const auto& f : fs) d.solver->add(f);
-  z3::check_result r = Run(*d.solver, z3::expr_vector(ctx), &out);
-  std::optional<z3::model> model;
-  if (r == z3::sat) model = d.solver->get_model();
+  z3::check_result r = Run(*d.solver, z3::expr_vector(ctx), out);
+  if (r == z3::sat) *model = d.solver->get_model();
   d.solver->pop();
   if (r == z3::unknown) {
     // The fresh solver sees the rule bodies themselves instead of the fire literals.
     std::vector<z3::expr> direct;
     if (extra) direct.push_back(DeadlockCondition(*extra, d.layout, extra_block));
+    if (was_allowed) direct.push_back(*was_allowed);
     for (int a = 0; a < schema.action_count(); ++a) {
       if (extra && HasAction(extra->rule, a)) continue;
       z3::expr_vector any(ctx);
       for (int i : members[a]) any.push_back(DeadlockCondition(base[i], d.layout, a));
       direct.push_back(z3::mk_or(any));
     }
-    r = Fresh(direct, nonlinear, &out, &model);
+    r = Fresh(direct, nonlinear, d.layout.world, !d.layout.pinned, out, model);
+    out->method = "z3-fresh";
   }
-  if (r == z3::sat) {
-    out.result = Result::kFail;
-    res.witness = MakeWitness(*model, d.layout.world, extra);
-    out.reason = "there is a state where every action is forbidden";
-  } else {
-    out.result = r == z3::unsat ? Result::kPass : Result::kUnknown;
-  }
-  out.ms = sw.Ms();
-  return res;
+  return r;
 }
 
 // ---- Verifier (public checks) ----
@@ -244,6 +493,7 @@ CheckResult Verifier::Redundant(const rulebase::Rule& rule) {
   for (int a : rule.actions) {
     std::vector<int> core;
     const CheckResult part = m.RedundantFor(e, a, &core);
+    MergeMethod(&out.method, part.method);
     out.rlimit_used += part.rlimit_used;
     out.fallback_used = out.fallback_used || part.fallback_used;
     if (part.result == Result::kPass) {
@@ -315,6 +565,7 @@ CheckResult Verifier::Subsumes(const rulebase::Rule& rule,
     out.result = Result::kFail;
     out.reason = "makes redundant: candidates for retirement";
   }
+  if (out.method.empty()) out.method = "trivial";
   std::sort(out.rules.begin(), out.rules.end());
   out.ms = sw.Ms();
   return out;

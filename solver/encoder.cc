@@ -1,5 +1,6 @@
 #include "solver/encoder.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -63,8 +64,110 @@ z3::expr Encoder::DomainOf(int offset) {
 }
 
 z3::expr Encoder::Domain() {
+  std::vector<int> full;
+  for (const auto& row : schema_.rows()) full.push_back(row.slots);
+  return Domain(full);
+}
+
+z3::expr Encoder::PresentAt(int row, int slot) {
+  return vars_[static_cast<std::size_t>(PresentOffset(row, slot))] > ctx_.real_val("1/2");
+}
+
+z3::expr Encoder::Domain(const std::vector<int>& world, bool linear_only) {
   z3::expr_vector parts(ctx_);
-  for (int i = 0; i < schema_.size(); ++i) parts.push_back(DomainOf(i));
+  std::vector<bool> outside(static_cast<std::size_t>(schema_.size()), false);
+  for (std::size_t r = 0; r < schema_.rows().size(); ++r) {
+    const auto& row = schema_.rows()[r];
+    if (!row.quantifiable) continue;
+    for (int j = world.at(r); j < row.slots; ++j) {
+      for (std::size_t k = 0; k < row.fields.size(); ++k) {
+        outside[static_cast<std::size_t>(schema_.Offset(int(r), j, int(k)))] = true;
+      }
+    }
+  }
+  for (int i = 0; i < schema_.size(); ++i) {
+    parts.push_back(outside[static_cast<std::size_t>(i)] ? vars_[i] == ctx_.real_val(0)
+                                                         : DomainOf(i));
+  }
+  const bool was = abstract_;
+  abstract_ = linear_only;  // quadratic invariants over the abstracted products
+  for (const rulebase::Invariant& inv : schema_.invariants()) parts.push_back(Invariant(inv, world));
+  abstract_ = was;
+  return z3::mk_and(parts);
+}
+
+z3::expr Encoder::Invariant(const rulebase::Invariant& inv, const std::vector<int>& world) {
+  using rulebase::InvariantKind;
+  z3::expr_vector parts(ctx_);
+  const auto slots = [&](int r) {
+    return schema_.rows()[static_cast<std::size_t>(r)].quantifiable ? world.at(r) : 1;
+  };
+  const auto var = [&](int r, int j, int k) { return vars_[schema_.Offset(r, j, k)]; };
+  switch (inv.kind) {
+    case InvariantKind::kAlways:
+      parts.push_back(vars_[inv.offsets[0]] == ctx_.real_val(1));
+      break;
+    case InvariantKind::kOneHot: {
+      z3::expr sum = ctx_.real_val(0);
+      for (int o : inv.offsets) sum = sum + vars_[o];
+      parts.push_back(sum == ctx_.real_val(1));
+      break;
+    }
+    case InvariantKind::kUnitPair:
+    case InvariantKind::kDisc: {
+      const int r = inv.row_index;
+      const bool group = schema_.rows()[static_cast<std::size_t>(r)].quantifiable;
+      for (int j = 0; j < slots(r); ++j) {
+        const int xo = schema_.Offset(r, j, inv.field_index[0]);
+        const int yo = schema_.Offset(r, j, inv.field_index[1]);
+        const z3::expr n = abstract_ ? Product(xo, xo) + Product(yo, yo)
+                                     : vars_[xo] * vars_[xo] + vars_[yo] * vars_[yo];
+        z3::expr fact = ctx_.bool_val(true);
+        if (inv.kind == InvariantKind::kUnitPair) {
+          const z3::expr tol = ctx_.real_val(RangeDecimal(inv.tolerance).c_str());
+          fact = n >= 1 - tol && n <= 1 + tol;
+        } else {
+          const z3::expr rad = ctx_.real_val(RangeDecimal(inv.radius).c_str());
+          fact = n <= rad * rad;
+        }
+        parts.push_back(group ? z3::implies(PresentAt(r, j), fact) : fact);
+      }
+      break;
+    }
+    case InvariantKind::kAbsentZero: {
+      const int r = inv.row_index;
+      const auto& row = schema_.rows()[static_cast<std::size_t>(r)];
+      for (int j = 0; j < slots(r); ++j) {
+        z3::expr_vector zero(ctx_);
+        for (std::size_t k = 0; k < row.fields.size(); ++k) {
+          zero.push_back(var(r, j, int(k)) == ctx_.real_val(0));
+        }
+        parts.push_back(z3::implies(!PresentAt(r, j), z3::mk_and(zero)));
+      }
+      break;
+    }
+    case InvariantKind::kPresentFirst:
+      break;  // SlotOrder()
+    case InvariantKind::kForward: {
+      int o[4];
+      for (int k = 0; k < 4; ++k) o[k] = schema_.Offset(inv.row_index, 0, inv.field_index[k]);
+      const z3::expr along = abstract_ ? Product(o[0], o[2]) + Product(o[1], o[3])
+                                       : vars_[o[0]] * vars_[o[2]] + vars_[o[1]] * vars_[o[3]];
+      parts.push_back(along >= 0);
+      break;
+    }
+  }
+  return z3::mk_and(parts);
+}
+
+z3::expr Encoder::SlotOrder(const std::vector<int>& world) {
+  z3::expr_vector parts(ctx_);
+  for (const rulebase::Invariant& inv : schema_.invariants()) {
+    if (inv.kind != rulebase::InvariantKind::kPresentFirst) continue;
+    for (int j = 0; j + 1 < world.at(inv.row_index); ++j) {
+      parts.push_back(z3::implies(PresentAt(inv.row_index, j + 1), PresentAt(inv.row_index, j)));
+    }
+  }
   return z3::mk_and(parts);
 }
 
@@ -117,6 +220,45 @@ bool Encoder::EvaluateGround(const Expr& condition, const std::vector<z3::expr>&
   if (e.is_true()) return true;
   if (e.is_false()) return false;
   throw std::logic_error("ground condition did not simplify to a truth value: " + e.to_string());
+}
+
+int Encoder::LeafOffset(const Expr& e, const std::vector<int>& env) const {
+  if (e.op == Op::kFeature) return e.offset;
+  if (e.op == Op::kSlotField) return schema_.Offset(e.row, env.at(e.var), e.field);
+  return -1;
+}
+
+z3::expr Encoder::Product(int a, int b) {
+  const std::pair<int, int> key{std::min(a, b), std::max(a, b)};
+  const auto it = products_.find(key);
+  if (it != products_.end()) return it->second;
+  std::string name = "m!";
+  name += std::to_string(key.first) + "!" + std::to_string(key.second);
+  const z3::expr m = ctx_.real_const(name.c_str());
+  const auto& fa = schema_.flat().at(key.first);
+  const auto& fb = schema_.flat().at(key.second);
+  double lo = 0, hi = 0;
+  if (key.first == key.second) {
+    hi = std::max(fa.lo * fa.lo, fa.hi * fa.hi);
+    lo = (fa.lo <= 0 && fa.hi >= 0) ? 0.0 : std::min(fa.lo * fa.lo, fa.hi * fa.hi);
+  } else {
+    const double c[4] = {fa.lo * fb.lo, fa.lo * fb.hi, fa.hi * fb.lo, fa.hi * fb.hi};
+    lo = *std::min_element(c, c + 4);
+    hi = *std::max_element(c, c + 4);
+  }
+  // Products of range ends are exact in doubles for these ranges; widen by one part in 10^12
+  // so that rounding can never cut off a real value.
+  const double pad = 1e-12 * std::max(1.0, std::max(std::fabs(lo), std::fabs(hi)));
+  product_bounds_.push_back(ctx_.real_val(ExactDecimal(lo - pad).c_str()) <= m &&
+                            m <= ctx_.real_val(ExactDecimal(hi + pad).c_str()));
+  products_.emplace(key, m);
+  return m;
+}
+
+z3::expr Encoder::AbstractionBounds() {
+  z3::expr_vector parts(ctx_);
+  for (const auto& b : product_bounds_) parts.push_back(b);
+  return z3::mk_and(parts);
 }
 
 z3::expr Encoder::Leaf(int offset) { return ground_ ? (*ground_)[offset] : vars_[offset]; }
@@ -200,8 +342,13 @@ z3::expr Encoder::Num(const Expr& e, std::vector<int>& env) {
       return Leaf(schema_.Offset(e.row, env.at(e.var), e.field));
     case Op::kNeg:
       return -Num(*e.args[0], env);
-    case Op::kAdd:
-    case Op::kMul: {
+    case Op::kMul:
+      if (abstract_ && !ground_ && e.args.size() == 2) {
+        const int a = LeafOffset(*e.args[0], env), b = LeafOffset(*e.args[1], env);
+        if (a >= 0 && b >= 0) return Product(a, b);
+      }
+      [[fallthrough]];
+    case Op::kAdd: {
       z3::expr acc = Num(*e.args[0], env);
       for (size_t i = 1; i < e.args.size(); ++i) {
         acc = e.op == Op::kAdd ? acc + Num(*e.args[i], env) : acc * Num(*e.args[i], env);

@@ -92,7 +92,8 @@ ActionSolver& Verifier::Impl::ActionFor(int action, const std::vector<int>& need
   as.solver = std::make_unique<z3::solver>(ctx);
   Configure(*as.solver, options.rlimit);
   as.world = world;
-  as.solver->add(enc.Domain());
+  as.solver->add(enc.Domain(world));
+  if (world == FullWorld(schema)) as.solver->add(enc.SlotOrder(world));
   for (int i : Members(action)) {
     const z3::expr p = ctx.bool_const(("p!" + std::to_string(i)).c_str());
     as.solver->add(z3::implies(p, !enc.Condition(*base[i].rule.when, world)));
@@ -172,7 +173,8 @@ DeadlockSolver& Verifier::Impl::DeadlockFor(const DeadlockLayout& layout) {
   d.solver = std::make_unique<z3::solver>(ctx);
   Configure(*d.solver, options.rlimit);
   d.layout = layout;
-  d.solver->add(enc.Domain());
+  d.solver->add(enc.Domain(layout.world));
+  if (!layout.pinned) d.solver->add(enc.SlotOrder(layout.world));
   deadlock = std::move(d);
   for (size_t i = 0; i < base.size(); ++i) AddToDeadlock(*deadlock, static_cast<int>(i));
   return *deadlock;
@@ -203,6 +205,7 @@ z3::check_result Verifier::Impl::Run(z3::solver& s, const z3::expr_vector& assum
 }
 
 z3::check_result Verifier::Impl::Fresh(const std::vector<z3::expr>& formulas, bool nonlinear,
+                                       const std::vector<int>& world, bool slot_order,
                                        CheckResult* out, std::optional<z3::model>* model) {
   if (options.fallback_rlimit == 0) return z3::unknown;
   out->fallback_used = true;
@@ -211,7 +214,8 @@ z3::check_result Verifier::Impl::Fresh(const std::vector<z3::expr>& formulas, bo
   p.set("rlimit", static_cast<unsigned>(std::min<std::uint64_t>(options.fallback_rlimit, ~0u)));
   if (options.timeout_ms > 0) p.set("timeout", options.timeout_ms);
   s.set(p);
-  s.add(enc.Domain());
+  s.add(enc.Domain(world));
+  if (slot_order) s.add(enc.SlotOrder(world));
   for (const auto& f : formulas) s.add(f);
   const z3::check_result r = s.check();
   const std::uint64_t used = RlimitCount(s);

@@ -35,6 +35,9 @@ struct VerifierOptions {
   // Deterministic Z3 resource limit per check of the incremental per-action solvers, in Z3's
   // rlimit units (about 10^5-10^6 per second on this machine). 0 = no limit.
   std::uint64_t rlimit = 20'000'000;
+  // rlimit of each proof attempt on a necessary condition (the deadlock projections), first on
+  // the linear abstraction of the feature products, then exactly.
+  std::uint64_t proof_rlimit = 3'000'000;
   // rlimit of the fresh nonlinear (QF_NRA, nlsat) solver used when the incremental one answers
   // unknown. 0 disables the fallback.
   std::uint64_t fallback_rlimit = 50'000'000;
@@ -43,6 +46,13 @@ struct VerifierOptions {
   unsigned timeout_ms = 10'000;
   // Shrink an unsat core with more than this many rule literals by deletion (drop one, re-check).
   int core_shrink_above = 2;
+  // Look for a concrete state first (search.h): a confirmed state answers a check at once
+  // (vacuous, tautology, redundant, subsumes: pass; deadlock: fail), so that Z3 is only asked
+  // to prove that no such state exists. false = Z3 only (the reference).
+  bool search_first = true;
+  int search_restarts = 6;  // SearchOptions::restarts
+  int search_steps = 600;   // SearchOptions::steps
+  std::uint64_t search_seed = 1;
 };
 
 // The limits a result was obtained under (stored with every result).
@@ -63,6 +73,10 @@ struct CheckResult {
   std::vector<std::string> rules;  // redundant: implied_by; subsumes: the subsumed rules
   std::uint64_t rlimit_used = 0;   // Z3 resource units spent
   bool fallback_used = false;      // the fresh nonlinear solver was needed
+  // How the answer was found: "search" (a concrete state, exactly confirmed), "z3" (the
+  // incremental solver), "z3-fresh" (the fresh fallback solver), "observed" (a logged or
+  // incident state), "trivial" (no query needed), "" (not run).
+  std::string method;
 };
 
 // A state where every action is forbidden, as a full observation (schema.size() doubles; slots
@@ -73,9 +87,14 @@ struct DeadlockWitness {
   bool exact = false;              // the double observation re-checked exactly: every action fires
 };
 
+// The deadlock check asks whether a new rule creates states where every action is forbidden
+// that were not so before (adding a rule only shrinks the allowed set, so any new such state has
+// the new rule firing and one of its actions allowed by the base). States that were already
+// fully forbidden are information, not a failure: `existing` shows one where the new rule fires.
 struct DeadlockResult {
-  CheckResult check;  // kFail = deadlock found
+  CheckResult check;  // kFail = the rule creates a deadlock state (`witness`)
   std::optional<DeadlockWitness> witness;
+  std::optional<DeadlockWitness> existing;  // pass: a state every action was forbidden in before
 };
 
 // The check interface, implemented in-process (Verifier) and in a supervised worker
@@ -102,7 +121,8 @@ class Checker {
   // rules known to stay needed (a concrete state shows it), which are not queried.
   virtual CheckResult Subsumes(const rulebase::Rule& rule,
                                const std::vector<std::string>& still_needed = {}) = 0;
-  // fail = with `rule` added there is a state where every action is forbidden.
+  // fail = with `rule` added there is a state where every action is forbidden that the base
+  // alone left some action in (see DeadlockResult).
   virtual DeadlockResult Deadlock(const rulebase::Rule& rule) = 0;
   // Whether the whole active base leaves some state with every action forbidden.
   virtual DeadlockResult BaseDeadlock() = 0;

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "solver/encoder.h"
+#include "solver/search.h"
 #include "solver/slot_needs.h"
 #include "solver/verifier.h"
 
@@ -86,11 +87,24 @@ struct Verifier::Impl {
   // Solving.
   void Configure(z3::solver& s, std::uint64_t rlimit) const;
   z3::check_result Run(z3::solver& s, const z3::expr_vector& assumptions, CheckResult* out);
-  z3::check_result Fresh(const std::vector<z3::expr>& formulas, bool nonlinear, CheckResult* out,
+  // A fresh solver over Domain(world) (and SlotOrder(world) when `slot_order`).
+  z3::check_result Fresh(const std::vector<z3::expr>& formulas, bool nonlinear,
+                         const std::vector<int>& world, bool slot_order, CheckResult* out,
                          std::optional<z3::model>* model = nullptr);
   std::vector<int> ShrinkCore(z3::solver& s, const ActionSolver& as, z3::expr_vector core,
                               CheckResult* out);
   int GuardIndex(const z3::expr& literal) const;
+
+  // The concrete-state search (search.h): a confirmed state satisfying `goal`, or nullopt.
+  // `salt` varies the seed per question. Records the time in *out when it finds one.
+  // `quick`: one restart instead of VerifierOptions::search_restarts.
+  std::optional<std::vector<double>> Search(const std::vector<Clause>& goal, std::uint64_t salt,
+                                            bool quick = false);
+  // The deadlock witness at a concrete observation: per action a rule that fires on it exactly
+  // (`extra` first), exact = every action has one.
+  DeadlockWitness WitnessAt(std::vector<double> observation, const BaseEntry* extra);
+  // Clauses: every action of `skip` excluded, each other action forbidden by some base rule.
+  std::vector<Clause> ForbidAll(const std::vector<int>& skip) const;
 
   // Witnesses.
   std::vector<double> ObservationFromModel(const z3::model& m, const std::vector<int>& world);
@@ -106,6 +120,24 @@ struct Verifier::Impl {
   Result RuleSubsumedFor(const BaseEntry& e, int victim, int action, CheckResult* out,
                          std::vector<int>* core_rules = nullptr);
   DeadlockResult DeadlockQuery(const BaseEntry* extra);
+  // The Z3 part of DeadlockQuery: with `extra`, only states where some action of extra's was
+  // allowed by the base (a new deadlock).
+  z3::check_result DeadlockZ3(const BaseEntry* extra, CheckResult* out,
+                              std::optional<z3::model>* model, std::vector<int>* world);
+  // A proof that `extra` creates no deadlock from one necessary condition at a time: for each
+  // of its actions a, some single clause (the new rule, or "action b is forbidden") cannot hold
+  // on any one slot together with "no rule forbidding a fires" there. Exact projections when
+  // every rule involved is monotone in the present slots; false when nothing was proven.
+  // `exact`: the exact formulas instead of their linear abstraction.
+  bool DeadlockProjectedUnsat(const BaseEntry& extra, bool exact, CheckResult* out);
+  // Whether some rule of `any_of` fires while none of `none_of` does, over `world`: on the
+  // linear abstraction of the feature products (Encoder::SetAbstractProducts; unsat there is a
+  // proof), or exactly when `exact`; under VerifierOptions::proof_rlimit. unsat = proven
+  // impossible.
+  z3::check_result ProveUnsat(const std::vector<const BaseEntry*>& any_of,
+                              const std::vector<const BaseEntry*>& none_of,
+                              const std::vector<int>& world, bool nonlinear, bool exact,
+                              CheckResult* out);
 
   rulebase::Schema schema;
   VerifierOptions options;

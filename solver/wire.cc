@@ -135,6 +135,7 @@ void WriteCheck(Writer& w, const CheckResult& c) {
   WriteStrings(w, c.rules);
   w.U64(c.rlimit_used);
   w.Bool(c.fallback_used);
+  w.Str(c.method);
 }
 
 CheckResult ReadCheck(Reader& r) {
@@ -145,6 +146,7 @@ CheckResult ReadCheck(Reader& r) {
   c.rules = ReadStrings(r);
   c.rlimit_used = r.U64();
   c.fallback_used = r.Bool();
+  c.method = r.Str();
   return c;
 }
 
@@ -160,26 +162,35 @@ std::vector<double> ReadDoubles(Reader& r) {
   return v;
 }
 
+void WriteWitness(Writer& w, const std::optional<DeadlockWitness>& witness) {
+  w.Bool(witness.has_value());
+  if (witness) {
+    WriteDoubles(w, witness->observation);
+    WriteStrings(w, witness->fired);
+    w.Bool(witness->exact);
+  }
+}
+
+std::optional<DeadlockWitness> ReadWitness(Reader& r) {
+  if (!r.Bool()) return std::nullopt;
+  DeadlockWitness w;
+  w.observation = ReadDoubles(r);
+  w.fired = ReadStrings(r);
+  w.exact = r.Bool();
+  return w;
+}
+
 void WriteDeadlock(Writer& w, const DeadlockResult& d) {
   WriteCheck(w, d.check);
-  w.Bool(d.witness.has_value());
-  if (d.witness) {
-    WriteDoubles(w, d.witness->observation);
-    WriteStrings(w, d.witness->fired);
-    w.Bool(d.witness->exact);
-  }
+  WriteWitness(w, d.witness);
+  WriteWitness(w, d.existing);
 }
 
 DeadlockResult ReadDeadlock(Reader& r) {
   DeadlockResult d;
   d.check = ReadCheck(r);
-  if (r.Bool()) {
-    DeadlockWitness w;
-    w.observation = ReadDoubles(r);
-    w.fired = ReadStrings(r);
-    w.exact = r.Bool();
-    d.witness = std::move(w);
-  }
+  d.witness = ReadWitness(r);
+  d.existing = ReadWitness(r);
   return d;
 }
 

@@ -30,6 +30,7 @@ rbs_add_test_binary(tests_rulebase rbs_rulebase
   rulebase_lang_test.cc
   rulebase_library_test.cc
   rulebase_schema_test.cc
+  rulebase_invariants_test.cc
   rulebase_store_test.cc
 )
 rbs_add_test_binary(tests_solver rbs_solver
