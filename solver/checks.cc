@@ -47,13 +47,17 @@ std::uint64_t Salt(const std::string& a, std::uint64_t b) {
 }  // namespace
 
 std::optional<std::vector<double>> Verifier::Impl::Search(const std::vector<Clause>& goal,
-                                                          std::uint64_t salt, bool quick) {
+                                                          std::uint64_t salt, bool quick,
+                                                          const std::string& start_from) {
   if (!options.search_first) return std::nullopt;
   SearchOptions so;
   so.seed = options.search_seed ^ salt;
   so.restarts = quick ? 1 : options.search_restarts;
   so.steps = options.search_steps;
-  return SearchState(schema, goal, so);
+  std::vector<std::vector<double>> starts;
+  const auto it = fires_at.find(start_from);
+  if (it != fires_at.end()) starts.push_back(it->second);
+  return SearchState(schema, goal, so, starts);
 }
 
 std::vector<Clause> Verifier::Impl::ForbidAll(const std::vector<int>& skip) const {
@@ -93,7 +97,8 @@ DeadlockWitness Verifier::Impl::WitnessAt(std::vector<double> observation,
 CheckResult Verifier::Impl::Satisfiable(const BaseEntry& e, bool positive) {
   Stopwatch sw;
   CheckResult out;
-  if (Search({{{&e.rule, positive}}}, Salt(e.rule.name, positive ? 1 : 2))) {
+  if (auto obs = Search({{{&e.rule, positive}}}, Salt(e.rule.name, positive ? 1 : 2))) {
+    if (positive) fires_at[e.rule.name] = std::move(*obs);  // a start for later searches
     out.result = Result::kPass;
     out.method = "search";
     out.ms = sw.Ms();
@@ -282,8 +287,8 @@ DeadlockResult Verifier::Impl::DeadlockQuery(const BaseEntry* extra) {
   const std::string salt = extra ? extra->rule.name : std::string("base");
   std::vector<Clause> goal = ForbidAll(own);
   if (extra) goal.push_back({{&extra->rule, true}});
-  // Tiers, cheapest first: a quick search, the proof by projections on the linear
-  // abstraction, a full search, then the exact solver.
+  // Tiers, cheapest first: a quick search, a full search, the proof by projections on the
+  // linear abstraction, then the exact solver.
   for (int tier = 0; tier < 2; ++tier) {
     for (std::size_t k = 0; k < (extra ? own.size() : 1); ++k) {
       std::vector<Clause> g = goal;
@@ -293,7 +298,7 @@ DeadlockResult Verifier::Impl::DeadlockQuery(const BaseEntry* extra) {
         }
       }
       if (auto obs = Search(g, Salt(salt, 100 + k + 10 * static_cast<std::uint64_t>(tier)),
-                            tier == 0)) {
+                            tier == 0, extra ? extra->rule.name : std::string())) {
         out.result = Result::kFail;
         out.method = "search";
         out.reason = extra ? "it creates a state where every action is forbidden"
@@ -303,11 +308,10 @@ DeadlockResult Verifier::Impl::DeadlockQuery(const BaseEntry* extra) {
         return res;
       }
     }
-    if (tier == 0 && extra && DeadlockProjectedUnsat(*extra, false, &out)) {
-      out.result = Result::kPass;
-      out.method = "z3-projection";
-      break;
-    }
+  }
+  if (extra && DeadlockProjectedUnsat(*extra, false, &out)) {
+    out.result = Result::kPass;
+    out.method = "z3-projection";
   }
   std::optional<z3::model> model;
   std::vector<int> world;
@@ -325,7 +329,9 @@ DeadlockResult Verifier::Impl::DeadlockQuery(const BaseEntry* extra) {
     // Information: states that every action was already forbidden in, where the rule fires.
     std::vector<Clause> old = ForbidAll({});
     old.push_back({{&extra->rule, true}});
-    if (auto obs = Search(old, Salt(salt, 200))) res.existing = WitnessAt(std::move(*obs), extra);
+    if (auto obs = Search(old, Salt(salt, 200), false, salt)) {
+      res.existing = WitnessAt(std::move(*obs), extra);
+    }
   }
   out.ms = sw.Ms();
   return res;
@@ -343,7 +349,8 @@ z3::check_result Verifier::Impl::ProveUnsat(const std::vector<const BaseEntry*>&
     return fs;
   };
   z3::params p(ctx);
-  p.set("rlimit", static_cast<unsigned>(std::min<std::uint64_t>(options.proof_rlimit, ~0u)));
+  const std::uint64_t limit = exact ? options.proof_rlimit : options.abstraction_rlimit;
+  p.set("rlimit", static_cast<unsigned>(std::min<std::uint64_t>(limit, ~0u)));
   if (options.timeout_ms > 0) p.set("timeout", options.timeout_ms);
   if (exact) {
     const std::vector<z3::expr> fs = formulas();

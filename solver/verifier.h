@@ -35,8 +35,9 @@ struct VerifierOptions {
   // Deterministic Z3 resource limit per check of the incremental per-action solvers, in Z3's
   // rlimit units (about 10^5-10^6 per second on this machine). 0 = no limit.
   std::uint64_t rlimit = 20'000'000;
-  // rlimit of each proof attempt on a necessary condition (the deadlock projections), first on
-  // the linear abstraction of the feature products, then exactly.
+  // rlimit of each proof attempt on a necessary condition (the deadlock projections): on the
+  // linear abstraction of the feature products (fast to refute or prove), then exactly.
+  std::uint64_t abstraction_rlimit = 500'000;
   std::uint64_t proof_rlimit = 3'000'000;
   // rlimit of the fresh nonlinear (QF_NRA, nlsat) solver used when the incremental one answers
   // unknown. 0 disables the fallback.

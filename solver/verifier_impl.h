@@ -3,6 +3,7 @@
 #include <z3++.h>
 
 #include <chrono>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -97,9 +98,11 @@ struct Verifier::Impl {
 
   // The concrete-state search (search.h): a confirmed state satisfying `goal`, or nullopt.
   // `salt` varies the seed per question. Records the time in *out when it finds one.
-  // `quick`: one restart instead of VerifierOptions::search_restarts.
+  // `quick`: one restart instead of VerifierOptions::search_restarts. `start_from`: a rule
+  // whose known firing state (fires_at) is climbed from first.
   std::optional<std::vector<double>> Search(const std::vector<Clause>& goal, std::uint64_t salt,
-                                            bool quick = false);
+                                            bool quick = false,
+                                            const std::string& start_from = "");
   // The deadlock witness at a concrete observation: per action a rule that fires on it exactly
   // (`extra` first), exact = every action has one.
   DeadlockWitness WitnessAt(std::vector<double> observation, const BaseEntry* extra);
@@ -147,6 +150,8 @@ struct Verifier::Impl {
   std::vector<std::optional<ActionSolver>> actions;
   std::optional<DeadlockSolver> deadlock;
   std::unique_ptr<z3::solver> scratch;  // vacuity / tautology
+  // A state where each rule fires, found by the vacuity search: deadlock searches start there.
+  std::map<std::string, std::vector<double>> fires_at;
 };
 
 }  // namespace rbs::solver

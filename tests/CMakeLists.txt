@@ -38,6 +38,7 @@ rbs_add_test_binary(tests_solver rbs_solver
   solver_checks_test.cc
   solver_worker_test.cc
   solver_symmetry_test.cc
+  solver_search_test.cc
 )
 rbs_add_test_binary(tests_rl rbs_rl
   rl_info_test.cc
@@ -53,6 +54,10 @@ rbs_add_test_binary(tests_audit rbs_audit
   audit_base_test.cc
   audit_store_bridge_test.cc
 )
+
+# The highway schema's domain invariants hold on simulated observations (sim + rulebase).
+rbs_add_test_binary(tests_domain "rbs_sim;rbs_rulebase" domain_invariants_test.cc)
+set_tests_properties(tests_domain PROPERTIES LABELS domain)
 
 # End-to-end tests of the command line: they run the built `rbs`.
 rbs_add_test_binary(tests_cli rbs_sim

@@ -34,7 +34,7 @@ std::vector<double> Street(const Schema& s) {
 TEST_CASE("the highway schema declares the invariants of the observation builder") {
   const Schema& s = HighwaySchema();
   std::vector<std::string> kinds;
-  for (const Invariant& inv : s.invariants()) kinds.push_back(InvariantKindName(inv.kind));
+  for (const rbs::rulebase::Invariant& inv : s.invariants()) kinds.push_back(InvariantKindName(inv.kind));
   CHECK(kinds == std::vector<std::string>{"always", "unit", "forward", "unit", "disc", "disc",
                                           "absent_zero", "absent_zero", "present_first",
                                           "one_hot"});
