@@ -113,8 +113,10 @@ SubmissionReport CheckSubmission(const rulebase::Schema& schema, solver::Checker
         rr.vacuous.result == Result::kFail || rr.tautology.result == Result::kFail;
     if (!degenerate) {
       rr.redundant = checker.Redundant(rule);
+      // The checker finds the states that keep old rules needed itself (its search); the
+      // incident's state is the one observed state worth adding.
       rr.subsumes =
-          checker.Subsumes(rule, FindStillNeeded(schema, base, rule, options.log, incident_obs));
+          checker.Subsumes(rule, FindStillNeeded(schema, base, rule, nullptr, incident_obs));
       // An observed state settles a deadlock in milliseconds; the solver is asked otherwise.
       std::optional<solver::DeadlockResult> observed =
           FindObservedDeadlock(schema, base, rule, options.log, incident_obs);

@@ -15,11 +15,12 @@
 // exceeds its policy (FalsePositivePolicy), or when any check is unknown (unknown is never a
 // pass); otherwise accept.
 //
-// Observed states (the incident's and the logged transitions) answer two questions before the
-// solver is asked, exactly confirmed: a state where every action is forbidden is the deadlock
-// witness (FindObservedDeadlock), and an active rule that is the only one forbidding an action
-// somewhere is not asked about subsumption (FindStillNeeded). The answers are the solver's,
-// found in milliseconds.
+// Observed states answer two questions before the checker is asked, exactly confirmed: a
+// logged or incident state where the new rule fires and leaves no action allowed that the base
+// left one in is a new-deadlock witness (FindObservedDeadlock), and an active rule that is the
+// only one forbidding an action in the incident's state is not asked about subsumption
+// (FindStillNeeded). The checker then searches concrete states itself (solver/search.h) before
+// it asks Z3.
 #include <optional>
 #include <string>
 #include <vector>

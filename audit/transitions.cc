@@ -73,12 +73,15 @@ FalsePositiveResult ScanFalsePositives(const rulebase::Schema& schema, const rul
       const bool own = action >= 0 && action < 32 && (rule_mask & (1u << action));
       if (own) ++out.checked;
       if (eval.Forbidden(obs) == 0) continue;
+      if (!own) {
+        ++out.fires_on;  // the compiled answer: exact up to its rounding margins
+        continue;
+      }
       if (!rulebase::EvaluateExact(rule, schema, obs)) {
-        if (own) ++out.unconfirmed;  // within the compiled margin of a boundary
+        ++out.unconfirmed;  // within the compiled margin of a boundary
         continue;
       }
       ++out.fires_on;
-      if (!own) continue;
       ++out.forbidden;
       FalsePositiveExample e{b.ref ? b.ref(i) : TransitionRef{}, action,
                              std::vector<double>(obs.begin(), obs.end()),
@@ -133,8 +136,9 @@ std::optional<solver::DeadlockResult> ObservedDeadlock(const rulebase::Schema& s
   // exactly, action by action.
   auto consider = [&](std::span<const double> obs) {
     if (found || obs.size() != width) return false;
-    if ((with_rule.Forbidden(obs) & all) != all) return false;
+    // The new rule alone first: it fires on few states, the whole base is costlier.
     if (must_fire != nullptr && only_rule->Forbidden(obs) == 0) return false;
+    if ((with_rule.Forbidden(obs) & all) != all) return false;
     if (base_only && (base_only->Forbidden(obs) & all) == all) return false;
     if (!InRanges(schema, obs)) return false;
     if (must_fire != nullptr && !rulebase::EvaluateExact(*must_fire, schema, obs)) return false;

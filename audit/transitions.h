@@ -82,8 +82,9 @@ struct FalsePositivePolicy {
 struct FalsePositiveResult {
   bool skipped = true;           // no log given
   std::int64_t logged = 0;       // logged transitions scanned (every action)
-  std::int64_t fires_on = 0;     // of those, states where the rule's condition holds (exactly):
-                                 // how often it would have intervened on the logged data
+  std::int64_t fires_on = 0;     // of those, states where the rule's condition holds: how often
+                                 // it would have intervened on the logged data (exact for the
+                                 // rule's actions, the compiled answer for the others)
   std::int64_t checked = 0;      // logged transitions whose action the rule forbids
   std::int64_t forbidden = 0;    // of those, how many the rule forbids (exactly confirmed)
   std::int64_t unconfirmed = 0;  // compiled hits the exact evaluation did not confirm

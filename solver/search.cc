@@ -323,6 +323,9 @@ class Domain {
     for (int k = 0; k < moves; ++k) MutateField(rng, r, slot, obs);
   }
 
+  // Empties slot `slot` of group `r` (every feature 0).
+  void Clear(int r, int slot, std::vector<double>& obs) const { ClearSlot(r, slot, obs); }
+
   // A move on the records and scalars only (for conditions without a quantifier).
   void MutateShared(std::mt19937_64& rng, std::vector<double>& obs) const {
     std::vector<int> records;
@@ -737,6 +740,18 @@ std::optional<std::vector<double>> SearchState(const Schema& schema,
     domain.Compact(obs);
     ++confirmations;
     if (!scorer.Confirm(obs)) return false;
+    // A readable witness: drop every slot the answer does not need.
+    for (std::size_t r = 0; r < schema.rows().size(); ++r) {
+      if (!schema.rows()[r].quantifiable) continue;
+      for (int j = schema.rows()[r].slots - 1; j >= 0; --j) {
+        std::vector<double> fewer = obs;
+        domain.Clear(static_cast<int>(r), j, fewer);
+        if (fewer == obs) continue;
+        domain.Compact(fewer);
+        ++confirmations;
+        if (scorer.Confirm(fewer)) obs.swap(fewer);
+      }
+    }
     found = std::move(obs);
     return true;
   };
