@@ -155,7 +155,8 @@ CheckResult Verifier::Impl::RedundantFor(const BaseEntry& e, int action,
   }
   std::vector<Clause> goal{{{&e.rule, true}}};
   for (int i : members) goal.push_back({{&base[static_cast<std::size_t>(i)].rule, false}});
-  if (Search(goal, Salt(e.rule.name, 3 + static_cast<std::uint64_t>(action)))) {
+  if (Search(goal, Salt(e.rule.name, 3 + static_cast<std::uint64_t>(action)), true,
+             e.rule.name)) {
     out.result = Result::kPass;
     out.method = "search";
     return out;
@@ -203,7 +204,8 @@ Result Verifier::Impl::RuleSubsumedFor(const BaseEntry& e, int victim, int actio
     if (i != victim) goal.push_back({{&base[static_cast<std::size_t>(i)].rule, false}});
   }
   if (Search(goal, Salt(base[static_cast<std::size_t>(victim)].rule.name + "|" + e.rule.name,
-                        static_cast<std::uint64_t>(action)))) {
+                        static_cast<std::uint64_t>(action)),
+             true, base[static_cast<std::size_t>(victim)].rule.name)) {
     MergeMethod(&out->method, "search");
     return Result::kPass;
   }
