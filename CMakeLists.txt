@@ -29,9 +29,11 @@ pkg_check_modules(Z3 REQUIRED IMPORTED_TARGET z3)   # Debian's libz3 4.8.12 ship
 find_package(SQLite3 REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
+find_package(nlohmann_json 3.11 REQUIRED)
 
 configure_file(cli/version.h.in ${CMAKE_BINARY_DIR}/generated/rbs/version.h @ONLY)
 
+add_subdirectory(json)
 add_subdirectory(sim)
 add_subdirectory(rulebase)
 add_subdirectory(solver)

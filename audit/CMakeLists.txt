@@ -9,4 +9,4 @@ add_library(rbs_audit STATIC
   store_bridge.cc
 )
 target_include_directories(rbs_audit PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(rbs_audit PUBLIC rbs_rulebase rbs_solver)
+target_link_libraries(rbs_audit PUBLIC rbs_rulebase rbs_solver PRIVATE rbs_json)

@@ -2,7 +2,7 @@
 #include <cstdio>
 
 #include "audit/base_audit.h"
-#include "audit/json_writer.h"
+#include "json/json.h"
 #include "audit/mistake_class.h"
 #include "audit/report.h"
 

@@ -2,7 +2,7 @@
 #include <cstdio>
 #include <sstream>
 
-#include "audit/json_writer.h"
+#include "json/json.h"
 #include "audit/report.h"
 
 namespace rbs::audit {

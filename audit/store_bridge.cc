@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <map>
 
-#include "audit/json_writer.h"
+#include "json/json.h"
 
 namespace rbs::audit {
 

@@ -25,4 +25,4 @@ add_executable(rbs
   cmd_incident.cc
 )
 target_include_directories(rbs PRIVATE ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/generated)
-target_link_libraries(rbs PRIVATE rbs_sim rbs_rulebase rbs_solver rbs_rl rbs_audit Threads::Threads)
+target_link_libraries(rbs PRIVATE rbs_json rbs_sim rbs_rulebase rbs_solver rbs_rl rbs_audit Threads::Threads)

@@ -11,7 +11,7 @@
 #include "cli/cmd_rule_common.h"
 #include "cli/commands.h"
 #include "cli/training_session.h"
-#include "rulebase/json.h"
+#include "json/json.h"
 #include "sim/render.h"
 #include "sim/scene.h"
 #include "sim/world.h"
@@ -64,19 +64,17 @@ int IncidentList(int argc, char** argv) {
   const auto store = OpenStore(opts, schema, true, true);
   const auto incidents = store->ListIncidents();
   if (opts.Has("json")) {
-    rulebase::Json out = rulebase::Json::Array();
+    json::Json out = json::Json::array();
     for (const auto& i : incidents) {
-      rulebase::Json o = rulebase::Json::Object();
-      o.Set("id", rulebase::Json::Number(static_cast<double>(i.id)));
-      o.Set("run", rulebase::Json::String(i.run_id));
-      o.Set("scenario", rulebase::Json::String(i.scenario));
-      o.Set("episode", rulebase::Json::Number(static_cast<double>(i.episode)));
-      o.Set("step", rulebase::Json::Number(static_cast<double>(i.step)));
-      o.Set("root_cause_step", rulebase::Json::Number(static_cast<double>(i.root_cause_step)));
-      o.Set("class", rulebase::Json::String(i.mistake_class));
-      out.Push(o);
+      out.push_back({{"id", i.id},
+                     {"run", i.run_id},
+                     {"scenario", i.scenario},
+                     {"episode", i.episode},
+                     {"step", i.step},
+                     {"root_cause_step", i.root_cause_step},
+                     {"class", i.mistake_class}});
     }
-    std::printf("%s\n", out.Dump().c_str());
+    std::printf("%s\n", json::Dump(out).c_str());
     return kOk;
   }
   std::printf("%-6s %-14s %-16s %8s %6s %10s  %s\n", "id", "run", "scenario", "episode", "step",

@@ -5,7 +5,7 @@
 #include "cli/args.h"
 #include "cli/cmd_rule_common.h"
 #include "cli/commands.h"
-#include "rulebase/json.h"
+#include "json/json.h"
 #include "rulebase/obs_csv.h"
 #include "rulebase/schema_json.h"
 
@@ -64,25 +64,18 @@ int LogStats(int argc, char** argv) {
   auto store = OpenStore(opts, schema, true, true);
   const rulebase::TransitionStats st = store->GetTransitionStats();
   if (opts.Has("json")) {
-    using rulebase::Json;
-    Json tasks = Json::Array();
+    using json::Json;
+    Json tasks = Json::array();
     for (const auto& t : st.tasks) {
-      Json o = Json::Object();
-      o.Set("task", Json::String(t.task));
-      o.Set("seen", Json::Number(static_cast<double>(t.seen)));
-      o.Set("stored", Json::Number(static_cast<double>(t.stored)));
-      Json per = Json::Object();
+      Json per = Json::object();
       for (std::size_t a = 0; a < t.per_action.size(); ++a) {
-        per.Set(schema.actions()[a], Json::Number(static_cast<double>(t.per_action[a])));
+        per[schema.actions()[a]] = t.per_action[a];
       }
-      o.Set("per_action", per);
-      tasks.Push(o);
+      tasks.push_back(
+          {{"task", t.task}, {"seen", t.seen}, {"stored", t.stored}, {"per_action", per}});
     }
-    Json doc = Json::Object();
-    doc.Set("tasks", tasks);
-    doc.Set("chunks", Json::Number(static_cast<double>(st.chunks)));
-    doc.Set("bytes", Json::Number(static_cast<double>(st.bytes)));
-    std::printf("%s\n", doc.Dump().c_str());
+    const Json doc = {{"tasks", tasks}, {"chunks", st.chunks}, {"bytes", st.bytes}};
+    std::printf("%s\n", json::Dump(doc).c_str());
     return kOk;
   }
   std::printf("%-14s %10s %10s", "task", "seen", "stored");

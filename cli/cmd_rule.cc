@@ -7,14 +7,14 @@
 #include "cli/cmd_rule_common.h"
 #include "cli/cmd_rule_verify.h"
 #include "cli/commands.h"
-#include "rulebase/json.h"
+#include "json/json.h"
 #include "rulebase/printer.h"
 #include "rulebase/rules.h"
 
 namespace rbs::cli {
 namespace {
 
-using rulebase::Json;
+using json::Json;
 
 const char* const kCommonOptions =
     "options: (of every subcommand)\n"
@@ -85,17 +85,15 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
     for (const RuleReview& r : reviews) {
       if (r.verdict == "accept") continue;
       const bool forced = force && Forceable(r);
-      Json payload = Json::Object();
-      if (forced) payload.Set("author", Json::String(author));
-      payload.Set("name", Json::String(r.rule.name));
-      payload.Set("verdict", Json::String(r.verdict));
-      Json reasons = Json::Array();
-      for (const std::string& why : r.reasons) reasons.Push(Json::String(why));
-      payload.Set("reasons", reasons);
+      Json payload = Json::object();
+      if (forced) payload["author"] = author;
+      payload["name"] = r.rule.name;
+      payload["verdict"] = r.verdict;
+      payload["reasons"] = r.reasons;
       store->RecordDecision(forced                 ? "rule_forced"
                             : r.verdict == "reject" ? "rule_rejected"
                                                     : "rule_needs_review",
-                            payload.Dump());
+                            json::Dump(payload));
     }
     if (!accepted.empty()) {
       try {
@@ -128,23 +126,15 @@ int RuleList(int argc, char** argv) {
   auto store = OpenStore(opts, schema, true, true);
   const std::vector<rulebase::RuleRecord> rules = store->ListRules(opts.Has("all"));
   if (opts.Has("json")) {
-    Json arr = Json::Array();
+    Json arr = Json::array();
     for (const rulebase::RuleRecord& r : rules) {
-      Json o = Json::Object();
-      o.Set("name", Json::String(r.name));
-      o.Set("version", Json::Number(r.version));
-      Json actions = Json::Array();
-      for (const std::string& a : r.actions) actions.Push(Json::String(a));
-      o.Set("actions", actions);
-      o.Set("class", Json::String(r.mistake_class));
-      o.Set("doc", Json::String(r.doc));
-      o.Set("active", Json::Bool(r.active));
-      o.Set("author", Json::String(r.author));
-      o.Set("created_at", Json::String(r.created_at));
-      if (!r.active) o.Set("retired_why", Json::String(r.retired_why));
-      arr.Push(o);
+      Json o = {{"name", r.name},         {"version", r.version}, {"actions", r.actions},
+                {"class", r.mistake_class}, {"doc", r.doc},         {"active", r.active},
+                {"author", r.author},       {"created_at", r.created_at}};
+      if (!r.active) o["retired_why"] = r.retired_why;
+      arr.push_back(std::move(o));
     }
-    std::printf("%s\n", arr.Dump().c_str());
+    std::printf("%s\n", json::Dump(arr).c_str());
     return kOk;
   }
   std::printf("%-28s %-3s %-8s %-24s %-18s %s\n", "name", "v", "status", "forbids", "class",

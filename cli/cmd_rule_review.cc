@@ -1,6 +1,6 @@
 // The review step of `rbs rule check|add` (see cmd_rule_common.h).
 #include "cli/cmd_rule_common.h"
-#include "rulebase/json.h"
+#include "json/json.h"
 #include "rulebase/rules.h"
 
 namespace rbs::cli {
@@ -37,7 +37,7 @@ std::vector<RuleReview> ReviewRules(const rulebase::Schema& schema,
     rulebase::CheckRecord dup;
     dup.kind = "duplicate";
     dup.result = fail.empty() ? "pass" : "fail";
-    dup.evidence_json = fail.empty() ? "{}" : "{\"reason\": " + rulebase::JsonQuote(fail) + "}";
+    dup.evidence_json = fail.empty() ? "{}" : "{\"reason\": " + json::Quote(fail) + "}";
     r.checks.push_back(dup);
     if (!fail.empty()) {
       r.verdict = "reject";
@@ -58,43 +58,28 @@ std::string ReviewText(const std::vector<RuleReview>& reviews, const rulebase::S
 }
 
 std::string ReviewJson(const std::vector<RuleReview>& reviews, const rulebase::Schema& schema) {
-  using rulebase::Json;
-  Json rules = Json::Array();
+  using json::Json;
+  Json rules = Json::array();
   for (const RuleReview& r : reviews) {
-    Json o = Json::Object();
-    o.Set("name", Json::String(r.rule.name));
-    Json actions = Json::Array();
-    for (int a : r.rule.actions) {
-      actions.Push(Json::String(schema.actions().at(static_cast<std::size_t>(a))));
-    }
-    o.Set("actions", actions);
-    o.Set("verdict", Json::String(r.verdict));
-    Json reasons = Json::Array();
-    for (const std::string& why : r.reasons) reasons.Push(Json::String(why));
-    o.Set("reasons", reasons);
-    Json checks = Json::Object();
+    Json actions = Json::array();
+    for (int a : r.rule.actions) actions.push_back(schema.actions().at(static_cast<std::size_t>(a)));
+    Json checks = Json::object();
     for (const rulebase::CheckRecord& c : r.checks) {
-      Json check = Json::Object();
-      check.Set("result", Json::String(c.result));
-      std::string error;
-      if (auto ev = rulebase::ParseJson(c.evidence_json, &error)) {
-        for (const auto& [k, v] : ev->members()) check.Set(k, v);
+      Json check = {{"result", c.result}};
+      if (auto ev = json::Parse(c.evidence_json, nullptr); ev && ev->is_object()) {
+        for (const auto& [k, v] : ev->items()) check[k] = v;
       }
-      checks.Set(c.kind, check);
+      checks[c.kind] = std::move(check);
     }
     for (const char* kind : kSolverChecks) {
-      if (checks.Find(kind) != nullptr) continue;
-      Json check = Json::Object();
-      check.Set("result", Json::String("skipped"));
-      check.Set("reason", Json::String("not run by this build"));
-      checks.Set(kind, check);
+      if (checks.contains(kind)) continue;
+      checks[kind] = {{"result", "skipped"}, {"reason", "not run by this build"}};
     }
-    o.Set("checks", checks);
-    rules.Push(o);
+    rules.push_back({{"name", r.rule.name}, {"actions", std::move(actions)},
+                     {"verdict", r.verdict}, {"reasons", r.reasons},
+                     {"checks", std::move(checks)}});
   }
-  Json doc = Json::Object();
-  doc.Set("rules", rules);
-  return doc.Dump() + "\n";
+  return json::Dump(Json{{"rules", std::move(rules)}}) + "\n";
 }
 
 }  // namespace rbs::cli

@@ -7,7 +7,7 @@
 #include "cli/cmd_rule_common.h"
 #include "cli/commands.h"
 #include "rulebase/compiled.h"
-#include "rulebase/json.h"
+#include "json/json.h"
 #include "rulebase/obs_csv.h"
 #include "rulebase/schema_json.h"
 
@@ -36,7 +36,7 @@ int ShieldEval(int argc, char** argv) {
   if (!t) throw UsageError(error);
   rulebase::ShieldEvaluator eval(rulebase::CompiledShield::Compile(schema, rules));
   const std::size_t dim = static_cast<std::size_t>(schema.size());
-  rulebase::Json out = rulebase::Json::Array();
+  json::Json out = json::Json::array();
   for (int i = 0; i < t->rows; ++i) {
     const std::span<const double> obs(t->observations.data() + static_cast<std::size_t>(i) * dim,
                                       dim);
@@ -48,14 +48,7 @@ int ShieldEval(int argc, char** argv) {
     for (int k : r.fired) fired.push_back(rules[static_cast<std::size_t>(k)].name);
     std::sort(fired.begin(), fired.end());
     if (opts.Has("json")) {
-      rulebase::Json o = rulebase::Json::Object();
-      o.Set("row", rulebase::Json::Number(i));
-      rulebase::Json f = rulebase::Json::Array(), g = rulebase::Json::Array();
-      for (const std::string& a : forbidden) f.Push(rulebase::Json::String(a));
-      for (const std::string& n : fired) g.Push(rulebase::Json::String(n));
-      o.Set("forbidden", f);
-      o.Set("fired", g);
-      out.Push(o);
+      out.push_back({{"row", i}, {"forbidden", forbidden}, {"fired", fired}});
       continue;
     }
     std::string line = "row " + std::to_string(i) + ": forbidden";
@@ -67,7 +60,7 @@ int ShieldEval(int argc, char** argv) {
     }
     std::printf("%s\n", line.c_str());
   }
-  if (opts.Has("json")) std::printf("%s\n", out.Dump().c_str());
+  if (opts.Has("json")) std::printf("%s\n", json::Dump(out).c_str());
   return kOk;
 }
 

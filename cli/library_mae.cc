@@ -5,7 +5,7 @@
 
 #include "audit/store_bridge.h"
 #include "cli/args.h"
-#include "rulebase/json.h"
+#include "json/json.h"
 
 namespace rbs::cli {
 
@@ -75,12 +75,12 @@ void LibraryMae::Record(const audit::AnalystSubmission& s, std::int64_t incident
     if (r.verdict != audit::Verdict::kAccept) {
       std::string reasons = "[";
       for (size_t i = 0; i < r.reasons.size(); ++i) {
-        reasons += (i ? ", " : "") + rulebase::JsonQuote(r.reasons[i]);
+        reasons += (i ? ", " : "") + json::Quote(r.reasons[i]);
       }
       store_->Decision(forced ? "rule_forced"
                        : r.verdict == audit::Verdict::kReject ? "rule_rejected"
                                                               : "rule_needs_review",
-                       "{\"name\": " + rulebase::JsonQuote(r.rule.name) + ", \"verdict\": \"" +
+                       "{\"name\": " + json::Quote(r.rule.name) + ", \"verdict\": \"" +
                            audit::VerdictName(r.verdict) + "\", \"author\": \"library\", " +
                            "\"incident\": " + std::to_string(incident_id) +
                            ", \"reasons\": " + reasons + "]}");

@@ -5,7 +5,6 @@ add_library(rbs_rulebase STATIC
   compiled_eval.cc
   eval_exact.cc
   exact.cc
-  json.cc
   obs_csv.cc
   parser.cc
   printer.cc
@@ -20,4 +19,4 @@ add_library(rbs_rulebase STATIC
   store_info.cc
 )
 target_include_directories(rbs_rulebase PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(rbs_rulebase PRIVATE SQLite::SQLite3)
+target_link_libraries(rbs_rulebase PRIVATE SQLite::SQLite3 rbs_json)

@@ -5,10 +5,12 @@
 #include <fstream>
 #include <sstream>
 
-#include "rulebase/json.h"
+#include "json/json.h"
 
 namespace rbs::rulebase {
 namespace {
+
+using json::Json;
 
 bool Bad(std::string* error, const std::string& source, const std::string& message) {
   if (error != nullptr) *error = source + ": " + message;
@@ -18,35 +20,35 @@ bool Bad(std::string* error, const std::string& source, const std::string& messa
 bool ReadFeature(const Json& f, std::size_t i, const std::string& source, FlatFeature* out,
                  std::string* error) {
   const std::string where = "features[" + std::to_string(i) + "]";
-  if (!f.IsObject()) return Bad(error, source, where + " must be an object");
-  const Json* name = f.Find("name");
-  if (name == nullptr || !name->IsString()) {
+  if (!f.is_object()) return Bad(error, source, where + " must be an object");
+  const Json* name = json::Find(f, "name");
+  if (name == nullptr || !name->is_string()) {
     return Bad(error, source, where + ".name must be a string");
   }
-  out->name = name->AsString();
+  out->name = name->get<std::string>();
   const std::string at = where + " (\"" + out->name + "\")";
-  const Json* type = f.Find("type");
-  if (type == nullptr || !type->IsString() ||
-      (type->AsString() != "real" && type->AsString() != "bool")) {
+  const Json* type = json::Find(f, "type");
+  if (type == nullptr || !type->is_string() ||
+      (type->get<std::string>() != "real" && type->get<std::string>() != "bool")) {
     return Bad(error, source, at + ".type must be \"real\" or \"bool\", got " +
-                                  (type == nullptr ? std::string("nothing") : type->Dump()));
+                                  (type == nullptr ? std::string("nothing") : json::Dump(*type)));
   }
-  out->type = type->AsString() == "bool" ? FeatureType::kBool : FeatureType::kReal;
+  out->type = type->get<std::string>() == "bool" ? FeatureType::kBool : FeatureType::kReal;
   for (const char* key : {"lo", "hi"}) {
-    const Json* v = f.Find(key);
-    if (v == nullptr || !v->IsNumber()) {
+    const Json* v = json::Find(f, key);
+    if (v == nullptr || !v->is_number()) {
       return Bad(error, source, at + "." + key + " must be a number, got " +
-                                    (v == nullptr ? std::string("nothing") : v->Dump()));
+                                    (v == nullptr ? std::string("nothing") : json::Dump(*v)));
     }
-    (std::strcmp(key, "lo") == 0 ? out->lo : out->hi) = v->AsNumber();
+    (std::strcmp(key, "lo") == 0 ? out->lo : out->hi) = v->get<double>();
   }
   for (const char* key : {"group", "unit", "doc"}) {
-    const Json* v = f.Find(key);
+    const Json* v = json::Find(f, key);
     if (v == nullptr) continue;
-    if (!v->IsString()) return Bad(error, source, at + "." + key + " must be a string");
+    if (!v->is_string()) return Bad(error, source, at + "." + key + " must be a string");
     std::string& dst = std::strcmp(key, "group") == 0 ? out->group
                        : std::strcmp(key, "unit") == 0 ? out->unit : out->doc;
-    dst = v->AsString();
+    dst = v->get<std::string>();
   }
   return true;
 }
@@ -67,47 +69,47 @@ std::optional<std::string> ReadTextFile(const std::string& path, std::string* er
 std::optional<Schema> ParseSchemaJson(const std::string& text, const std::string& source,
                                       std::string* error) {
   std::string json_error;
-  std::optional<Json> doc = ParseJson(text, &json_error);
+  std::optional<Json> doc = json::Parse(text, &json_error);
   if (!doc) {
     Bad(error, source, "not valid JSON: " + json_error);
     return std::nullopt;
   }
-  if (!doc->IsObject()) {
+  if (!doc->is_object()) {
     Bad(error, source, "a schema file must hold a JSON object");
     return std::nullopt;
   }
-  const Json* name = doc->Find("name");
-  if (name == nullptr || !name->IsString() || name->AsString().empty()) {
+  const Json* name = json::Find(*doc, "name");
+  if (name == nullptr || !name->is_string() || name->get<std::string>().empty()) {
     Bad(error, source, "\"name\" must be a non-empty string");
     return std::nullopt;
   }
-  const Json* actions = doc->Find("actions");
+  const Json* actions = json::Find(*doc, "actions");
   std::vector<std::string> action_names;
-  if (actions == nullptr || !actions->IsArray()) {
+  if (actions == nullptr || !actions->is_array()) {
     Bad(error, source, "\"actions\" must be an array of names");
     return std::nullopt;
   }
-  for (const Json& a : actions->items()) {
-    if (!a.IsString()) {
-      Bad(error, source, "\"actions\" must hold strings, got " + a.Dump());
+  for (const Json& a : *actions) {
+    if (!a.is_string()) {
+      Bad(error, source, "\"actions\" must hold strings, got " + json::Dump(a));
       return std::nullopt;
     }
-    action_names.push_back(a.AsString());
+    action_names.push_back(a.get<std::string>());
   }
-  const Json* features = doc->Find("features");
-  if (features == nullptr || !features->IsArray()) {
+  const Json* features = json::Find(*doc, "features");
+  if (features == nullptr || !features->is_array()) {
     Bad(error, source, "\"features\" must be an array of objects");
     return std::nullopt;
   }
   std::vector<FlatFeature> flat;
-  for (std::size_t i = 0; i < features->items().size(); ++i) {
+  for (std::size_t i = 0; i < features->size(); ++i) {
     FlatFeature f;
-    if (!ReadFeature(features->items()[i], i, source, &f, error)) return std::nullopt;
+    if (!ReadFeature((*features)[i], i, source, &f, error)) return std::nullopt;
     flat.push_back(std::move(f));
   }
   std::string schema_error;
   std::optional<Schema> schema =
-      Schema::FromFlat(name->AsString(), std::move(action_names), flat, &schema_error);
+      Schema::FromFlat(name->get<std::string>(), std::move(action_names), flat, &schema_error);
   if (!schema) {
     Bad(error, source, schema_error);
     return std::nullopt;
@@ -122,17 +124,17 @@ std::optional<Schema> LoadSchemaFile(const std::string& path, std::string* error
 }
 
 std::string SchemaToJson(const Schema& schema) {
-  std::string out = "{\"name\": " + JsonQuote(schema.name()) + ",\n \"actions\": [";
+  std::string out = "{\"name\": " + json::Quote(schema.name()) + ",\n \"actions\": [";
   for (std::size_t i = 0; i < schema.actions().size(); ++i) {
-    out += (i > 0 ? ", " : "") + JsonQuote(schema.actions()[i]);
+    out += (i > 0 ? ", " : "") + json::Quote(schema.actions()[i]);
   }
   out += "],\n \"features\": [\n";
   for (std::size_t i = 0; i < schema.flat().size(); ++i) {
     const FlatFeature& f = schema.flat()[i];
-    out += "  {\"name\": " + JsonQuote(f.name) + ", \"group\": " + JsonQuote(f.group) +
+    out += "  {\"name\": " + json::Quote(f.name) + ", \"group\": " + json::Quote(f.group) +
            ", \"type\": " + (f.type == FeatureType::kBool ? "\"bool\"" : "\"real\"") +
-           ", \"lo\": " + JsonNumber(f.lo) + ", \"hi\": " + JsonNumber(f.hi) +
-           ", \"unit\": " + JsonQuote(f.unit) + ", \"doc\": " + JsonQuote(f.doc) + "}" +
+           ", \"lo\": " + json::Number(f.lo) + ", \"hi\": " + json::Number(f.hi) +
+           ", \"unit\": " + json::Quote(f.unit) + ", \"doc\": " + json::Quote(f.doc) + "}" +
            (i + 1 < schema.flat().size() ? ",\n" : "\n");
   }
   return out + " ]}\n";

@@ -6,7 +6,7 @@
 #include <set>
 #include <thread>
 
-#include "rulebase/json.h"
+#include "json/json.h"
 #include "rulebase/rules.h"
 #include "rulebase/schema_json.h"
 
@@ -386,7 +386,7 @@ std::int64_t SqliteStore::NewRuleSet(const std::vector<std::int64_t>& members,
   Prepared("UPDATE head SET ruleset_id = ? WHERE id = 1").Bind(1, id).Run();
   Audit("head_moved", "{\"from\": " + std::to_string(head.id) + ", \"to\": " +
                           std::to_string(id) + ", \"rules\": " +
-                          std::to_string(members.size()) + ", \"note\": " + JsonQuote(note) +
+                          std::to_string(members.size()) + ", \"note\": " + json::Quote(note) +
                           "}");
   return id;
 }
@@ -454,9 +454,9 @@ std::vector<std::int64_t> SqliteStore::AddRules(const std::vector<NewRule>& rule
     const std::int64_t vid = sqlite3_last_insert_rowid(db_);
     ids.push_back(vid);
     for (const CheckRecord& c : n.checks) InsertCheck(c, vid);
-    Audit("rule_accepted", "{\"name\": " + JsonQuote(n.rule.name) + ", \"version\": " +
+    Audit("rule_accepted", "{\"name\": " + json::Quote(n.rule.name) + ", \"version\": " +
                                std::to_string(version) + ", \"version_id\": " +
-                               std::to_string(vid) + ", \"author\": " + JsonQuote(n.author) +
+                               std::to_string(vid) + ", \"author\": " + json::Quote(n.author) +
                                "}");
   }
   std::vector<std::int64_t> members;
@@ -498,8 +498,8 @@ void SqliteStore::RetireRule(const std::string& name, const std::string& why) {
   Prepared("INSERT INTO retirement(rule_id, version_id, at, actor, why) VALUES (?, ?, ?, ?, ?)")
       .Bind(1, target->rule_id).Bind(2, target->version_id).Bind(3, sqlite::NowUtc())
       .Bind(4, options_.actor).Bind(5, why).Run();
-  Audit("rule_retired", "{\"name\": " + JsonQuote(name) + ", \"version_id\": " +
-                            std::to_string(target->version_id) + ", \"why\": " + JsonQuote(why) +
+  Audit("rule_retired", "{\"name\": " + json::Quote(name) + ", \"version_id\": " +
+                            std::to_string(target->version_id) + ", \"why\": " + json::Quote(why) +
                             "}");
   NewRuleSet(members, "retired " + name);
   txn.Commit();

@@ -1,7 +1,7 @@
 // The SQLite store: check results and the append-only audit log.
 #include <algorithm>
 
-#include "rulebase/json.h"
+#include "json/json.h"
 #include "rulebase/sqlite_store.h"
 
 namespace rbs::rulebase {
@@ -13,7 +13,7 @@ using sqlite::Transaction;
 
 std::int64_t SqliteStore::InsertCheck(const CheckRecord& c, std::int64_t version_id) {
   std::string error;
-  if (!ParseJson(c.evidence_json, &error) || !ParseJson(c.limits_json, &error)) {
+  if (!json::Parse(c.evidence_json, &error) || !json::Parse(c.limits_json, &error)) {
     throw StoreError("check '" + c.kind + "': evidence and limits must be JSON (" + error + ")");
   }
   Stmt& st = Prepared(
@@ -38,8 +38,8 @@ std::int64_t SqliteStore::RecordCheck(const CheckRecord& check) {
   Transaction txn(db_);
   const std::int64_t id = InsertCheck(check, check.rule_version_id);
   Audit("check_run", "{\"rule_version_id\": " + std::to_string(check.rule_version_id) +
-                         ", \"kind\": " + JsonQuote(check.kind) + ", \"result\": " +
-                         JsonQuote(check.result) + "}");
+                         ", \"kind\": " + json::Quote(check.kind) + ", \"result\": " +
+                         json::Quote(check.result) + "}");
   txn.Commit();
   return id;
 }
@@ -70,7 +70,7 @@ std::vector<CheckRecord> SqliteStore::Checks(std::int64_t rule_version_id) const
 
 void SqliteStore::RecordDecision(const std::string& event, const std::string& payload_json) {
   std::string error;
-  if (!ParseJson(payload_json, &error)) {
+  if (!json::Parse(payload_json, &error)) {
     throw StoreError("audit payload for '" + event + "' is not JSON: " + error);
   }
   Transaction txn(db_);

@@ -2,7 +2,7 @@
 #include <algorithm>
 #include <cstring>
 
-#include "rulebase/json.h"
+#include "json/json.h"
 #include "rulebase/sqlite_store.h"
 
 namespace rbs::rulebase {
@@ -44,8 +44,8 @@ std::int64_t SqliteStore::AddIncident(const IncidentRecord& in) {
       .Bind(12, in.occurred_at.empty() ? sqlite::NowUtc() : in.occurred_at).Run();
   const std::int64_t id = sqlite3_last_insert_rowid(db_);
   Audit("incident_recorded", "{\"id\": " + std::to_string(id) + ", \"scenario\": " +
-                                 JsonQuote(in.scenario) + ", \"class\": " +
-                                 JsonQuote(in.mistake_class) + "}");
+                                 json::Quote(in.scenario) + ", \"class\": " +
+                                 json::Quote(in.mistake_class) + "}");
   txn.Commit();
   return id;
 }
@@ -107,7 +107,7 @@ std::vector<IncidentRecord> SqliteStore::ListIncidents() const {
 void SqliteStore::RecordRun(const RunRecord& run) {
   std::string error;
   if (run.id.empty()) throw StoreError("run: the id must not be empty");
-  if (!ParseJson(run.config_json, &error)) throw StoreError("run: config is not JSON: " + error);
+  if (!json::Parse(run.config_json, &error)) throw StoreError("run: config is not JSON: " + error);
   Transaction txn(db_);
   Stmt& st = Prepared("INSERT INTO run(id, started_at, config, seed, versions, ruleset_id) "
                       "VALUES (?, ?, ?, ?, ?, ?)");
@@ -120,7 +120,7 @@ void SqliteStore::RecordRun(const RunRecord& run) {
   } catch (const StoreError&) {
     throw StoreError("run '" + run.id + "' is already recorded");
   }
-  Audit("run_started", "{\"id\": " + JsonQuote(run.id) + "}");
+  Audit("run_started", "{\"id\": " + json::Quote(run.id) + "}");
   txn.Commit();
 }
 

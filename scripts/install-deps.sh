@@ -3,7 +3,7 @@
 # Quiet and fast when everything is present. Usage: scripts/install-deps.sh [--with-demo]
 set -euo pipefail
 
-packages=(g++ cmake make pkg-config libz3-dev libsqlite3-dev libeigen3-dev catch2)
+packages=(g++ cmake make pkg-config libz3-dev libsqlite3-dev libeigen3-dev nlohmann-json3-dev catch2)
 if [[ "${1:-}" == "--with-demo" ]]; then
   packages+=(gnuplot-nox)
 fi

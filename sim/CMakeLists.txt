@@ -4,7 +4,6 @@ add_library(rbs_sim STATIC
   benchmark.cc
   collision.cc
   config.cc
-  json.cc
   lane.cc
   networks.cc
   observation.cc
@@ -19,7 +18,7 @@ add_library(rbs_sim STATIC
   world_step.cc
 )
 target_include_directories(rbs_sim PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(rbs_sim PUBLIC Threads::Threads)
+target_link_libraries(rbs_sim PUBLIC Threads::Threads PRIVATE rbs_json)
 # -fno-tree-slp-vectorize: the SLP vectorizer packs Vec2 arguments (passed in two registers)
 # into one vector through the stack, a store-forwarding stall on every call (about 7% of a
 # policy step). Scalar and packed SSE2 arithmetic round alike, so results are unchanged.

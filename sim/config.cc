@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "sim/config_json.h"
+
 namespace rbs::sim {
 namespace {
 
@@ -14,13 +16,11 @@ std::string Num(double v) {
   return buf;
 }
 
-std::string Show(const JsonValue& v) {
-  switch (v.type()) {
-    case JsonValue::Type::kNumber: return Num(v.number());
-    case JsonValue::Type::kString: return "\"" + v.string() + "\"";
-    case JsonValue::Type::kBool: return v.boolean() ? "true" : "false";
-    default: return std::string(v.TypeName());
-  }
+std::string Show(const json::Json& v) {
+  if (v.is_number()) return Num(v.get<double>());
+  if (v.is_string()) return json::Dump(v);
+  if (v.is_boolean()) return v.get<bool>() ? "true" : "false";
+  return std::string(json::TypeName(v));
 }
 
 }  // namespace
@@ -153,33 +153,33 @@ const std::vector<std::string>& ConfigKeys() {
   return kKeys;
 }
 
-std::string SetConfigKey(Config* config, std::string_view key, const JsonValue& value) {
+std::string SetConfigKey(Config* config, std::string_view key, const json::Json& value) {
   Config c = *config;
   const std::string k(key);
   auto want_int = [&](int* field) -> std::string {
-    if (!value.is_number() || value.number() != std::floor(value.number()) ||
-        std::fabs(value.number()) > 1e9) {
+    if (!value.is_number() || value.get<double>() != std::floor(value.get<double>()) ||
+        std::fabs(value.get<double>()) > 1e9) {
       return k + " must be an integer, got " + Show(value);
     }
-    *field = static_cast<int>(value.number());
+    *field = static_cast<int>(value.get<double>());
     return "";
   };
   auto want_num = [&](double* field) -> std::string {
     if (!value.is_number()) return k + " must be a number, got " + Show(value);
-    *field = value.number();
+    *field = value.get<double>();
     return "";
   };
   auto want_bool = [&](bool* field) -> std::string {
-    if (!value.is_bool()) return k + " must be true or false, got " + Show(value);
-    *field = value.boolean();
+    if (!value.is_boolean()) return k + " must be true or false, got " + Show(value);
+    *field = value.get<bool>();
     return "";
   };
   auto want_list = [&](std::vector<double>* field) -> std::string {
     if (!value.is_array()) return k + " must be an array of numbers, got " + Show(value);
     std::vector<double> out;
-    for (const JsonValue& e : value.array()) {
+    for (const json::Json& e : value) {
       if (!e.is_number()) return k + " must be an array of numbers, got an element " + Show(e);
-      out.push_back(e.number());
+      out.push_back(e.get<double>());
     }
     *field = out;
     return "";
@@ -196,7 +196,7 @@ std::string SetConfigKey(Config* config, std::string_view key, const JsonValue& 
   else if (k == "spawn_probability") err = want_num(&c.spawn_probability);
   else if (k == "destination") {
     if (!value.is_string()) err = k + " must be a string, got " + Show(value);
-    else c.destination = value.string();
+    else c.destination = value.get<std::string>();
   } else if (k == "other_vehicles_check_collisions") err = want_bool(&c.other_vehicles_check_collisions);
   else if (k == "simulation_frequency") err = want_int(&c.simulation_frequency);
   else if (k == "policy_frequency") err = want_int(&c.policy_frequency);
@@ -228,10 +228,9 @@ std::string SetConfigKey(Config* config, std::string_view key, const JsonValue& 
 }
 
 std::string SetConfigText(Config* config, std::string_view key, std::string_view text) {
-  JsonValue v;
-  std::string ignored;
-  if (!ParseJson(text, &v, &ignored)) v = JsonValue::String(std::string(text));
-  return SetConfigKey(config, key, v);
+  std::optional<json::Json> v = json::Parse(text, nullptr, {.max_depth = 64});
+  if (!v) v = json::Json(std::string(text));
+  return SetConfigKey(config, key, *v);
 }
 
 }  // namespace rbs::sim

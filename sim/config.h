@@ -9,7 +9,6 @@
 #include <string_view>
 #include <vector>
 
-#include "sim/json.h"
 
 namespace rbs::sim {
 
@@ -69,13 +68,12 @@ Config DefaultConfig(TaskId task);
 Config HighwayV0Config();      // 4 lanes, 50 vehicles, 15 Hz, 40 s, target speeds 20/25/30
 Config HighwayFastV0Config();  // 3 lanes, 20 vehicles, 5 Hz, 30 s, target speeds 20/25/30
 
-// Every key SetConfigKey accepts, in Config order.
+// Every key SetConfigText accepts, in Config order.
 const std::vector<std::string>& ConfigKeys();
-// Sets one key from a JSON value (numbers, booleans, strings, arrays of numbers). Returns an
-// error message naming the key, the value and what is allowed; `config` is unchanged then.
-// Ranges and cross-key constraints are checked by Config::Validate (World::Create calls it).
-std::string SetConfigKey(Config* config, std::string_view key, const JsonValue& value);
-// Same from command-line text: JSON when it parses ("3", "true", "[20,25]"), else a string.
+// Sets one key from command-line text, read as JSON when it parses ("3", "true", "[20,25]")
+// and as a string otherwise: numbers, booleans, strings, arrays of numbers. Returns an error
+// message naming the key, the value and what is allowed; `config` is unchanged then. Ranges
+// and cross-key constraints are checked by Config::Validate (World::Create calls it).
 std::string SetConfigText(Config* config, std::string_view key, std::string_view text);
 
 }  // namespace rbs::sim

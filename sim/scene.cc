@@ -5,8 +5,13 @@
 #include <cstdio>
 #include <cstdlib>
 
+#include "json/json.h"
+#include "sim/config_json.h"
+
 namespace rbs::sim {
 namespace {
+
+using json::Json;
 
 struct SceneError {
   std::string message;
@@ -16,16 +21,17 @@ struct SceneError {
   throw SceneError{path + ": " + what};
 }
 
-std::string Got(const JsonValue& v) { return std::string("got ") + std::string(v.TypeName()); }
+std::string Got(const Json& v) { return std::string("got ") + std::string(json::TypeName(v)); }
+const std::string& Str(const Json& v) { return v.get_ref<const std::string&>(); }
 
-double Number(const JsonValue& v, const std::string& path) {
+double Number(const Json& v, const std::string& path) {
   if (!v.is_number()) Fail(path, "must be a number, " + Got(v));
-  return v.number();
+  return v.get<double>();
 }
 
-void CheckKeys(const JsonValue& obj, const std::string& path,
+void CheckKeys(const Json& obj, const std::string& path,
                const std::vector<std::string>& known) {
-  for (const auto& [key, value] : obj.object()) {
+  for (const auto& [key, value] : obj.items()) {
     bool ok = false;
     for (const std::string& k : known) ok |= (k == key);
     if (!ok) {
@@ -48,15 +54,15 @@ TaskId SceneTask(const std::string& scenario) {
   return *ParseTask(scenario);
 }
 
-LaneIndex ParseLane(const JsonValue& v, const std::string& path, const RoadNetwork& net,
+LaneIndex ParseLane(const Json& v, const std::string& path, const RoadNetwork& net,
                     const std::string& scenario) {
-  if (!v.is_array() || v.array().size() != 3 || !v.array()[0].is_string() ||
-      !v.array()[1].is_string() || !v.array()[2].is_number()) {
+  if (!v.is_array() || v.size() != 3 || !v[0].is_string() || !v[1].is_string() ||
+      !v[2].is_number()) {
     Fail(path, "must be [from, to, id] (two node names and a lane id), " + Got(v));
   }
-  const std::string& from = v.array()[0].string();
-  const std::string& to = v.array()[1].string();
-  const double id = v.array()[2].number();
+  const std::string& from = Str(v[0]);
+  const std::string& to = Str(v[1]);
+  const double id = v[2].get<double>();
   const LaneIndex li{net.Node(from), net.Node(to), static_cast<int>(id)};
   if (id != std::floor(id) || net.Flat(li) < 0 || li.from < 0 || li.to < 0) {
     char buf[64];
@@ -67,58 +73,60 @@ LaneIndex ParseLane(const JsonValue& v, const std::string& path, const RoadNetwo
   return li;
 }
 
-Vehicle ParseVehicle(const JsonValue& v, const std::string& path, const Road& road,
+Vehicle ParseVehicle(const Json& v, const std::string& path, const Road& road,
                      const Config& config, const std::string& scenario) {
   if (!v.is_object()) Fail(path, "must be an object, " + Got(v));
   CheckKeys(v, path,
             {"role", "lane", "s", "speed", "heading", "target_speeds", "target_speed", "delta",
              "timer", "enable_lane_change", "route", "check_collisions"});
-  const JsonValue* role = v.Find("role");
+  const Json* role = json::Find(v, "role");
   if (role == nullptr) Fail(path, "missing key \"role\" (ego, idm or obstacle)");
   if (!role->is_string() ||
-      (role->string() != "ego" && role->string() != "idm" && role->string() != "obstacle")) {
+      (Str(*role) != "ego" && Str(*role) != "idm" && Str(*role) != "obstacle")) {
     Fail(path + ".role", "must be \"ego\", \"idm\" or \"obstacle\"");
   }
-  const std::string r = role->string();
-  const JsonValue* lane_v = v.Find("lane");
+  const std::string r = Str(*role);
+  const Json* lane_v = json::Find(v, "lane");
   if (lane_v == nullptr) Fail(path, "missing key \"lane\"");
   const RoadNetwork& net = road.network();
   const LaneIndex li = ParseLane(*lane_v, path + ".lane", net, scenario);
   const Lane& lane = net.GetLane(li);
-  const double s = v.Find("s") ? Number(*v.Find("s"), path + ".s") : 0.0;
+  const double s = json::Find(v, "s") ? Number(*json::Find(v, "s"), path + ".s") : 0.0;
   if (r == "obstacle") return road.MakeObstacle(lane.Position(s, 0.0));
-  const JsonValue* speed_v = v.Find("speed");
+  const Json* speed_v = json::Find(v, "speed");
   if (speed_v == nullptr) Fail(path, "missing key \"speed\"");
   const double speed = Number(*speed_v, path + ".speed");
   double heading = lane.HeadingAt(s);
-  if (const JsonValue* h = v.Find("heading"); h != nullptr && !h->is_null()) {
+  if (const Json* h = json::Find(v, "heading"); h != nullptr && !h->is_null()) {
     heading = Number(*h, path + ".heading");
   }
   Vehicle x = road.MakeVehicle(r == "ego" ? VehicleKind::kEgo : VehicleKind::kIdm,
                                lane.Position(s, 0.0), heading, speed);
   x.timer = 0.0;
-  if (const JsonValue* t = v.Find("target_speed")) x.target_speed = Number(*t, path + ".target_speed");
-  if (const JsonValue* d = v.Find("delta")) x.delta = Number(*d, path + ".delta");
-  if (const JsonValue* t = v.Find("timer")) x.timer = Number(*t, path + ".timer");
-  if (const JsonValue* e = v.Find("enable_lane_change")) {
-    if (!e->is_bool()) Fail(path + ".enable_lane_change", "must be true or false, " + Got(*e));
-    x.enable_lane_change = e->boolean();
+  if (const Json* t = json::Find(v, "target_speed")) {
+    x.target_speed = Number(*t, path + ".target_speed");
   }
-  if (const JsonValue* c = v.Find("check_collisions")) {
-    if (!c->is_bool()) Fail(path + ".check_collisions", "must be true or false, " + Got(*c));
-    x.check_collisions = c->boolean();
+  if (const Json* d = json::Find(v, "delta")) x.delta = Number(*d, path + ".delta");
+  if (const Json* t = json::Find(v, "timer")) x.timer = Number(*t, path + ".timer");
+  if (const Json* e = json::Find(v, "enable_lane_change")) {
+    if (!e->is_boolean()) Fail(path + ".enable_lane_change", "must be true or false, " + Got(*e));
+    x.enable_lane_change = e->get<bool>();
   }
-  if (const JsonValue* route = v.Find("route"); route != nullptr && !route->is_null()) {
-    if (!route->is_array() || route->array().size() < 2) {
+  if (const Json* c = json::Find(v, "check_collisions")) {
+    if (!c->is_boolean()) Fail(path + ".check_collisions", "must be true or false, " + Got(*c));
+    x.check_collisions = c->get<bool>();
+  }
+  if (const Json* route = json::Find(v, "route"); route != nullptr && !route->is_null()) {
+    if (!route->is_array() || route->size() < 2) {
       Fail(path + ".route", "must be a list of at least 2 node names, " + Got(*route));
     }
     std::vector<int> nodes;
-    for (size_t k = 0; k < route->array().size(); ++k) {
-      const JsonValue& n = route->array()[k];
+    for (size_t k = 0; k < route->size(); ++k) {
+      const Json& n = (*route)[k];
       const std::string p = path + ".route[" + std::to_string(k) + "]";
       if (!n.is_string()) Fail(p, "must be a node name, " + Got(n));
-      if (net.Node(n.string()) < 0) Fail(p, "unknown node \"" + n.string() + "\"");
-      nodes.push_back(net.Node(n.string()));
+      if (net.Node(Str(n)) < 0) Fail(p, "unknown node \"" + Str(n) + "\"");
+      nodes.push_back(net.Node(Str(n)));
     }
     x.route.clear();
     for (size_t k = 0; k + 1 < nodes.size(); ++k) {
@@ -132,7 +140,7 @@ Vehicle ParseVehicle(const JsonValue& v, const std::string& path, const Road& ro
   }
   if (r == "ego") {
     std::vector<double> speeds = config.target_speeds;
-    if (const JsonValue* ts = v.Find("target_speeds")) {
+    if (const Json* ts = json::Find(v, "target_speeds")) {
       Config probe = config;
       const std::string err = SetConfigKey(&probe, "target_speeds", *ts);
       if (!err.empty()) Fail(path + ".target_speeds", "must be an array of numbers");
@@ -149,24 +157,24 @@ Vehicle ParseVehicle(const JsonValue& v, const std::string& path, const Road& ro
   return x;
 }
 
-void Parse(const JsonValue& doc, Scene* scene) {
+void Parse(const Json& doc, Scene* scene) {
   if (!doc.is_object()) Fail("$", "must be an object, " + Got(doc));
   CheckKeys(doc, "$", {"scenario", "config", "vehicles", "actions"});
-  const JsonValue* sc = doc.Find("scenario");
+  const Json* sc = json::Find(doc, "scenario");
   if (sc == nullptr) Fail("$", "missing key \"scenario\"");
   const std::vector<std::string> scenarios = {"straight", "highway", "merge", "ego_merge",
                                               "intersection", "two_way", "u_turn"};
   bool known = false;
-  for (const std::string& s : scenarios) known |= sc->is_string() && sc->string() == s;
+  for (const std::string& s : scenarios) known |= sc->is_string() && Str(*sc) == s;
   if (!known) {
     Fail("$.scenario", "must be one of straight, highway, merge, ego_merge, intersection, "
                        "two_way, u_turn");
   }
-  scene->scenario = sc->string();
+  scene->scenario = Str(*sc);
   Config config = SceneDefaults(scene->scenario);
-  if (const JsonValue* cfg = doc.Find("config")) {
+  if (const Json* cfg = json::Find(doc, "config")) {
     if (!cfg->is_object()) Fail("$.config", "must be an object, " + Got(*cfg));
-    for (const auto& [key, value] : cfg->object()) {
+    for (const auto& [key, value] : cfg->items()) {
       const std::string err = SetConfigKey(&config, key, value);
       if (!err.empty()) Fail("$.config." + key, err);
     }
@@ -177,14 +185,14 @@ void Parse(const JsonValue& doc, Scene* scene) {
   World world(SceneTask(scene->scenario), config);
   Road road(world.road().network_ptr(), ScenarioIdm(scene->scenario),
             scene->scenario == "intersection");
-  const JsonValue* vs = doc.Find("vehicles");
+  const Json* vs = json::Find(doc, "vehicles");
   if (vs == nullptr) Fail("$", "missing key \"vehicles\"");
   if (!vs->is_array()) Fail("$.vehicles", "must be an array, " + Got(*vs));
   scene->vehicles.clear();
   int egos = 0;
-  for (size_t k = 0; k < vs->array().size(); ++k) {
+  for (size_t k = 0; k < vs->size(); ++k) {
     const std::string path = "$.vehicles[" + std::to_string(k) + "]";
-    const Vehicle v = ParseVehicle(vs->array()[k], path, road, config, scene->scenario);
+    const Vehicle v = ParseVehicle((*vs)[k], path, road, config, scene->scenario);
     if (v.kind == VehicleKind::kEgo && ++egos > 1) {
       Fail(path + ".role", "a second \"ego\" (exactly one vehicle must be the ego)");
     }
@@ -198,12 +206,12 @@ void Parse(const JsonValue& doc, Scene* scene) {
   }
   if (egos == 0) Fail("$.vehicles", "no vehicle has role \"ego\" (exactly one must)");
   scene->actions.clear();
-  if (const JsonValue* as = doc.Find("actions")) {
+  if (const Json* as = json::Find(doc, "actions")) {
     if (!as->is_array()) Fail("$.actions", "must be an array of action names, " + Got(*as));
-    for (size_t k = 0; k < as->array().size(); ++k) {
-      const JsonValue& a = as->array()[k];
+    for (size_t k = 0; k < as->size(); ++k) {
+      const Json& a = (*as)[k];
       const std::string path = "$.actions[" + std::to_string(k) + "]";
-      const std::optional<Action> act = a.is_string() ? ParseAction(a.string()) : std::nullopt;
+      const std::optional<Action> act = a.is_string() ? ParseAction(Str(a)) : std::nullopt;
       if (!act) Fail(path, "must be LANE_LEFT, IDLE, LANE_RIGHT, FASTER or SLOWER");
       scene->actions.push_back(*act);
     }
@@ -215,11 +223,12 @@ void Parse(const JsonValue& doc, Scene* scene) {
 }  // namespace
 
 bool ParseScene(std::string_view json_text, Scene* scene, std::string* error) {
-  JsonValue doc;
-  if (!ParseJson(json_text, &doc, error)) return false;
+  const std::optional<Json> doc =
+      json::Parse(json_text, error, {.max_depth = 64, .unique_keys = true});
+  if (!doc) return false;
   Scene out;
   try {
-    Parse(doc, &out);
+    Parse(*doc, &out);
   } catch (const SceneError& e) {
     *error = e.message;
     return false;

@@ -15,6 +15,9 @@ function(rbs_add_test_binary name library)
   set_tests_properties(${name} PROPERTIES TIMEOUT 600)
 endfunction()
 
+rbs_add_test_binary(tests_json rbs_json
+  json_test.cc
+)
 rbs_add_test_binary(tests_sim rbs_sim
   sim_action_test.cc
   sim_dynamics_test.cc
@@ -23,6 +26,7 @@ rbs_add_test_binary(tests_sim rbs_sim
   sim_scene_test.cc
   sim_world_test.cc
 )
+target_link_libraries(tests_sim PRIVATE rbs_json)
 rbs_add_test_binary(tests_rulebase rbs_rulebase
   rulebase_info_test.cc
   rulebase_compiled_test.cc
@@ -52,6 +56,7 @@ rbs_add_test_binary(tests_audit rbs_audit
   audit_base_test.cc
   audit_store_bridge_test.cc
 )
+target_link_libraries(tests_audit PRIVATE rbs_json)
 
 # End-to-end tests of the command line: they run the built `rbs`.
 rbs_add_test_binary(tests_cli rbs_sim
@@ -62,6 +67,7 @@ rbs_add_test_binary(tests_cli rbs_sim
   cli_audit_test.cc
   cli_run.cc
 )
+target_link_libraries(tests_cli PRIVATE rbs_json)
 target_compile_definitions(tests_cli PRIVATE RBS_BINARY="$<TARGET_FILE:rbs>")
 add_dependencies(tests_cli rbs)
 

@@ -3,7 +3,7 @@
 
 #include "audit/base_audit.h"
 #include "rulebase/compiled.h"
-#include "rulebase/json.h"
+#include "json/json.h"
 #include "solver/verifier.h"
 #include "tests/solver_fixtures.h"
 
@@ -117,12 +117,12 @@ TEST_CASE("the audit renders as text, JSON and a self-contained HTML page") {
   CHECK(text.find("could be retired together: twin, tight") != std::string::npos);
   CHECK(text.find("(unexplained)") != std::string::npos);
   std::string error;
-  const auto doc = rulebase::ParseJson(AuditJson(a, schema), &error);
+  const auto doc = json::Parse(AuditJson(a, schema), &error);
   INFO(error);
   REQUIRE(doc);
-  CHECK(doc->Find("rules")->items().size() == 7);
-  CHECK(doc->Find("deadlock")->Find("witness")->IsObject());
-  CHECK(doc->Find("incidents_by_class")->items()[2].Find("class")->IsNull());
+  CHECK(doc->at("rules").size() == 7);
+  CHECK(doc->at("deadlock").at("witness").is_object());
+  CHECK(doc->at("incidents_by_class").at(2).at("class").is_null());
   int rendered = 0;
   const std::string html = AuditHtml(a, schema, [&](std::span<const double> obs) {
     ++rendered;

@@ -6,7 +6,7 @@
 #include "audit/report.h"
 #include "rulebase/compiled.h"
 #include "rulebase/eval_exact.h"
-#include "rulebase/json.h"
+#include "json/json.h"
 #include "rulebase/rule_gen.h"
 #include "solver/supervised.h"
 #include "solver/verifier.h"
@@ -163,40 +163,40 @@ rule jam: forbid slower when exists v in vehicles: v.x < 0 and v.x > -10 and abs
 )"),
                                  o);
   std::string error;
-  const auto doc = rulebase::ParseJson(ReportJson(r, schema), &error);
+  const auto doc = json::Parse(ReportJson(r, schema), &error);
   REQUIRE(doc);
-  const rulebase::Json* rules = doc->Find("rules");
+  const json::Json* rules = &doc->at("rules");
   REQUIRE(rules);
-  REQUIRE(rules->items().size() == 2);
-  const rulebase::Json& good = rules->items()[0];
-  CHECK(good.Find("name")->AsString() == "good");
-  CHECK(good.Find("actions")->items()[0].AsString() == "faster");
-  CHECK(good.Find("verdict")->AsString() == "accept");
-  CHECK(good.Find("reasons")->items().empty());
-  const rulebase::Json* checks = good.Find("checks");
+  REQUIRE(rules->size() == 2);
+  const json::Json& good = rules->at(0);
+  CHECK(good.at("name").get<std::string>() == "good");
+  CHECK(good.at("actions").at(0).get<std::string>() == "faster");
+  CHECK(good.at("verdict").get<std::string>() == "accept");
+  CHECK(good.at("reasons").empty());
+  const json::Json* checks = &good.at("checks");
   REQUIRE(checks);
   for (const char* k : {"duplicate", "vacuous", "tautology", "incident", "redundant", "deadlock",
                         "false_positives"}) {
     INFO(k);
-    REQUIRE(checks->Find(k));
-    const std::string result = checks->Find(k)->Find("result")->AsString();
+    REQUIRE(checks->contains(k));
+    const std::string result = checks->at(k).at("result").get<std::string>();
     CHECK((result == "pass" || result == "fail" || result == "unknown" || result == "skipped"));
   }
-  CHECK(checks->Find("vacuous")->Find("ms")->IsNumber());
-  CHECK(checks->Find("incident")->Find("result")->AsString() == "skipped");
-  CHECK(checks->Find("redundant")->Find("implied_by")->IsArray());
-  CHECK(checks->Find("subsumes")->Find("rules")->IsArray());
-  CHECK(checks->Find("deadlock")->Find("witness")->IsNull());
-  const rulebase::Json* fp = checks->Find("false_positives");
-  CHECK(fp->Find("checked")->IsNumber());
-  CHECK(fp->Find("forbidden")->AsNumber() == 0);
-  CHECK(fp->Find("examples")->IsArray());
-  const rulebase::Json& jam = rules->items()[1];
-  CHECK(jam.Find("verdict")->AsString() == "review");
-  const rulebase::Json* witness = jam.Find("checks")->Find("deadlock")->Find("witness");
-  REQUIRE(witness->IsObject());
-  CHECK(witness->Find("ego.vx")->IsNumber());
-  CHECK(doc->Find("limits")->Find("z3_version")->AsString().rfind("4.", 0) == 0);
+  CHECK(checks->at("vacuous").at("ms").is_number());
+  CHECK(checks->at("incident").at("result").get<std::string>() == "skipped");
+  CHECK(checks->at("redundant").at("implied_by").is_array());
+  CHECK(checks->at("subsumes").at("rules").is_array());
+  CHECK(checks->at("deadlock").at("witness").is_null());
+  const json::Json* fp = &checks->at("false_positives");
+  CHECK(fp->at("checked").is_number());
+  CHECK(fp->at("forbidden").get<double>() == 0);
+  CHECK(fp->at("examples").is_array());
+  const json::Json& jam = rules->at(1);
+  CHECK(jam.at("verdict").get<std::string>() == "review");
+  const json::Json* witness = &jam.at("checks").at("deadlock").at("witness");
+  REQUIRE(witness->is_object());
+  CHECK(witness->at("ego.vx").is_number());
+  CHECK(doc->at("limits").at("z3_version").get<std::string>().rfind("4.", 0) == 0);
 }
 
 }  // namespace

@@ -7,7 +7,7 @@ set -uo pipefail
 check_tree() {
   local root="$1" bad=0
   local src_dirs=() d
-  for d in sim rulebase solver rl audit cli examples bench tests; do
+  for d in json sim rulebase solver rl audit cli examples bench tests; do
     [[ -d "$root/$d" ]] && src_dirs+=("$root/$d")
   done
   [[ ${#src_dirs[@]} -eq 0 ]] && return 0
@@ -29,12 +29,17 @@ check_tree() {
       [[ "$top" == solver || ( "$top" == tests && "$base" == solver_* ) ]] ||
         { echo "layering: $rel includes Z3 (only solver/ may)"; bad=1; }
     fi
+    if [[ "$inc" =~ [\<\"]nlohmann/ ]]; then
+      [[ "$top" == json ]] ||
+        { echo "layering: $rel includes nlohmann-json (only json/ may; use json/json.h)"; bad=1; }
+    fi
     forbidden=""
     case "$top" in
+      json) forbidden="sim|rulebase|solver|rl|audit|cli" ;;
       sim) forbidden="rulebase|solver|rl|audit|cli" ;;
       rulebase) forbidden="sim|solver|rl|audit|cli" ;;
-      solver) forbidden="sim|rl|audit|cli" ;;
-      rl) forbidden="sim|rulebase|solver|audit|cli" ;;
+      solver) forbidden="json|sim|rl|audit|cli" ;;
+      rl) forbidden="json|sim|rulebase|solver|audit|cli" ;;
       audit) forbidden="sim|rl|cli" ;;
     esac
     if [[ -n "$forbidden" && "$inc" =~ \"($forbidden)/([^\"]*)\" ]]; then
@@ -44,7 +49,7 @@ check_tree() {
   done < <(grep -rnE "${globs[@]}" '^[[:space:]]*#[[:space:]]*include' "${src_dirs[@]}")
   # No global or nondeterministic RNG in library code (comment lines excepted).
   local lib_dirs=()
-  for d in sim rulebase solver rl audit; do [[ -d "$root/$d" ]] && lib_dirs+=("$root/$d"); done
+  for d in json sim rulebase solver rl audit; do [[ -d "$root/$d" ]] && lib_dirs+=("$root/$d"); done
   if [[ ${#lib_dirs[@]} -gt 0 ]]; then
     while IFS= read -r line; do
       rel="${line%%:*}"
@@ -72,6 +77,9 @@ self_test() {
   plant audit/a.cc '#include <sqlite3.h>'
   plant cli/a.cc '#include <z3++.h>'
   plant rulebase/a.cc '#include <z3++.h>'
+  plant json/a.cc '#include "sim/world.h"'
+  plant rl/e.cc '#include "json/json.h"'
+  plant sim/c.cc '#include <nlohmann/json.hpp>'
   plant sim/b.cc 'int x = rand();'
   plant rl/d.cc 'void f() { std::srand(3); }'
   plant solver/a.cc 'std::random_device rd;'

@@ -4,7 +4,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "sim/json.h"
+#include "json/json.h"
 #include "tests/cli_run.h"
 
 using rbs::test::FreshTempDir;
@@ -20,21 +20,22 @@ void WriteFile(const std::string& path, const std::string& text) { std::ofstream
 TEST_CASE("rbs schema --json reproduces the features of examples/schemas/highway.json") {
   const auto r = RunRbs("schema --json");
   REQUIRE(r.exit_code == 0);
-  rbs::sim::JsonValue ours, file;
   std::string error;
-  REQUIRE(rbs::sim::ParseJson(r.out, &ours, &error));
-  REQUIRE(rbs::sim::ParseJson(Slurp(std::string(RBS_SOURCE_DIR) + "/examples/schemas/highway.json"),
-                              &file, &error));
-  const auto& a = ours.Find("features")->array();
-  const auto& b = file.Find("features")->array();
+  const auto ours = rbs::json::Parse(r.out, &error);
+  const auto file =
+      rbs::json::Parse(Slurp(std::string(RBS_SOURCE_DIR) + "/examples/schemas/highway.json"), &error);
+  REQUIRE(ours);
+  REQUIRE(file);
+  const auto& a = ours->at("features");
+  const auto& b = file->at("features");
   REQUIRE(a.size() == b.size());
   for (size_t i = 0; i < a.size(); ++i) {
-    INFO(b[i].Find("name")->string());
+    INFO(b[i].at("name").get<std::string>());
     for (const char* key : {"name", "group", "type", "unit"}) {
-      CHECK(a[i].Find(key)->string() == b[i].Find(key)->string());
+      CHECK(a[i].at(key).get<std::string>() == b[i].at(key).get<std::string>());
     }
-    CHECK(a[i].Find("lo")->number() == b[i].Find("lo")->number());
-    CHECK(a[i].Find("hi")->number() == b[i].Find("hi")->number());
+    CHECK(a[i].at("lo").get<double>() == b[i].at("lo").get<double>());
+    CHECK(a[i].at("hi").get<double>() == b[i].at("hi").get<double>());
   }
 }
 

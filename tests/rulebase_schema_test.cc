@@ -1,7 +1,6 @@
 // Feature schemas: the highway schema file, toy schemas, JSON round trip, bad schema files.
 #include <catch2/catch.hpp>
 
-#include "rulebase/json.h"
 #include "rulebase/schema_json.h"
 #include "tests/rulebase_test_util.h"
 
@@ -71,15 +70,15 @@ TEST_CASE("bad schema files are refused with a message naming the field") {
   CHECK(error.find("/nonexistent/schema.json: cannot read file") == 0);
 }
 
-TEST_CASE("JSON reader and writer") {
+TEST_CASE("schema ranges written as decimals come back with their exact text") {
+  const std::string text =
+      "{\"name\": \"x\",\n \"actions\": [\"a\"],\n \"features\": [\n"
+      "  {\"name\": \"p\", \"group\": \"\", \"type\": \"real\", \"lo\": -0.25, \"hi\": 0.1, "
+      "\"unit\": \"m\", \"doc\": \"d\"},\n"
+      "  {\"name\": \"q\", \"group\": \"g\", \"type\": \"real\", \"lo\": -1000, \"hi\": 1e-07, "
+      "\"unit\": \"\", \"doc\": \"\"}\n ]}\n";
   std::string error;
-  auto j = ParseJson(R"({"a": [1, 2.5, -3e2], "b": "x\"\n\u00e9", "c": null, "d": true})",
-                     &error);
-  REQUIRE(j);
-  CHECK(j->Find("a")->items()[2].AsNumber() == -300);
-  CHECK(j->Find("b")->AsString() == "x\"\n\xc3\xa9");
-  CHECK(j->Dump() == R"({"a": [1, 2.5, -300], "b": "x\"\n)" "\xc3\xa9" R"(", "c": null, "d": true})");
-  CHECK(JsonNumber(0.1) == "0.1");
-  CHECK_FALSE(ParseJson("[1,]", &error));
-  CHECK(error == "line 1, column 4: unexpected character ']'");
+  const std::optional<Schema> s = ParseSchemaJson(text, "s.json", &error);
+  REQUIRE(s);
+  CHECK(SchemaToJson(*s) == text);
 }

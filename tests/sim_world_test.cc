@@ -6,7 +6,7 @@
 #include <sstream>
 #include <vector>
 
-#include "sim/json.h"
+#include "json/json.h"
 #include "sim/observation.h"
 #include "sim/world.h"
 
@@ -184,23 +184,23 @@ TEST_CASE("FeatureSchema matches examples/schemas/highway.json in names, types a
   REQUIRE(in);
   std::stringstream ss;
   ss << in.rdbuf();
-  JsonValue doc;
   std::string error;
-  REQUIRE(ParseJson(ss.str(), &doc, &error));
-  const JsonValue* features = doc.Find("features");
+  const std::optional<rbs::json::Json> doc = rbs::json::Parse(ss.str(), &error);
+  REQUIRE(doc);
+  const rbs::json::Json* features = rbs::json::Find(*doc, "features");
   REQUIRE(features != nullptr);
   const std::vector<Feature>& schema = FeatureSchema();
-  REQUIRE(features->array().size() == schema.size());
+  REQUIRE(features->size() == schema.size());
   for (size_t i = 0; i < schema.size(); ++i) {
-    const JsonValue& f = features->array()[i];
+    const rbs::json::Json& f = (*features)[i];
     INFO(schema[i].name);
-    CHECK(f.Find("name")->string() == schema[i].name);
-    CHECK(f.Find("group")->string() == schema[i].group);
-    CHECK(f.Find("type")->string() == (schema[i].is_bool ? "bool" : "real"));
-    CHECK(f.Find("lo")->number() == schema[i].lo);
-    CHECK(f.Find("hi")->number() == schema[i].hi);
-    CHECK(f.Find("unit")->string() == schema[i].unit);
-    CHECK(f.Find("doc")->string() == schema[i].doc);
+    CHECK(f.at("name").get<std::string>() == schema[i].name);
+    CHECK(f.at("group").get<std::string>() == schema[i].group);
+    CHECK(f.at("type").get<std::string>() == (schema[i].is_bool ? "bool" : "real"));
+    CHECK(f.at("lo").get<double>() == schema[i].lo);
+    CHECK(f.at("hi").get<double>() == schema[i].hi);
+    CHECK(f.at("unit").get<std::string>() == schema[i].unit);
+    CHECK(f.at("doc").get<std::string>() == schema[i].doc);
   }
 }
 
