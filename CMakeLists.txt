@@ -31,7 +31,7 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
 find_package(nlohmann_json 3.11 REQUIRED)
 
-configure_file(cli/version.h.in ${CMAKE_BINARY_DIR}/generated/rbs/version.h @ONLY)
+configure_file(loop/version.h.in ${CMAKE_BINARY_DIR}/generated/rbs/version.h @ONLY)
 
 add_subdirectory(json)
 add_subdirectory(sim)
@@ -39,6 +39,7 @@ add_subdirectory(rulebase)
 add_subdirectory(solver)
 add_subdirectory(rl)
 add_subdirectory(audit)
+add_subdirectory(loop)
 add_subdirectory(cli)
 add_subdirectory(examples)
 

@@ -30,10 +30,6 @@ if(benchmark_FOUND)
 endif()
 
 # rl: the whole PPO / PPO-RS loop on multi_task with the compiled expert library as the shield.
-add_executable(rl_multitask_bench rl_multitask_bench.cc
-  ${PROJECT_SOURCE_DIR}/cli/sim_env.cc ${PROJECT_SOURCE_DIR}/cli/rule_shield.cc
-  ${PROJECT_SOURCE_DIR}/cli/training_store.cc ${PROJECT_SOURCE_DIR}/cli/cmd_rule_common.cc
-  ${PROJECT_SOURCE_DIR}/cli/args.cc)
-target_include_directories(rl_multitask_bench PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(rl_multitask_bench PRIVATE rbs_rl rbs_sim rbs_rulebase)
+add_executable(rl_multitask_bench rl_multitask_bench.cc)
+target_link_libraries(rl_multitask_bench PRIVATE rbs_loop)
 target_compile_definitions(rl_multitask_bench PRIVATE RBS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -13,8 +13,8 @@
 #include <string>
 #include <vector>
 
-#include "cli/rule_shield.h"
-#include "cli/sim_env.h"
+#include "loop/rule_shield.h"
+#include "loop/sim_env.h"
 #include "rl/ppo.h"
 #include "rulebase/rules.h"
 #include "rulebase/schema_json.h"
@@ -28,7 +28,7 @@ void Run(const char* name, std::int64_t steps, rl::Shield* shield) {
   c.total_steps = steps;
   c.num_envs = 4;
   c.normalize_observations = true;
-  auto owned = cli::MakeEnvs("multi_task", c.num_envs);
+  auto owned = loop::MakeEnvs("multi_task", c.num_envs);
   std::vector<rl::Env*> envs;
   for (auto& e : owned) envs.push_back(e.get());
   rl::PpoTrainer trainer(c, envs, shield);
@@ -52,7 +52,7 @@ int main(int argc, char** argv) {
   const std::int64_t steps = argc > 1 ? std::atoll(argv[1]) : 100000;
   const std::string library =
       argc > 2 ? argv[2] : std::string(RBS_SOURCE_DIR) + "/examples/rules/highway.rules";
-  const rulebase::Schema& schema = cli::HighwaySchema();
+  const rulebase::Schema& schema = loop::HighwaySchema();
   std::string error;
   const auto text = rulebase::ReadTextFile(library, &error);
   if (!text) {
@@ -67,8 +67,8 @@ int main(int argc, char** argv) {
   std::printf("PPO / PPO-RS training loop on multi_task, one core, 64-64 tanh, 4 envs; "
               "shield: %zu rules of %s\n", parsed.rules.size(), library.c_str());
   Run("ppo", steps, nullptr);
-  cli::SafeTransitionLog safe;
-  cli::RuleShield shield(schema, cli::RuleShield::MakeHolder(schema, parsed.rules), nullptr,
+  loop::SafeTransitionLog safe;
+  loop::RuleShield shield(schema, loop::RuleShield::MakeHolder(schema, parsed.rules), nullptr,
                          &safe);
   Run("ppo-rs(lib)", steps, &shield);
   return 0;

@@ -8,11 +8,7 @@ add_executable(rbs
   cmd_eval.cc
   cmd_train.cc
   human_mae.cc
-  library_mae.cc
-  rule_shield.cc
-  sim_env.cc
-  training_session.cc
-  training_store.cc
+  train_output.cc
   cmd_version.cc
   cmd_rule.cc
   cmd_rule_common.cc
@@ -24,5 +20,5 @@ add_executable(rbs
   observation_picture.cc
   cmd_incident.cc
 )
-target_include_directories(rbs PRIVATE ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/generated)
-target_link_libraries(rbs PRIVATE rbs_json rbs_sim rbs_rulebase rbs_solver rbs_rl rbs_audit Threads::Threads)
+target_include_directories(rbs PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(rbs PRIVATE rbs_loop rbs_json Threads::Threads)

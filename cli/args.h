@@ -16,6 +16,8 @@
 #include <string>
 #include <vector>
 
+#include "loop/errors.h"
+
 namespace rbs::cli {
 
 // Exit codes, documented in the README.
@@ -26,11 +28,9 @@ enum ExitCode : int {
   kInternal = 3,  // internal failure (a bug, an I/O failure)
 };
 
-// Bad flags or bad input: exit code kUsage. The message has no "error: " prefix.
-class UsageError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
+// Bad flags or bad input: exit code kUsage. The message has no "error: " prefix. The loop
+// library's input errors are the same type.
+using UsageError = loop::InputError;
 
 // The command ran and the answer is "no": exit code kNo (for code that must unwind).
 class NoError : public std::runtime_error {

@@ -16,8 +16,9 @@
 #include "cli/observation_picture.h"
 #include "cli/cmd_rule_common.h"
 #include "cli/commands.h"
-#include "cli/sim_env.h"
-#include "cli/training_session.h"
+#include "cli/train_output.h"
+#include "loop/sim_env.h"
+#include "loop/training_session.h"
 #include "solver/supervised.h"
 
 namespace rbs::cli {
@@ -69,7 +70,7 @@ std::string Plot(const std::string& dir) {
 // The HTML audit of the run's rule base (what `rbs audit --html` writes). Returns a note.
 std::string WriteAudit(const std::string& db, const std::string& html, std::string* path) {
   const auto start = std::chrono::steady_clock::now();
-  const rulebase::Schema& schema = HighwaySchema();
+  const rulebase::Schema& schema = loop::HighwaySchema();
   rulebase::StoreOptions options;
   options.read_only = true;
   const auto store = rulebase::Store::Open(db, schema, options);
@@ -99,7 +100,8 @@ int RunDemo(int argc, char** argv) {
   opts.Flag("seed", "1", "run seed");
   opts.Flag("library", "", "expert rule library (default: examples/rules/highway.rules)");
   if (!opts.Parse(argc, argv)) return kOk;
-  TrainOptions o;
+  loop::TrainOptions o;
+  o.on_progress = ProgressLine();
   o.algo = "ppo-rs";
   o.env = "multi_task";
   o.steps = opts.GetInt("steps", 512, INT64_MAX);
@@ -108,8 +110,9 @@ int RunDemo(int argc, char** argv) {
   o.command_line = "rbs demo";
   const std::string library = FindLibrary(opts.Get("library"));
   if (library.empty()) {
-    throw UsageError("the expert rule library examples/rules/highway.rules was not found; run "
-                     "from the repository or pass --library FILE");
+    throw UsageError("the expert rule library rules/highway.rules was not found (in "
+                     "./examples, $RBS_DATA_DIR, or next to the binary: examples/ or "
+                     "share/rbs/); pass --library FILE");
   }
   // Replace a previous demo's output, never anything else.
   namespace fs = std::filesystem;
@@ -136,7 +139,7 @@ int RunDemo(int argc, char** argv) {
       static_cast<long long>(o.steps), static_cast<unsigned long long>(o.seed), o.out.c_str(),
       library.c_str());
   std::fflush(stdout);
-  TrainSummary s = RunTraining(o);
+  loop::TrainSummary s = loop::RunTraining(o);
   s.notes.push_back(Plot(o.out));
   s.notes.push_back(WriteAudit(s.db_path, o.out + "/audit.html", &s.audit_path));
   std::fputs(FormatSummary(s).c_str(), stdout);

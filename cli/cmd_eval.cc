@@ -7,12 +7,17 @@
 #include "cli/args.h"
 #include "cli/cmd_rule_common.h"
 #include "cli/commands.h"
-#include "cli/rule_shield.h"
-#include "cli/sim_env.h"
+#include "loop/rule_shield.h"
+#include "loop/sim_env.h"
 #include "rl/evaluate.h"
 #include "rl/policy.h"
 
 namespace rbs::cli {
+
+using loop::HighwaySchema;
+using loop::MakeEnvs;
+using loop::RuleShield;
+using loop::TaskName;
 namespace {
 
 // --explain-crashes: keeps the last steps of the running episode and prints them at a crash,

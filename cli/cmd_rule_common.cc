@@ -3,11 +3,13 @@
 #include <cstdio>
 #include <filesystem>
 
-#include "cli/sim_env.h"
+#include "loop/sim_env.h"
 #include "rulebase/rules.h"
 #include "rulebase/schema_json.h"
 
 namespace rbs::cli {
+
+using loop::HighwaySchema;
 
 void AddStoreOptions(Options* opts) {
   opts->Flag("db", "./rbs.db", "the rule database (SQLite file)");
@@ -54,19 +56,6 @@ bool ReadRuleFile(const std::string& path, const rulebase::Schema& schema,
   }
   *rules = std::move(r.rules);
   return true;
-}
-
-std::vector<rulebase::Rule> LoadActiveRules(const rulebase::Store& store) {
-  std::vector<rulebase::Rule> out;
-  for (const rulebase::RuleRecord& rec : store.ActiveRules()) {
-    rulebase::RuleParseResult r =
-        rulebase::ParseRules(rec.canonical, store.path() + ":" + rec.name, store.schema());
-    if (!r.ok() || r.rules.size() != 1) {
-      throw std::runtime_error("stored rule '" + rec.name + "' does not parse: " + r.ErrorText());
-    }
-    out.push_back(std::move(r.rules[0]));
-  }
-  return out;
 }
 
 std::string ActionNames(const rulebase::Rule& rule, const rulebase::Schema& schema) {

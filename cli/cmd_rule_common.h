@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "cli/args.h"
+#include "loop/training_store.h"
 #include "rulebase/expr.h"
 #include "rulebase/schema.h"
 #include "rulebase/store.h"
@@ -31,8 +32,7 @@ bool StoreExists(const Options& opts);
 bool ReadRuleFile(const std::string& path, const rulebase::Schema& schema,
                   std::vector<rulebase::Rule>* rules);
 
-// The active rules of the store, parsed from their stored canonical text.
-std::vector<rulebase::Rule> LoadActiveRules(const rulebase::Store& store);
+using loop::LoadActiveRules;
 
 // Space-separated action names of a rule, in schema order.
 std::string ActionNames(const rulebase::Rule& rule, const rulebase::Schema& schema);

@@ -3,8 +3,9 @@
 
 #include "cli/args.h"
 #include "cli/commands.h"
-#include "cli/sim_env.h"
-#include "cli/training_session.h"
+#include "cli/human_mae.h"
+#include "cli/train_output.h"
+#include "loop/training_session.h"
 
 namespace rbs::cli {
 
@@ -41,7 +42,7 @@ int RunTrain(int argc, char** argv) {
       "(<out>/rbs.db unless --db); individual: each agent has its own. Agents in separate\n"
       "processes share a base through --db (rules committed by one are picked up by the others).");
   if (!opts.Parse(argc, argv)) return kOk;
-  TrainOptions o;
+  loop::TrainOptions o;
   o.algo = opts.GetChoice("algo", {"ppo", "ppo-rs"});
   o.env = opts.Get("env");
   o.steps = opts.GetInt("steps", 1, INT64_MAX);
@@ -60,17 +61,23 @@ int RunTrain(int argc, char** argv) {
       throw UsageError("--mae library: examples/rules/highway.rules was not found; pass --library");
     }
   }
-  o.quiet = opts.Has("quiet");
+  const bool quiet = opts.Has("quiet");
+  if (!quiet) o.on_progress = ProgressLine();
+  if (o.algo == "ppo-rs" && o.mae == "human") {
+    o.make_analyst = [](const loop::AnalystSetup& s) -> std::unique_ptr<loop::MistakeAnalyst> {
+      return std::make_unique<HumanMae>(s.schema, s.env, s.out, s.store);
+    };
+  }
   o.agents = static_cast<int>(opts.GetInt("agents", 1, 256));
   o.shield_mode = opts.GetChoice("shield", {"shared", "individual"});
   for (int i = 0; i < argc; ++i) o.command_line += std::string(i ? " " : "rbs ") + argv[i];
   if (o.agents > 1) {
-    const MultiSummary m = RunMultiAgentTraining(o);
-    if (!o.quiet) std::fputs(FormatMultiSummary(m).c_str(), stdout);
+    const loop::MultiSummary m = loop::RunMultiAgentTraining(o);
+    if (!quiet) std::fputs(FormatMultiSummary(m).c_str(), stdout);
     return kOk;
   }
-  const TrainSummary s = RunTraining(o);
-  if (!o.quiet) std::fputs(FormatSummary(s).c_str(), stdout);
+  const loop::TrainSummary s = loop::RunTraining(o);
+  if (!quiet) std::fputs(FormatSummary(s).c_str(), stdout);
   return kOk;
 }
 

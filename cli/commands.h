@@ -4,7 +4,11 @@
 #include <span>
 #include <string>
 
+#include "loop/versions.h"
+
 namespace rbs::cli {
+
+using loop::VersionText;
 
 struct Command {
   const char* name;     // "sim", "rule", ...
@@ -27,8 +31,5 @@ int RunLog(int argc, char** argv);     // cli/cmd_log.cc
 int RunShield(int argc, char** argv);  // cli/cmd_shield.cc
 int RunAudit(int argc, char** argv);   // cli/cmd_audit.cc
 int RunIncident(int argc, char** argv);  // cli/cmd_incident.cc
-
-// Versions of the project and of the linked libraries, one per line.
-std::string VersionText();
 
 }  // namespace rbs::cli

@@ -4,12 +4,14 @@
 
 #include "audit/report.h"
 #include "audit/store_bridge.h"
-#include "cli/sim_env.h"
+#include "loop/sim_env.h"
 #include "rulebase/rules.h"
 #include "sim/render.h"
 #include "sim/world.h"
 
 namespace rbs::cli {
+
+using loop::TaskName;
 
 HumanMae::HumanMae(const rulebase::Schema& schema, std::string env, std::string out_dir,
                    TrainingStore* store, std::FILE* in, std::FILE* out)

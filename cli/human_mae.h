@@ -9,11 +9,16 @@
 #include <string>
 #include <vector>
 
-#include "cli/rule_shield.h"
-#include "cli/training_store.h"
+#include "loop/rule_shield.h"
+#include "loop/training_store.h"
 #include "solver/supervised.h"
 
 namespace rbs::cli {
+
+using loop::AnalysisOutcome;
+using loop::MistakeAnalyst;
+using loop::SafeTransitionLog;
+using loop::TrainingStore;
 
 class HumanMae : public MistakeAnalyst {
  public:

@@ -1,9 +1,11 @@
 #include "cli/observation_picture.h"
 
-#include "cli/sim_env.h"
+#include "loop/sim_env.h"
 #include "sim/render.h"
 
 namespace rbs::cli {
+
+using loop::HighwaySchema;
 
 audit::SvgRenderer ObservationPicture(const rulebase::Schema& schema) {
   if (schema.Digest() != HighwaySchema().Digest()) return nullptr;

@@ -7,7 +7,7 @@ set -uo pipefail
 check_tree() {
   local root="$1" bad=0
   local src_dirs=() d
-  for d in json sim rulebase solver rl audit cli examples bench tests; do
+  for d in json sim rulebase solver rl audit loop cli examples bench tests; do
     [[ -d "$root/$d" ]] && src_dirs+=("$root/$d")
   done
   [[ ${#src_dirs[@]} -eq 0 ]] && return 0
@@ -35,12 +35,13 @@ check_tree() {
     fi
     forbidden=""
     case "$top" in
-      json) forbidden="sim|rulebase|solver|rl|audit|cli" ;;
-      sim) forbidden="rulebase|solver|rl|audit|cli" ;;
-      rulebase) forbidden="sim|solver|rl|audit|cli" ;;
-      solver) forbidden="json|sim|rl|audit|cli" ;;
-      rl) forbidden="json|sim|rulebase|solver|audit|cli" ;;
-      audit) forbidden="sim|rl|cli" ;;
+      json) forbidden="sim|rulebase|solver|rl|audit|loop|cli" ;;
+      sim) forbidden="rulebase|solver|rl|audit|loop|cli" ;;
+      rulebase) forbidden="sim|solver|rl|audit|loop|cli" ;;
+      solver) forbidden="json|sim|rl|audit|loop|cli" ;;
+      rl) forbidden="json|sim|rulebase|solver|audit|loop|cli" ;;
+      audit) forbidden="sim|rl|loop|cli" ;;
+      loop) forbidden="cli" ;;
     esac
     if [[ -n "$forbidden" && "$inc" =~ \"($forbidden)/([^\"]*)\" ]]; then
       echo "layering: $rel includes ${BASH_REMATCH[1]}/${BASH_REMATCH[2]} ($top/ may not depend on it)"
@@ -49,7 +50,9 @@ check_tree() {
   done < <(grep -rnE "${globs[@]}" '^[[:space:]]*#[[:space:]]*include' "${src_dirs[@]}")
   # No global or nondeterministic RNG in library code (comment lines excepted).
   local lib_dirs=()
-  for d in json sim rulebase solver rl audit; do [[ -d "$root/$d" ]] && lib_dirs+=("$root/$d"); done
+  for d in json sim rulebase solver rl audit loop; do
+    [[ -d "$root/$d" ]] && lib_dirs+=("$root/$d")
+  done
   if [[ ${#lib_dirs[@]} -gt 0 ]]; then
     while IFS= read -r line; do
       rel="${line%%:*}"
@@ -80,6 +83,10 @@ self_test() {
   plant json/a.cc '#include "sim/world.h"'
   plant rl/e.cc '#include "json/json.h"'
   plant sim/c.cc '#include <nlohmann/json.hpp>'
+  plant audit/b.cc '#include "loop/rule_shield.h"'
+  plant loop/a.cc '#include "cli/args.h"'
+  plant loop/b.h '#include <sqlite3.h>'
+  plant loop/c.cc 'std::random_device rd;'
   plant sim/b.cc 'int x = rand();'
   plant rl/d.cc 'void f() { std::srand(3); }'
   plant solver/a.cc 'std::random_device rd;'

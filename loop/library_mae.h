@@ -12,11 +12,11 @@
 
 #include "audit/library_analyst.h"
 #include "audit/transitions.h"
-#include "cli/rule_shield.h"
-#include "cli/training_store.h"
+#include "loop/rule_shield.h"
+#include "loop/training_store.h"
 #include "solver/supervised.h"
 
-namespace rbs::cli {
+namespace rbs::loop {
 
 // SafeTransitionLog as the audit's TransitionLog (float rows widened to double in batches).
 class SafeLogView : public audit::TransitionLog {
@@ -42,7 +42,7 @@ enum class ReviewPolicy { kForce, kSkip };
 
 class LibraryMae : public MistakeAnalyst {
  public:
-  // `library_path`: a .rules file over `schema`. Throws UsageError when it does not parse.
+  // `library_path`: a .rules file over `schema`. Throws InputError when it does not parse.
   // `task_name` names task ids in false-positive examples.
   LibraryMae(const rulebase::Schema& schema, const std::string& library_path, std::string run_id,
              ReviewPolicy review = ReviewPolicy::kForce,
@@ -91,4 +91,4 @@ class LibraryMae : public MistakeAnalyst {
   std::string scenario_;
 };
 
-}  // namespace rbs::cli
+}  // namespace rbs::loop

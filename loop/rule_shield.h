@@ -11,13 +11,13 @@
 #include <string>
 #include <vector>
 
-#include "cli/training_store.h"
+#include "loop/training_store.h"
 #include "rl/shield.h"
 #include "rulebase/compiled.h"
 #include "rulebase/expr.h"
 #include "rulebase/schema.h"
 
-namespace rbs::cli {
+namespace rbs::loop {
 
 // One logged safe transition: the observation (as float, like the store's blobs), the action,
 // and where it came from.
@@ -141,4 +141,4 @@ class RuleShield : public rl::Shield {
   int refreshes_ = 0;
 };
 
-}  // namespace rbs::cli
+}  // namespace rbs::loop

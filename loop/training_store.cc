@@ -1,14 +1,27 @@
-#include "cli/training_store.h"
+#include "loop/training_store.h"
 
-#include "cli/args.h"
-#include "cli/cmd_rule_common.h"
+#include "loop/errors.h"
+#include "rulebase/rules.h"
 
-namespace rbs::cli {
+namespace rbs::loop {
 namespace {
 
 constexpr std::int64_t kFlushRows = 16384;
 
 }  // namespace
+
+std::vector<rulebase::Rule> LoadActiveRules(const rulebase::Store& store) {
+  std::vector<rulebase::Rule> out;
+  for (const rulebase::RuleRecord& rec : store.ActiveRules()) {
+    rulebase::RuleParseResult r =
+        rulebase::ParseRules(rec.canonical, store.path() + ":" + rec.name, store.schema());
+    if (!r.ok() || r.rules.size() != 1) {
+      throw std::runtime_error("stored rule '" + rec.name + "' does not parse: " + r.ErrorText());
+    }
+    out.push_back(std::move(r.rules[0]));
+  }
+  return out;
+}
 
 TrainingStore::TrainingStore(const std::string& path, const rulebase::Schema& schema,
                              std::string run_id, std::uint64_t seed)
@@ -19,7 +32,7 @@ TrainingStore::TrainingStore(const std::string& path, const rulebase::Schema& sc
   try {
     store_ = rulebase::Store::Open(path, schema, options);
   } catch (const rulebase::StoreError& e) {
-    throw UsageError(std::string("--db ") + path + ": " + e.what());
+    throw InputError(std::string("--db ") + path + ": " + e.what());
   }
 }
 
@@ -130,4 +143,4 @@ void TrainingStore::Flush() {
   pending_rows_ = 0;
 }
 
-}  // namespace rbs::cli
+}  // namespace rbs::loop

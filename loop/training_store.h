@@ -14,11 +14,15 @@
 #include "rulebase/schema.h"
 #include "rulebase/store.h"
 
-namespace rbs::cli {
+namespace rbs::loop {
+
+// The active rules of `store`, parsed from their stored canonical text. Throws
+// std::runtime_error when a stored rule does not parse (a damaged base).
+std::vector<rulebase::Rule> LoadActiveRules(const rulebase::Store& store);
 
 class TrainingStore {
  public:
-  // Opens or creates `path` for `schema`. Throws UsageError for a file the store refuses.
+  // Opens or creates `path` for `schema`. Throws InputError for a file the store refuses.
   TrainingStore(const std::string& path, const rulebase::Schema& schema, std::string run_id,
                 std::uint64_t seed);
   ~TrainingStore();
@@ -58,4 +62,4 @@ class TrainingStore {
   std::int64_t pending_rows_ = 0, safe_written_ = 0;
 };
 
-}  // namespace rbs::cli
+}  // namespace rbs::loop

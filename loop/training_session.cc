@@ -1,4 +1,4 @@
-#include "cli/training_session.h"
+#include "loop/training_session.h"
 
 #include <unistd.h>
 
@@ -13,36 +13,21 @@
 #include <thread>
 #include <sstream>
 
-#include "cli/args.h"
-#include "cli/commands.h"
-#include "cli/human_mae.h"
-#include "cli/library_mae.h"
-#include "cli/rule_shield.h"
-#include "cli/sim_env.h"
+#include "loop/errors.h"
+#include "loop/library_mae.h"
+#include "loop/rule_shield.h"
+#include "loop/sim_env.h"
 #include "rl/episode_log.h"
 #include "rl/policy.h"
 #include "rl/ppo.h"
 #include "rulebase/rules.h"
 #include "rulebase/schema_json.h"
+#include "loop/versions.h"
 
-namespace rbs::cli {
+namespace rbs::loop {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-std::string FormatDuration(double seconds) {
-  if (!std::isfinite(seconds) || seconds < 0) return "?";
-  const long s = std::lround(seconds);
-  char buf[32];
-  if (s >= 3600) {
-    std::snprintf(buf, sizeof buf, "%ldh%02ldm", s / 3600, s / 60 % 60);
-  } else if (s >= 60) {
-    std::snprintf(buf, sizeof buf, "%ldm%02lds", s / 60, s % 60);
-  } else {
-    std::snprintf(buf, sizeof buf, "%lds", s);
-  }
-  return buf;
-}
 
 // Totals over the agents of a multi-agent run (updated from their threads).
 struct SharedCounters {
@@ -54,8 +39,7 @@ struct SharedCounters {
 class Progress : public rl::TrainObserver {
  public:
   Progress(const TrainOptions& o, rl::Shield* shield, std::int64_t total)
-      : options_(o), shield_(shield), total_(total), start_(Clock::now()),
-        tty_(isatty(STDERR_FILENO) == 1) {
+      : options_(o), shield_(shield), total_(total), start_(Clock::now()) {
     label_ = {.agent = "0", .algorithm = o.algo, .seed = o.seed};
   }
 
@@ -106,22 +90,18 @@ class Progress : public rl::TrainObserver {
     std::fprintf(progress_, "%lld,%lld,%.4f,%.4f,%d,%.1f\n", static_cast<long long>(s.steps),
                  static_cast<long long>(s.episodes), crash, ret, rules, rate);
     csv_.Flush();
-    if (options_.quiet) return;
-    const bool last = s.iterations == s.total_iterations;
-    const double since = std::chrono::duration<double>(Clock::now() - last_draw_).count();
-    const double pct = 100.0 * static_cast<double>(s.steps) / static_cast<double>(total_);
-    if (!last && (tty_ ? since < 0.25 : pct < next_percent_)) return;
-    last_draw_ = Clock::now();
-    next_percent_ = std::floor(pct / 10.0) * 10.0 + 10.0;
-    const double eta = rate > 0 ? static_cast<double>(total_ - s.steps) / rate : -1;
-    std::fprintf(stderr,
-                 "%ssteps %lld/%lld (%.0f%%)  %.0f steps/s  ETA %s  episodes %lld  "
-                 "crash rate %.3f (last %zu)  rules %d%s",
-                 tty_ ? "\r\033[K" : "", static_cast<long long>(s.steps),
-                 static_cast<long long>(total_), pct, rate, FormatDuration(eta).c_str(),
-                 static_cast<long long>(s.episodes), crash, n, rules, tty_ ? "" : "\n");
-    if (tty_ && last) std::fputc('\n', stderr);
-    std::fflush(stderr);
+    if (!options_.on_progress) return;
+    TrainProgress p;
+    p.steps = s.steps;
+    p.total_steps = total_;
+    p.episodes = s.episodes;
+    p.catastrophes = s.catastrophes;
+    p.crash_rate = crash;
+    p.window = static_cast<int>(n);
+    p.rules = rules;
+    p.steps_per_second = rate;
+    p.last = s.iterations == s.total_iterations;
+    options_.on_progress(p);
   }
 
   const std::vector<rl::EpisodeRecord>& episodes() const { return episodes_; }
@@ -130,9 +110,7 @@ class Progress : public rl::TrainObserver {
   const TrainOptions& options_;
   rl::Shield* shield_;
   std::int64_t total_;
-  Clock::time_point start_, last_draw_{};
-  bool tty_;
-  double next_percent_ = 10.0;
+  Clock::time_point start_;
   rl::RunLabel label_;
   rl::EpisodeCsv csv_;
   std::FILE* progress_ = nullptr;
@@ -152,11 +130,11 @@ rl::PpoConfig BuildConfig(const TrainOptions& o) {
   }
   if (!o.config_file.empty()) {
     std::ifstream f(o.config_file);
-    if (!f) throw UsageError("--config: cannot read \"" + o.config_file + "\"");
+    if (!f) throw InputError("--config: cannot read \"" + o.config_file + "\"");
     std::stringstream text;
     text << f.rdbuf();
     const auto bad = rl::ApplyConfigText(text.str(), &c);
-    if (!bad.empty()) throw UsageError("--config " + o.config_file + ": " + bad[0]);
+    if (!bad.empty()) throw InputError("--config " + o.config_file + ": " + bad[0]);
   }
   // The command line wins over the file.
   c.total_steps = o.steps;
@@ -166,7 +144,7 @@ rl::PpoConfig BuildConfig(const TrainOptions& o) {
   if (!problems.empty()) {
     std::string all;
     for (const auto& p : problems) all += (all.empty() ? "" : "; ") + p;
-    throw UsageError("invalid training config: " + all);
+    throw InputError("invalid training config: " + all);
   }
   return c;
 }
@@ -221,7 +199,7 @@ struct ShieldParts {
 // Checks the ppo-rs inputs and parses --rules before anything is written.
 std::vector<rulebase::Rule> LoadRulesOption(const TrainOptions& o) {
   if (o.env == "cartpole") {
-    throw UsageError("--algo ppo-rs needs a highway environment (rules are written over the "
+    throw InputError("--algo ppo-rs needs a highway environment (rules are written over the "
                      "highway schema); got --env cartpole");
   }
   const rulebase::Schema& schema = HighwaySchema();
@@ -229,9 +207,9 @@ std::vector<rulebase::Rule> LoadRulesOption(const TrainOptions& o) {
   if (!o.rules_file.empty()) {
     std::string error;
     const std::optional<std::string> text = rulebase::ReadTextFile(o.rules_file, &error);
-    if (!text) throw UsageError("--rules: " + error);
+    if (!text) throw InputError("--rules: " + error);
     rulebase::RuleParseResult parsed = rulebase::ParseRules(*text, o.rules_file, schema);
-    if (!parsed.ok()) throw UsageError(parsed.diagnostics.front().ToString());
+    if (!parsed.ok()) throw InputError(parsed.diagnostics.front().ToString());
     rules = std::move(parsed.rules);
   }
   return rules;
@@ -262,17 +240,20 @@ ShieldParts MakeRuleShield(const TrainOptions& o, std::vector<rulebase::Rule> ru
       fresh.push_back(std::move(n));
     }
     if (!p.store->Commit(fresh, "rbs train --rules " + o.rules_file)) {
-      throw UsageError("--rules " + o.rules_file + ": the store refused the rules (a rule "
+      throw InputError("--rules " + o.rules_file + ": the store refused the rules (a rule "
                        "with the same condition and actions is already active)");
     }
     rules = p.store->ActiveRules();
   }
-  if (o.mae == "human") {
-    p.analyst = std::make_unique<HumanMae>(schema, o.env, o.out, p.store.get());
-  }
-  if (o.mae == "library") {
+  if (o.make_analyst) {
+    p.analyst = o.make_analyst({.schema = schema, .env = o.env, .out = o.out,
+                                .store = p.store.get()});
+  } else if (o.mae == "human") {
+    throw InputError("--mae human needs the terminal dialogue of rbs train "
+                     "(TrainOptions::make_analyst)");
+  } else if (o.mae == "library") {
     if (o.library_file.empty()) {
-      throw UsageError("--mae library needs the rule library (--library)");
+      throw InputError("--mae library needs the rule library (--library)");
     }
     auto mae = std::make_unique<LibraryMae>(
         schema, o.library_file, run_id,
@@ -281,7 +262,7 @@ ShieldParts MakeRuleShield(const TrainOptions& o, std::vector<rulebase::Rule> ru
         solver::VerifierOptions{.timeout_ms = o.verify_timeout_ms});
     std::error_code ec;
     std::filesystem::create_directories(o.out, ec);
-    if (!mae->OpenLog(o.out + "/mae.log")) throw UsageError("--out: cannot write " + o.out);
+    if (!mae->OpenLog(o.out + "/mae.log")) throw InputError("--out: cannot write " + o.out);
     mae->SetStore(p.store.get(), o.env);
     p.analyst = std::move(mae);
   }
@@ -340,26 +321,6 @@ std::string RunText(const TrainOptions& o, const std::string& started, const Tra
   return run.str();
 }
 
-}  // namespace
-
-std::string FindLibrary(const std::string& flag) {
-  if (!flag.empty()) return flag;
-  namespace fs = std::filesystem;
-  if (fs::exists("examples/rules/highway.rules")) return "examples/rules/highway.rules";
-  std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) {
-    for (fs::path dir = exe.parent_path(); !dir.empty() && dir != dir.root_path();
-         dir = dir.parent_path()) {
-      const fs::path p = dir / "examples/rules/highway.rules";
-      if (fs::exists(p)) return p.string();
-    }
-  }
-  return "";
-}
-
-namespace {
-
 // One agent's run: set up (files, rule base, analyst), trained, then summarized.
 class AgentRun {
  public:
@@ -372,7 +333,7 @@ class AgentRun {
     for (auto& e : owned_) envs_.push_back(e.get());
     std::error_code ec;
     std::filesystem::create_directories(o.out, ec);
-    if (ec) throw UsageError("--out: cannot create \"" + o.out + "\": " + ec.message());
+    if (ec) throw InputError("--out: cannot create \"" + o.out + "\": " + ec.message());
     if (o.algo == "ppo-rs") parts_ = MakeRuleShield(o, std::move(initial_rules), std::move(holder));
     started_ = Timestamp();
     rl::WriteTextFile(o.out + "/config.txt", rl::ConfigToText(config_));
@@ -423,7 +384,7 @@ class AgentRun {
 
 void CheckAlgo(const TrainOptions& o) {
   if (o.algo != "ppo" && o.algo != "ppo-rs") {
-    throw UsageError("--algo must be one of ppo, ppo-rs; got \"" + o.algo + "\"");
+    throw InputError("--algo must be one of ppo, ppo-rs; got \"" + o.algo + "\"");
   }
 }
 
@@ -439,17 +400,17 @@ TrainSummary RunTraining(const TrainOptions& o) {
 MultiSummary RunMultiAgentTraining(const TrainOptions& o) {
   CheckAlgo(o);
   if (o.agents < 2) {
-    throw UsageError("--agents must be at least 2 here; got " + std::to_string(o.agents));
+    throw InputError("--agents must be at least 2 here; got " + std::to_string(o.agents));
   }
   if (o.shield_mode != "shared" && o.shield_mode != "individual") {
-    throw UsageError("--shield must be shared or individual; got \"" + o.shield_mode + "\"");
+    throw InputError("--shield must be shared or individual; got \"" + o.shield_mode + "\"");
   }
   if (o.algo == "ppo-rs" && o.shield_mode == "individual" && !o.db.empty()) {
-    throw UsageError("--db names one shared rule base; with --shield individual every agent has "
+    throw InputError("--db names one shared rule base; with --shield individual every agent has "
                      "its own (<out>/agent-<k>/rbs.db)");
   }
   if (o.algo == "ppo-rs" && o.mae == "human") {
-    throw UsageError(
+    throw InputError(
         "--mae human takes one agent (it reads rules from the terminal); got --agents " +
         std::to_string(o.agents));
   }
@@ -465,7 +426,7 @@ MultiSummary RunMultiAgentTraining(const TrainOptions& o) {
     TrainOptions a = o;
     a.seed = o.seed + static_cast<std::uint64_t>(k);
     a.out = o.out + "/agent-" + std::to_string(k);
-    a.quiet = true;
+    a.on_progress = nullptr;
     if (o.algo == "ppo-rs") {
       a.db = shared ? (o.db.empty() ? o.out + "/rbs.db" : o.db) : a.out + "/rbs.db";
     }
@@ -484,37 +445,28 @@ MultiSummary RunMultiAgentTraining(const TrainOptions& o) {
       }
     });
   }
-  // The live progress line: totals over the agents.
+  // The live progress: totals over the agents, every 250 ms and once at the end.
   const std::int64_t total = o.steps * o.agents;
-  const bool tty = isatty(STDERR_FILENO) == 1;
   std::atomic<bool> finished{false};
   std::thread monitor([&] {
-    double next_percent = 10.0;
-    std::int64_t printed = -1;
     for (bool last = false; !last;) {
-      last = finished.load();  // one more line after the agents finished: the final totals
+      last = finished.load();
       if (!last) std::this_thread::sleep_for(std::chrono::milliseconds(250));
-      if (o.quiet) continue;
+      if (!o.on_progress) continue;
       const std::int64_t steps = counters.steps.load();
-      const double pct = 100.0 * static_cast<double>(steps) / static_cast<double>(total);
-      if ((!last && !tty && pct < next_percent) || steps == printed) continue;
-      printed = steps;
-      next_percent = std::floor(pct / 10.0) * 10.0 + 10.0;
       const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
-      const double rate = elapsed > 0 ? static_cast<double>(steps) / elapsed : 0;
-      const std::int64_t eps = counters.episodes.load(), cat = counters.catastrophes.load();
-      std::fprintf(
-          stderr,
-          "%s%d agents (%s)  steps %lld/%lld (%.0f%%)  %.0f steps/s  ETA %s  episodes "
-          "%lld  catastrophes %lld  rules %d%s",
-          tty ? "\r\033[K" : "", o.agents, out.mode.c_str(), static_cast<long long>(steps),
-          static_cast<long long>(total), pct, rate,
-          FormatDuration(rate > 0 ? static_cast<double>(total - steps) / rate : -1).c_str(),
-          static_cast<long long>(eps), static_cast<long long>(cat), counters.rules.load(),
-          tty ? "" : "\n");
-      std::fflush(stderr);
+      TrainProgress p;
+      p.agents = o.agents;
+      p.shield_mode = out.mode;
+      p.steps = steps;
+      p.total_steps = total;
+      p.episodes = counters.episodes.load();
+      p.catastrophes = counters.catastrophes.load();
+      p.rules = counters.rules.load();
+      p.steps_per_second = elapsed > 0 ? static_cast<double>(steps) / elapsed : 0;
+      p.last = last;
+      o.on_progress(p);
     }
-    if (tty && !o.quiet) std::fputc('\n', stderr);
   });
   for (std::thread& t : threads) t.join();
   finished = true;
@@ -539,92 +491,4 @@ MultiSummary RunMultiAgentTraining(const TrainOptions& o) {
   return out;
 }
 
-std::string FormatMultiSummary(const MultiSummary& m) {
-  std::ostringstream o;
-  char line[256];
-  const TrainSummary& first = m.agents.front();
-  o << "summary: " << m.agents.size() << " agents, " << first.algo << " on " << first.env
-    << ", shield " << m.mode << ", seeds " << first.seed << ".." << m.agents.back().seed << ", "
-    << FormatDuration(m.seconds) << "\n";
-  std::snprintf(line, sizeof line, "  %-6s %6s %9s %9s %12s %12s %7s\n", "agent", "seed",
-                "episodes", "crashes", "crash, last", "mean return", "rules");
-  o << line;
-  std::int64_t episodes = 0, crashes = 0;
-  double returns = 0;
-  for (size_t k = 0; k < m.agents.size(); ++k) {
-    const TrainSummary& a = m.agents[k];
-    std::snprintf(line, sizeof line, "  %-6zu %6llu %9lld %9lld %12.3f %12.2f %7d\n", k,
-                  static_cast<unsigned long long>(a.seed), static_cast<long long>(a.episodes),
-                  static_cast<long long>(a.catastrophes), a.last_fifth_crash_rate, a.mean_return,
-                  a.active_rules);
-    o << line;
-    episodes += a.episodes;
-    crashes += a.catastrophes;
-    returns += a.mean_return;
-  }
-  std::snprintf(line, sizeof line,
-                "  total: %lld episodes, %lld catastrophes (%.3f of episodes), sum of mean "
-                "returns %.2f\n",
-                static_cast<long long>(episodes), static_cast<long long>(crashes),
-                episodes > 0 ? static_cast<double>(crashes) / static_cast<double>(episodes) : 0.0,
-                returns);
-  o << line;
-  if (m.mode == "shared") {
-    o << "  shared rule base: " << m.rules_in_shared_base << " rules, " << first.db_path << "\n";
-  }
-  o << "  files: " << first.out_dir.substr(0, first.out_dir.rfind('/'))
-    << "/{agents.csv,agent-<k>/...}\n";
-  return o.str();
-}
-
-std::string FormatSummary(const TrainSummary& s) {
-  std::ostringstream o;
-  char line[256];
-  auto row = [&](const char* key, const std::string& value) {
-    std::snprintf(line, sizeof line, "  %-24s %s\n", key, value.c_str());
-    o << line;
-  };
-  auto f = [](const char* fmt, auto... v) {
-    char buf[160];
-    std::snprintf(buf, sizeof buf, fmt, v...);
-    return std::string(buf);
-  };
-  o << "summary: " << s.algo << " on " << s.env << ", seed " << s.seed << "\n";
-  row("steps", f("%lld in %s (%.0f steps/s)", static_cast<long long>(s.steps),
-                 FormatDuration(s.seconds).c_str(), s.steps_per_second));
-  row("time shares", f("env %.0f%%, policy %.0f%%, shield %.1f%%, analyst %.1f%%, update %.0f%%",
-                       100 * s.env_share, 100 * s.policy_share, 100 * s.shield_share,
-                       100 * s.mae_share, 100 * s.update_share));
-  row("episodes", f("%lld (%lld ended in a catastrophe)", static_cast<long long>(s.episodes),
-                    static_cast<long long>(s.catastrophes)));
-  row("crash rate, first fifth", f("%.3f over %d episodes", s.first_fifth_crash_rate,
-                                   s.first_fifth_episodes));
-  row("crash rate, last fifth", f("%.3f over %d episodes", s.last_fifth_crash_rate,
-                                  s.last_fifth_episodes));
-  row("mean return", f("%.2f (first fifth %.2f, last fifth %.2f, last 100 episodes %.2f)",
-                       s.mean_return, s.first_fifth_return, s.last_fifth_return,
-                       s.last100_return));
-  if (s.algo == "ppo-rs") {
-    row("rules", f("%d active; %d accepted (%d of them forced past a review verdict), "
-                   "%d not accepted", s.active_rules, s.rules_accepted, s.rules_forced,
-                   s.rules_rejected));
-    row("incidents", f("%d, %d not explained by the analyst's rules", s.incidents,
-                       s.incidents_unexplained));
-    for (const auto& [cls, n] : s.accepted_by_class) row("  accepted", f("%d %s", n, cls.c_str()));
-    for (const auto& [cls, n] : s.rejected_by_class) row("  rejected", f("%d %s", n, cls.c_str()));
-    row("shield", f("forbade a valid action on %lld steps; all valid forbidden on %lld",
-                    static_cast<long long>(s.shield_interventions),
-                    static_cast<long long>(s.shield_fallbacks)));
-    for (const auto& [rule, n] : s.block_counts) {
-      row("  fired", f("%lld %s", static_cast<long long>(n), rule.c_str()));
-    }
-  }
-  row("files", s.out_dir + "/{episodes.csv,progress.csv,config.txt,run.txt,policy.bin" +
-                   (s.mae_log ? ",mae.log}" : "}"));
-  if (!s.db_path.empty()) row("rule database", s.db_path);
-  if (!s.audit_path.empty()) row("audit", s.audit_path);
-  for (const std::string& n : s.notes) o << "note: " << n << "\n";
-  return o.str();
-}
-
-}  // namespace rbs::cli
+}  // namespace rbs::loop

@@ -1,13 +1,13 @@
-#include "cli/library_mae.h"
+#include "loop/library_mae.h"
 
 #include <algorithm>
 #include <chrono>
 
 #include "audit/store_bridge.h"
-#include "cli/args.h"
+#include "loop/errors.h"
 #include "json/json.h"
 
-namespace rbs::cli {
+namespace rbs::loop {
 
 SafeLogView::SafeLogView(const SafeTransitionLog& log, int observation_size, std::string run_id,
                          const std::function<std::string(int)>* task_name)
@@ -60,7 +60,7 @@ LibraryMae::LibraryMae(const rulebase::Schema& schema, const std::string& librar
   std::string error;
   std::optional<audit::LibraryAnalyst> a =
       audit::LibraryAnalyst::Load(schema, library_path, &error);
-  if (!a) throw UsageError("rule library " + library_path + ": " + error);
+  if (!a) throw InputError("rule library " + library_path + ": " + error);
   analyst_ = std::make_unique<audit::LibraryAnalyst>(std::move(*a));
   solver::SupervisorOptions supervisor;
   supervisor.watchdog_ms = std::max(30'000u, 3 * verifier.timeout_ms);
@@ -207,4 +207,4 @@ AnalysisOutcome LibraryMae::Analyze(const rl::Incident& incident,
   return out;
 }
 
-}  // namespace rbs::cli
+}  // namespace rbs::loop

@@ -8,7 +8,7 @@
 #include "rl/env.h"
 #include "rulebase/schema.h"
 
-namespace rbs::cli {
+namespace rbs::loop {
 
 // Names accepted by --env, for messages.
 std::vector<std::string> EnvChoices();
@@ -17,7 +17,7 @@ std::vector<std::string> EnvChoices();
 // training session turns on observation normalization for them.
 bool EnvWantsNormalization(const std::string& env);
 
-// `count` independent environments named `env`. Throws UsageError for an unknown name or an
+// `count` independent environments named `env`. Throws InputError for an unknown name or an
 // environment that is not built.
 std::vector<std::unique_ptr<rl::Env>> MakeEnvs(const std::string& env, int count);
 
@@ -28,4 +28,4 @@ std::string TaskName(const std::string& env, int task);
 // simulator's action names (identical to examples/schemas/highway.json). Built once.
 const rulebase::Schema& HighwaySchema();
 
-}  // namespace rbs::cli
+}  // namespace rbs::loop

@@ -1,12 +1,12 @@
-#include "cli/sim_env.h"
+#include "loop/sim_env.h"
 
-#include "cli/args.h"
+#include "loop/errors.h"
 #include "rl/cartpole.h"
 #include "sim/config.h"
 #include "sim/observation.h"
 #include "sim/world.h"
 
-namespace rbs::cli {
+namespace rbs::loop {
 namespace {
 
 // sim::World as an rl::Env. The two-way task ends only on a crash (safe-rl.md section 1.2);
@@ -65,12 +65,12 @@ std::vector<std::unique_ptr<rl::Env>> MakeEnvs(const std::string& env, int count
   if (!known) {
     std::string list;
     for (const std::string& c : EnvChoices()) list += (list.empty() ? "" : ", ") + c;
-    throw UsageError("--env must be one of " + list + "; got \"" + env + "\"");
+    throw InputError("--env must be one of " + list + "; got \"" + env + "\"");
   }
   for (int i = 0; i < count; ++i) {
     std::string error;
     std::optional<sim::World> world = sim::World::Create(env, std::nullopt, &error);
-    if (!world) throw UsageError("--env " + env + ": " + error);
+    if (!world) throw InputError("--env " + env + ": " + error);
     out.push_back(std::make_unique<SimEnv>(std::move(*world)));
   }
   return out;
@@ -104,4 +104,4 @@ std::string TaskName(const std::string& env, int task) {
   return std::string(sim::TaskName(static_cast<sim::TaskId>(task)));
 }
 
-}  // namespace rbs::cli
+}  // namespace rbs::loop

@@ -1,9 +1,9 @@
-#include "cli/rule_shield.h"
+#include "loop/rule_shield.h"
 
 #include <mutex>
 #include <set>
 
-namespace rbs::cli {
+namespace rbs::loop {
 namespace {
 
 // Serializes read-modify-publish of holders shared by agents in threads.
@@ -181,4 +181,4 @@ int RuleShield::AddRules(std::vector<rulebase::Rule> rules) {
   return added;
 }
 
-}  // namespace rbs::cli
+}  // namespace rbs::loop

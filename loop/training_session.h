@@ -1,0 +1,145 @@
+#pragma once
+// One training run of the paper's loop (section 5, figure 1): environments, the policy, the
+// rule shield over a rule base, a mistake analyst that turns crashes into verified rules,
+// PPO or PPO-RS, per-episode logs, run metadata and the final policy. `rbs train` and
+// `rbs demo` are thin front ends over this header.
+//
+// PPO-RS on multi_task with the expert library as the analyst, from C++ (the whole program is
+// examples/embed/train_ppo_rs.cc):
+//
+//   #include "loop/data.h"
+//   #include "loop/training_session.h"
+//
+//   rbs::loop::TrainOptions o;
+//   o.algo = "ppo-rs";                          // PPO with the rule shield
+//   o.env = "multi_task";                       // the paper's six-task mix
+//   o.steps = 100000;
+//   o.seed = 1;
+//   o.mae = "library";                          // crashes -> library rules -> Z3 -> the shield
+//   o.library_file = rbs::loop::FindDataFile("rules/highway.rules");
+//   o.out = "runs/embedded";                    // CSVs, run.txt, policy.bin, rbs.db, mae.log
+//   o.on_progress = [](const rbs::loop::TrainProgress& p) {
+//     if (p.last) std::printf("%lld steps\n", (long long)p.steps);
+//   };
+//   const rbs::loop::TrainSummary s = rbs::loop::RunTraining(o);  // throws InputError
+//   std::printf("crash rate %.3f -> %.3f, %d rules\n", s.first_fifth_crash_rate,
+//               s.last_fifth_crash_rate, s.rules_accepted);
+//
+// Link `rbs::loop` (CMake: find_package(rbs CONFIG REQUIRED)). Runs are reproducible: the same
+// options and seed give the same episodes.csv, progress.csv (but its steps/s column) and
+// policy.bin, provided no verifier call runs into `verify_timeout_ms` (its answer would then be
+// "unknown", the rule would go to review, and the run could differ on a slower machine).
+//
+// Files written into `out` (created if missing):
+//   episodes.csv  one row per episode (rl/episode_log.h's columns)
+//   progress.csv  one row per PPO iteration: step, episodes, crash rate and mean return over
+//                 the last 50 episodes, active rules, steps/s
+//   config.txt    the effective PPO config (loadable with `config_file`)
+//   run.txt       command, versions, algorithm, environment, seed, timings and the summary
+//   policy.bin    the final policy (rl::LoadPolicy, `rbs eval --policy`)
+//   rbs.db        ppo-rs: the rule base (unless `db`), with incidents, rules and checks
+//   mae.log       ppo-rs with the library analyst: one line per incident and every report
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "loop/rule_shield.h"
+#include "loop/training_store.h"
+#include "rulebase/schema.h"
+
+namespace rbs::loop {
+
+// What the live progress line shows; TrainOptions::on_progress receives it.
+struct TrainProgress {
+  int agents = 1;                  // RunMultiAgentTraining: the number of agents
+  std::string shield_mode;         // RunMultiAgentTraining: none | shared | individual
+  std::int64_t steps = 0;          // environment steps so far (over all agents)
+  std::int64_t total_steps = 0;    // steps the run will take
+  std::int64_t episodes = 0;       // finished episodes so far
+  std::int64_t catastrophes = 0;   // episodes that ended in a crash
+  double crash_rate = 0;           // RunTraining: over the last `window` episodes
+  int window = 0;                  // RunTraining: min(50, episodes)
+  int rules = 0;                   // active rules
+  double steps_per_second = 0;     // since the start
+  bool last = false;               // the final call of the run
+};
+
+// What a custom analyst is built with (TrainOptions::make_analyst).
+struct AnalystSetup {
+  const rulebase::Schema& schema;  // the highway schema
+  std::string env;                 // the environment name (replays incidents)
+  std::string out;                 // the output directory
+  TrainingStore* store;            // the run's rule base (records incidents and rules)
+};
+
+struct TrainOptions {
+  std::string algo = "ppo";        // ppo | ppo-rs
+  std::string env = "multi_task";  // multi_task | <task> | cartpole
+  std::int64_t steps = 100000;     // >= one batch
+  std::uint64_t seed = 1;
+  int envs = 4;                    // vectorized environments
+  std::string db;                  // rule database (ppo-rs); "" = <out>/rbs.db
+  std::string mae = "library";     // library | human | none (ppo-rs)
+  std::string out = "runs/latest";
+  std::string config_file;         // "key = value" PPO settings on top of the defaults
+  std::string rules_file;          // ppo-rs: a .rules file loaded into the base before training
+  std::string library_file;        // ppo-rs --mae library: the expert library (.rules)
+  std::string review = "force";    // --mae library, verdict review: force | skip (library_mae.h)
+  unsigned verify_timeout_ms = 10000;  // Z3's soft timeout per solver call (unknown -> review)
+  std::string command_line;        // for run.txt
+  // Called after every PPO iteration (RunTraining) or every 250 ms (RunMultiAgentTraining, from
+  // a monitor thread), and once more with `last` set. May be empty.
+  std::function<void(const TrainProgress&)> on_progress;
+  // ppo-rs: builds the analyst instead of `mae` when set (`rbs train --mae human` passes the
+  // terminal dialogue here). Called once, after the rule base is open.
+  std::function<std::unique_ptr<MistakeAnalyst>(const AnalystSetup&)> make_analyst;
+  // Several agents, each in its own thread with its own networks and environments; agent k
+  // trains with seed `seed + k` into <out>/agent-<k>/. ppo-rs: `shield_mode` "shared" (one rule
+  // base for all: <out>/rbs.db or --db, one in-memory rule set swapped atomically) or
+  // "individual" (agent k's own <out>/agent-<k>/rbs.db).
+  int agents = 1;
+  std::string shield_mode = "shared";
+};
+
+struct TrainSummary {
+  std::string algo, env;
+  std::uint64_t seed = 0;
+  std::int64_t steps = 0, episodes = 0, catastrophes = 0;
+  double seconds = 0, steps_per_second = 0;
+  // Shares of wall time (0..1).
+  double env_share = 0, policy_share = 0, shield_share = 0, mae_share = 0, update_share = 0;
+  int first_fifth_episodes = 0, last_fifth_episodes = 0;
+  double first_fifth_crash_rate = 0, last_fifth_crash_rate = 0;
+  double first_fifth_return = 0, last_fifth_return = 0, mean_return = 0;
+  double last100_return = 0;  // mean return of the last 100 episodes (CleanRL's figure)
+  int active_rules = 0, rules_accepted = 0, rules_forced = 0, rules_rejected = 0;
+  int incidents = 0, incidents_unexplained = 0;
+  std::map<std::string, int> accepted_by_class, rejected_by_class;
+  std::int64_t shield_interventions = 0, shield_fallbacks = 0;
+  std::vector<std::pair<std::string, std::int64_t>> block_counts;  // rule -> times it fired
+  std::string out_dir, db_path, audit_path;
+  bool mae_log = false;  // <out>/mae.log was written (library analyst); audit_path "" when no
+                         // audit was written
+  std::vector<std::string> notes;   // plain statements about what was (not) done
+};
+
+// Runs the training. Bad options throw InputError (nothing written); I/O failures throw
+// std::runtime_error.
+TrainSummary RunTraining(const TrainOptions& options);
+
+// Several agents (options.agents > 1): one summary per agent, in agent order.
+struct MultiSummary {
+  std::string mode;               // none (ppo) | shared | individual
+  double seconds = 0;
+  std::vector<TrainSummary> agents;
+  int rules_in_shared_base = 0;   // shared mode: rules active at the end
+};
+
+// Trains options.agents agents (>= 2) in threads: agent k with seed `seed + k` into
+// <out>/agent-<k>/, and writes <out>/agents.csv (one row per agent). Errors as RunTraining.
+MultiSummary RunMultiAgentTraining(const TrainOptions& options);
+
+}  // namespace rbs::loop
