@@ -42,6 +42,7 @@ add_subdirectory(audit)
 add_subdirectory(loop)
 add_subdirectory(cli)
 add_subdirectory(examples)
+include(cmake/rbsInstall.cmake)
 
 if(RBS_BUILD_TESTS)
   find_package(Catch2 2.13 REQUIRED)

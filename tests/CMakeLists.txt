@@ -84,3 +84,7 @@ add_test(NAME example_train_ppo_rs COMMAND train_ppo_rs 512 ${CMAKE_CURRENT_BINA
 set_tests_properties(example_train_ppo_rs PROPERTIES TIMEOUT 300
   PASS_REGULAR_EXPRESSION "512 steps, [0-9]+ episodes\n.*rules accepted from [0-9]+ incidents")
 
+# Install into a temporary prefix, build a consumer of the package, run it and `rbs demo`.
+add_test(NAME install COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh ${PROJECT_BINARY_DIR}
+  ${PROJECT_SOURCE_DIR})
+set_tests_properties(install PROPERTIES TIMEOUT 600)

@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# The install works on its own: `cmake --install` into a temporary prefix, a project outside the
+# tree built against find_package(rbs) runs both embedding examples, and the installed `rbs demo`
+# (the shortest: --steps 512) runs from an empty directory (it finds its data under <prefix>/share/rbs).
+#   tests/install_test.sh BUILD_DIR SOURCE_DIR
+set -euo pipefail
+build="$1" src="$2"
+tmp="$(mktemp -d)"
+trap 'rm -rf "$tmp"' EXIT
+prefix="$tmp/prefix"
+
+cmake --install "$build" --prefix "$prefix" >/dev/null
+for f in bin/rbs lib/librbs_loop.a include/loop/training_session.h lib/cmake/rbs/rbsConfig.cmake \
+         share/rbs/rules/highway.rules share/rbs/schemas/highway.json \
+         share/rbs/configs/paper-fallback.conf; do
+  [[ -e "$prefix/$f" ]] || { echo "install_test: $prefix/$f was not installed"; exit 1; }
+done
+
+cmake -S "$src/tests/install_consumer" -B "$tmp/consumer" -DCMAKE_BUILD_TYPE=Release \
+  -DCMAKE_PREFIX_PATH="$prefix" -DRBS_EXAMPLES="$src/examples/embed" --log-level=WARNING >/dev/null
+cmake --build "$tmp/consumer" -j 2 >/dev/null
+
+mkdir "$tmp/empty"
+cd "$tmp/empty"
+"$tmp/consumer/embed_shield" | grep -q "observation 2: allowed stop" ||
+  { echo "install_test: embed_shield gave other answers"; exit 1; }
+"$tmp/consumer/train_ppo_rs" 512 "$tmp/run" "$prefix/share/rbs" | tee "$tmp/train.txt"
+grep -q "rules accepted" "$tmp/train.txt"
+[[ -s "$tmp/run/episodes.csv" ]] || { echo "install_test: no episodes.csv"; exit 1; }
+
+"$prefix/bin/rbs" demo --steps 512 > "$tmp/demo.txt"
+grep -q "summary: ppo-rs on multi_task" "$tmp/demo.txt" ||
+  { cat "$tmp/demo.txt"; echo "install_test: rbs demo printed no summary"; exit 1; }
+grep -q "share/rbs/rules/highway.rules" "$tmp/demo.txt" ||
+  { echo "install_test: rbs demo did not use the installed library"; exit 1; }
+[[ -s demo-out/episodes.csv ]] || { echo "install_test: rbs demo wrote no demo-out/"; exit 1; }
+echo "install_test: ok"
