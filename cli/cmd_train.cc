@@ -64,9 +64,7 @@ int RunTrain(int argc, char** argv) {
   const bool quiet = opts.Has("quiet");
   if (!quiet) o.on_progress = ProgressLine();
   if (o.algo == "ppo-rs" && o.mae == "human") {
-    o.make_analyst = [](const loop::AnalystSetup& s) -> std::unique_ptr<loop::MistakeAnalyst> {
-      return std::make_unique<HumanMae>(s.schema, s.env, s.out, s.store);
-    };
+    o.make_analyst = MakeHumanMae;
   }
   o.agents = static_cast<int>(opts.GetInt("agents", 1, 256));
   o.shield_mode = opts.GetChoice("shield", {"shared", "individual"});
