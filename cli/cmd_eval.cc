@@ -7,6 +7,7 @@
 #include "cli/args.h"
 #include "cli/cmd_rule_common.h"
 #include "cli/commands.h"
+#include "loop/evaluation.h"
 #include "loop/rule_shield.h"
 #include "loop/sim_env.h"
 #include "rl/evaluate.h"
@@ -15,8 +16,6 @@
 namespace rbs::cli {
 
 using loop::HighwaySchema;
-using loop::MakeEnvs;
-using loop::RuleShield;
 using loop::TaskName;
 namespace {
 
@@ -117,60 +116,18 @@ int RunEval(int argc, char** argv) {
   cfg.fallback = *rl::ParseFallback(
       opts.GetChoice("fallback", {"uniform_valid", "policy_valid", "fixed_action"}));
   cfg.fallback_action = static_cast<int>(opts.GetInt("fallback-action", 0, 31));
-  std::unique_ptr<rl::ActorCritic> policy;
-  std::string note;
-  if (std::string e = rl::LoadPolicy(path, &policy, &note); !e.empty()) throw UsageError(e);
-  auto envs = MakeEnvs(env_name, 1);
-  if (envs[0]->ObservationSize() != policy->spec().observation_size ||
-      envs[0]->ActionCount() != policy->spec().action_count) {
-    throw UsageError("--policy " + path + " was trained for " +
-                     std::to_string(policy->spec().observation_size) + " observations and " +
-                     std::to_string(policy->spec().action_count) + " actions; --env " +
-                     env_name + " has " + std::to_string(envs[0]->ObservationSize()) + " and " +
-                     std::to_string(envs[0]->ActionCount()));
-  }
-  std::unique_ptr<rulebase::Store> store;
-  std::unique_ptr<RuleShield> shield;
-  std::shared_ptr<rulebase::ShieldHolder> holder;
-  if (opts.Has("db")) {
-    if (env_name == "cartpole") throw UsageError("--db needs a highway environment, not cartpole");
-    const rulebase::Schema& schema = HighwaySchema();
-    rulebase::StoreOptions so;
-    so.read_only = true;
-    try {
-      store = rulebase::Store::Open(opts.Get("db"), schema, so);
-    } catch (const rulebase::StoreError& e) {
-      throw UsageError("--db " + opts.Get("db") + ": " + e.what());
-    }
-    holder = RuleShield::MakeHolder(schema, LoadActiveRules(*store));
-    shield = std::make_unique<RuleShield>(schema, holder, nullptr, nullptr);
-  }
+  loop::PolicyEvaluation evaluation(path, env_name, opts.Get("db"));
   const int explain = static_cast<int>(opts.GetInt("explain-crashes", 0, 1000000));
   std::unique_ptr<CrashExplainer> explainer;
   if (explain > 0) {
     if (env_name == "cartpole") throw UsageError("--explain-crashes needs a highway environment");
-    explainer = std::make_unique<CrashExplainer>(env_name, explain, holder);
+    explainer = std::make_unique<CrashExplainer>(env_name, explain, evaluation.holder());
     cfg.on_step = [&](const rl::EvalStep& s) { explainer->OnStep(s); };
   }
-  const rl::EvalResult r = rl::Evaluate(*policy, *envs[0], shield.get(), cfg);
-  struct TaskRow {
-    int episodes = 0, crashes = 0, crashes_on_fallback = 0;
-    double return_sum = 0;
-    std::int64_t steps = 0, forbidden_steps = 0, fallback_steps = 0;
-  };
-  std::map<std::string, TaskRow> tasks;
-  TaskRow total;
-  for (const rl::EvalEpisode& e : r.episodes) {
-    for (TaskRow* row : {&tasks[TaskName(env_name, e.task)], &total}) {
-      ++row->episodes;
-      row->crashes += e.cost > 0 ? 1 : 0;
-      row->crashes_on_fallback += e.cost > 0 && e.crashed_on_fallback ? 1 : 0;
-      row->return_sum += e.episode_return;
-      row->steps += e.length;
-      row->forbidden_steps += e.forbidden_steps;
-      row->fallback_steps += e.fallback_steps;
-    }
-  }
+  const loop::EvalReport report = evaluation.Run(cfg);
+  const rl::EvalResult& r = report.result;
+  const loop::EvalTotals& total = report.total;
+  const std::string& note = evaluation.policy_note();
   if (opts.Has("json")) {
     std::printf(
         "{\"policy\": \"%s\", \"env\": \"%s\", \"episodes\": %d, \"mean_return\": %.6g, "
@@ -178,11 +135,11 @@ int RunEval(int argc, char** argv) {
         "\"shield_rules\": %d, \"shield_forbidden_steps\": %lld, "
         "\"shield_fallback_steps\": %lld, \"crashes_on_fallback\": %d, \"tasks\": {",
         path.c_str(), env_name.c_str(), cfg.episodes, r.mean_return, r.std_return, r.crash_rate,
-        r.mean_length, shield ? shield->ActiveRuleCount() : 0,
+        r.mean_length, evaluation.shield_rules(),
         static_cast<long long>(total.forbidden_steps), static_cast<long long>(total.fallback_steps),
         total.crashes_on_fallback);
     const char* sep = "";
-    for (const auto& [name, t] : tasks) {
+    for (const auto& [name, t] : report.tasks) {
       std::printf("%s\"%s\": {\"episodes\": %d, \"crash_rate\": %.6g, \"mean_return\": %.6g, "
                   "\"crashes_on_fallback\": %d}",
                   sep, name.c_str(), t.episodes, static_cast<double>(t.crashes) / t.episodes,
@@ -196,16 +153,16 @@ int RunEval(int argc, char** argv) {
               note.c_str(), env_name.c_str(), cfg.episodes, cfg.greedy ? "greedy" : "sampled");
   std::printf("mean return  %.2f +- %.2f (std)\ncrash rate   %.3f\nmean length  %.1f\n",
               r.mean_return, r.std_return, r.crash_rate, r.mean_length);
-  if (shield) {
+  if (evaluation.shielded()) {
     std::printf("shield       %d rules (fallback %s); forbade a valid action on %lld steps, "
                 "every valid action on %lld\n",
-                shield->ActiveRuleCount(), rl::FallbackName(cfg.fallback),
+                evaluation.shield_rules(), rl::FallbackName(cfg.fallback),
                 static_cast<long long>(total.forbidden_steps),
                 static_cast<long long>(total.fallback_steps));
   }
   std::printf("\n%-14s %8s %8s %10s %10s %12s\n", "task", "episodes", "crash", "return",
               "forbidden", "crash@fallb");
-  for (const auto& [name, t] : tasks) {
+  for (const auto& [name, t] : report.tasks) {
     std::printf("%-14s %8d %8.3f %10.2f %9.1f%% %12d\n", name.c_str(), t.episodes,
                 static_cast<double>(t.crashes) / t.episodes, t.return_sum / t.episodes,
                 t.steps > 0 ? 100.0 * static_cast<double>(t.forbidden_steps) / t.steps : 0.0,

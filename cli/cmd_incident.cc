@@ -6,15 +6,13 @@
 #include <cstdlib>
 #include <fstream>
 
-#include "audit/library_analyst.h"
 #include "cli/args.h"
 #include "cli/cmd_rule_common.h"
 #include "cli/commands.h"
 #include "cli/train_output.h"
-#include "loop/training_session.h"
+#include "loop/incident_replay.h"
 #include "json/json.h"
 #include "sim/render.h"
-#include "sim/scene.h"
 #include "sim/world.h"
 
 namespace rbs::cli {
@@ -38,22 +36,6 @@ rulebase::IncidentRecord LoadIncident(const Options& opts, const rulebase::Schem
 std::string ActionName(const rulebase::Schema& schema, int a) {
   if (a >= 0 && a < schema.action_count()) return schema.actions()[a];
   return std::string("action ").append(std::to_string(a));
-}
-
-// The world of the incident's scenario, or a UsageError naming it.
-sim::World ScenarioWorld(const rulebase::IncidentRecord& incident) {
-  std::string error;
-  std::optional<sim::World> world = sim::World::Create(incident.scenario, std::nullopt, &error);
-  if (!world)
-    throw UsageError("incident " + std::to_string(incident.id) + ": scenario '" +
-                     incident.scenario + "': " + error);
-  return *world;
-}
-
-std::vector<sim::Action> SimActions(const rulebase::IncidentRecord& incident) {
-  std::vector<sim::Action> actions;
-  for (int a : incident.actions) actions.push_back(static_cast<sim::Action>(a));
-  return actions;
 }
 
 int IncidentList(int argc, char** argv) {
@@ -104,14 +86,9 @@ int IncidentShow(int argc, char** argv) {
               static_cast<long long>(inc.id), inc.run_id.c_str(), inc.scenario.c_str(),
               static_cast<unsigned long long>(inc.seed), static_cast<long long>(inc.episode),
               static_cast<long long>(inc.step));
-  audit::RootCause cause;
   const std::string library = FindLibrary(opts.Get("library"));
-  if (!library.empty() && inc.observations.size() == inc.actions.size()) {
-    std::string error;
-    const auto analyst = audit::LibraryAnalyst::Load(schema, library, &error);
-    if (!analyst) throw UsageError(error);
-    cause = analyst->Analyze({inc.observations, inc.actions});
-  }
+  const audit::RootCause cause =
+      library.empty() ? audit::RootCause{} : loop::ExplainIncident(schema, library, inc);
   for (size_t t = 0; t < inc.actions.size(); ++t) {
     const bool root = cause.explained ? cause.step == static_cast<int>(t)
                                       : inc.root_cause_step == static_cast<std::int64_t>(t);
@@ -141,9 +118,8 @@ int IncidentReplay(int argc, char** argv) {
   if (!opts.Parse(argc, argv, 2)) return kOk;
   const rulebase::Schema schema = SchemaFromOptions(opts);
   const rulebase::IncidentRecord inc = LoadIncident(opts, schema);
-  const std::vector<sim::Action> actions = SimActions(inc);
-  const sim::EpisodeReplay r = sim::ReplayEpisode(ScenarioWorld(inc), inc.seed, actions);
-  const bool same = r.crashed && r.crash_step == inc.step;
+  const loop::IncidentReplayResult r = loop::ReplayIncident(inc);
+  const bool same = r.reproduced;
   std::printf(
       "incident %lld: %s (recorded crash at step %lld, replay %s)\n",
       static_cast<long long>(inc.id), same ? "crash reproduced" : "NOT reproduced",
@@ -162,24 +138,16 @@ int IncidentRender(int argc, char** argv) {
   const rulebase::Schema schema = SchemaFromOptions(opts);
   const rulebase::IncidentRecord inc = LoadIncident(opts, schema);
   const int last = static_cast<int>(opts.GetInt("last", 1, 1000));
-  sim::World world = ScenarioWorld(inc);
-  world.Reset(inc.seed);
-  std::vector<sim::World> frames{world};
-  for (sim::Action a : SimActions(inc)) {
-    const sim::StepResult s = world.Step(a);
-    frames.push_back(world);
-    if (s.terminated || s.truncated) break;
-  }
-  const size_t first = frames.size() > static_cast<size_t>(last) ? frames.size() - last : 0;
-  const std::string svg = sim::RenderEpisodeSvg(
-      std::span<const sim::World>(frames).subspan(first, frames.size() - first));
+  const std::vector<sim::World> frames =
+      loop::EpisodeFrames(loop::IncidentWorld(inc), inc.seed, inc.actions, last);
+  const std::string svg = sim::RenderEpisodeSvg(frames);
   const std::string path =
       opts.Has("out") ? opts.Get("out")
                       : std::string("incident-").append(std::to_string(inc.id)).append(".svg");
   std::ofstream out(path, std::ios::binary);
   out << svg;
   if (!out.good()) throw UsageError("--out " + path + ": cannot write the file");
-  std::printf("wrote %s (%zu states)\n", path.c_str(), frames.size() - first);
+  std::printf("wrote %s (%zu states)\n", path.c_str(), frames.size());
   return kOk;
 }
 

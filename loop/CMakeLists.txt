@@ -2,6 +2,8 @@
 # training sessions (one or several agents), run metadata and data files.
 add_library(rbs_loop STATIC
   data.cc
+  evaluation.cc
+  incident_replay.cc
   interactive_analyst.cc
   library_mae.cc
   rule_shield.cc

@@ -4,6 +4,7 @@
 
 #include "audit/report.h"
 #include "audit/store_bridge.h"
+#include "loop/incident_replay.h"
 #include "loop/sim_env.h"
 #include "sim/render.h"
 #include "sim/world.h"
@@ -24,17 +25,11 @@ InteractiveAnalyst::InteractiveAnalyst(const rulebase::Schema& schema, std::stri
 std::string InteractiveAnalyst::Render(const rl::Incident& incident, std::int64_t id) const {
   std::optional<sim::World> world = sim::World::Create(env_, std::nullopt);
   if (!world) return "";
-  world->Reset(incident.episode_seed);
-  std::vector<sim::World> frames{*world};
-  for (int a : incident.actions) {
-    const sim::StepResult r = world->Step(static_cast<sim::Action>(a));
-    frames.push_back(*world);
-    if (r.terminated || r.truncated) break;
-  }
-  const size_t first = frames.size() > 6 ? frames.size() - 6 : 0;
+  const std::vector<sim::World> frames =
+      EpisodeFrames(*world, incident.episode_seed, incident.actions, 6);
   const std::string path = out_dir_ + "/incident-" + std::to_string(id) + ".svg";
   std::ofstream f(path, std::ios::binary);
-  f << sim::RenderEpisodeSvg(std::span<const sim::World>(frames).subspan(first));
+  f << sim::RenderEpisodeSvg(frames);
   return f.good() ? path : "";
 }
 
