@@ -80,7 +80,9 @@ set_tests_properties(example_embed_shield PROPERTIES PASS_REGULAR_EXPRESSION
   "implied by person\\.near\\).*observation 0: allowed stop creep drive\n.*observation 1: allowed stop creep\n.*observation 2: allowed stop\n")
 
 # PPO-RS from C++ through the loop library, a short run (one PPO iteration).
-add_test(NAME example_train_ppo_rs COMMAND train_ppo_rs 512 ${CMAKE_CURRENT_BINARY_DIR}/tmp/train_ppo_rs)
+# A fresh output directory every time (a rule base left by an earlier run would start non-empty).
+add_test(NAME example_train_ppo_rs COMMAND sh -c "rm -rf \"$1\" && \"$0\" 512 \"$1\""
+  $<TARGET_FILE:train_ppo_rs> ${CMAKE_CURRENT_BINARY_DIR}/tmp/train_ppo_rs)
 set_tests_properties(example_train_ppo_rs PROPERTIES TIMEOUT 300
   PASS_REGULAR_EXPRESSION "512 steps, [0-9]+ episodes\n.*rules accepted from [0-9]+ incidents")
 
