@@ -29,16 +29,20 @@ pkg_check_modules(Z3 REQUIRED IMPORTED_TARGET z3)   # Debian's libz3 4.8.12 ship
 find_package(SQLite3 REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
+find_package(nlohmann_json 3.11 REQUIRED)
 
-configure_file(cli/version.h.in ${CMAKE_BINARY_DIR}/generated/rbs/version.h @ONLY)
+configure_file(loop/version.h.in ${CMAKE_BINARY_DIR}/generated/rbs/version.h @ONLY)
 
+add_subdirectory(json)
 add_subdirectory(sim)
 add_subdirectory(rulebase)
 add_subdirectory(solver)
 add_subdirectory(rl)
 add_subdirectory(audit)
+add_subdirectory(loop)
 add_subdirectory(cli)
 add_subdirectory(examples)
+include(cmake/rbsInstall.cmake)
 
 if(RBS_BUILD_TESTS)
   find_package(Catch2 2.13 REQUIRED)

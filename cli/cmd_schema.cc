@@ -4,7 +4,7 @@
 
 #include "cli/args.h"
 #include "cli/commands.h"
-#include "cli/sim_env.h"
+#include "loop/sim_env.h"
 #include "sim/observation.h"
 #include "sim/world.h"
 
@@ -46,7 +46,7 @@ int RunSchema(int argc, char** argv) {
                 f.is_bool ? "bool" : "real", f.lo, f.hi, f.unit.c_str(), f.doc.c_str());
   }
   // The domain invariants: facts every observation satisfies, assumed by the verifier.
-  const rulebase::Schema& rs = HighwaySchema();
+  const rulebase::Schema& rs = loop::HighwaySchema();
   std::printf("\ninvariants (every observation satisfies them; the verifier assumes them):\n");
   for (const rulebase::Invariant& inv : rs.invariants()) {
     std::printf("  %-13s %s\n", rulebase::InvariantKindName(inv.kind), rs.InvariantText(inv).c_str());

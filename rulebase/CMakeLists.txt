@@ -6,7 +6,6 @@ add_library(rbs_rulebase STATIC
   eval_exact.cc
   exact.cc
   invariants.cc
-  json.cc
   obs_csv.cc
   parser.cc
   printer.cc
@@ -21,4 +20,4 @@ add_library(rbs_rulebase STATIC
   store_info.cc
 )
 target_include_directories(rbs_rulebase PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(rbs_rulebase PRIVATE SQLite::SQLite3)
+target_link_libraries(rbs_rulebase PRIVATE SQLite::SQLite3 rbs_json)

@@ -15,6 +15,9 @@ function(rbs_add_test_binary name library)
   set_tests_properties(${name} PROPERTIES TIMEOUT 600)
 endfunction()
 
+rbs_add_test_binary(tests_json rbs_json
+  json_test.cc
+)
 rbs_add_test_binary(tests_sim rbs_sim
   sim_action_test.cc
   sim_dynamics_test.cc
@@ -23,6 +26,7 @@ rbs_add_test_binary(tests_sim rbs_sim
   sim_scene_test.cc
   sim_world_test.cc
 )
+target_link_libraries(tests_sim PRIVATE rbs_json)
 rbs_add_test_binary(tests_rulebase rbs_rulebase
   rulebase_info_test.cc
   rulebase_compiled_test.cc
@@ -54,6 +58,7 @@ rbs_add_test_binary(tests_audit rbs_audit
   audit_base_test.cc
   audit_store_bridge_test.cc
 )
+target_link_libraries(tests_audit PRIVATE rbs_json)
 
 # The highway schema's domain invariants hold on simulated observations (sim + rulebase).
 rbs_add_test_binary(tests_domain "rbs_sim;rbs_rulebase" domain_invariants_test.cc)
@@ -68,6 +73,7 @@ rbs_add_test_binary(tests_cli rbs_sim
   cli_audit_test.cc
   cli_run.cc
 )
+target_link_libraries(tests_cli PRIVATE rbs_json)
 target_compile_definitions(tests_cli PRIVATE RBS_BINARY="$<TARGET_FILE:rbs>")
 add_dependencies(tests_cli rbs)
 
@@ -78,3 +84,15 @@ add_test(NAME layering_self_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_layer
 add_test(NAME example_embed_shield COMMAND embed_shield)
 set_tests_properties(example_embed_shield PROPERTIES PASS_REGULAR_EXPRESSION
   "implied by person\\.near\\).*observation 0: allowed stop creep drive\n.*observation 1: allowed stop creep\n.*observation 2: allowed stop\n")
+
+# PPO-RS from C++ through the loop library, a short run (one PPO iteration).
+# A fresh output directory every time (a rule base left by an earlier run would start non-empty).
+add_test(NAME example_train_ppo_rs COMMAND sh -c "rm -rf \"$1\" && \"$0\" 512 \"$1\""
+  $<TARGET_FILE:train_ppo_rs> ${CMAKE_CURRENT_BINARY_DIR}/tmp/train_ppo_rs)
+set_tests_properties(example_train_ppo_rs PROPERTIES TIMEOUT 300
+  PASS_REGULAR_EXPRESSION "512 steps, [0-9]+ episodes\n.*rules accepted from [0-9]+ incidents")
+
+# Install into a temporary prefix, build a consumer of the package, run it and `rbs demo`.
+add_test(NAME install COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh ${PROJECT_BINARY_DIR}
+  ${PROJECT_SOURCE_DIR})
+set_tests_properties(install PROPERTIES TIMEOUT 600)

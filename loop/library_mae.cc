@@ -1,13 +1,13 @@
-#include "cli/library_mae.h"
+#include "loop/library_mae.h"
 
 #include <algorithm>
 #include <chrono>
 
 #include "audit/store_bridge.h"
-#include "cli/args.h"
-#include "rulebase/json.h"
+#include "loop/errors.h"
+#include "json/json.h"
 
-namespace rbs::cli {
+namespace rbs::loop {
 
 SafeLogView::SafeLogView(const SafeTransitionLog& log, int observation_size, std::string run_id,
                          const std::function<std::string(int)>* task_name)
@@ -60,7 +60,7 @@ LibraryMae::LibraryMae(const rulebase::Schema& schema, const std::string& librar
   std::string error;
   std::optional<audit::LibraryAnalyst> a =
       audit::LibraryAnalyst::Load(schema, library_path, &error);
-  if (!a) throw UsageError("rule library " + library_path + ": " + error);
+  if (!a) throw InputError("rule library " + library_path + ": " + error);
   analyst_ = std::make_unique<audit::LibraryAnalyst>(std::move(*a));
   solver::SupervisorOptions supervisor;
   supervisor.watchdog_ms = std::max(30'000u, 3 * verifier.timeout_ms);
@@ -75,12 +75,12 @@ void LibraryMae::Record(const audit::AnalystSubmission& s, std::int64_t incident
     if (r.verdict != audit::Verdict::kAccept) {
       std::string reasons = "[";
       for (size_t i = 0; i < r.reasons.size(); ++i) {
-        reasons += (i ? ", " : "") + rulebase::JsonQuote(r.reasons[i]);
+        reasons += (i ? ", " : "") + json::Quote(r.reasons[i]);
       }
       store_->Decision(forced ? "rule_forced"
                        : r.verdict == audit::Verdict::kReject ? "rule_rejected"
                                                               : "rule_needs_review",
-                       "{\"name\": " + rulebase::JsonQuote(r.rule.name) + ", \"verdict\": \"" +
+                       "{\"name\": " + json::Quote(r.rule.name) + ", \"verdict\": \"" +
                            audit::VerdictName(r.verdict) + "\", \"author\": \"library\", " +
                            "\"incident\": " + std::to_string(incident_id) +
                            ", \"reasons\": " + reasons + "]}");
@@ -207,4 +207,4 @@ AnalysisOutcome LibraryMae::Analyze(const rl::Incident& incident,
   return out;
 }
 
-}  // namespace rbs::cli
+}  // namespace rbs::loop
