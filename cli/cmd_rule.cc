@@ -31,6 +31,10 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
   opts.Switch("json", "print the report as JSON (rules.md section 4)");
   opts.Flag("timeout-ms", "10000",
             "Z3 time bound per check, ms (a check that runs out is unknown: review)");
+  opts.Flag("fp-max-rate", "0.05",
+            "review when the rule forbids more than this share of the logged safe "
+            "transitions of its actions");
+  opts.Flag("fp-min-sample", "30", "... on at least this many of them (fewer never decide)");
   if (add) {
     opts.Flag("author", "", "who submits the rules (default: $USER)");
     opts.Flag("incident", "", "the incident the rules answer (an id in the database)");
@@ -60,8 +64,11 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
   }
   solver::VerifierOptions limits;
   limits.timeout_ms = static_cast<unsigned>(opts.GetInt("timeout-ms", 10, 3'600'000));
+  audit::FalsePositivePolicy fp;
+  fp.max_rate = opts.GetDouble("fp-max-rate", 0.0, 1.0);
+  fp.min_sample = opts.GetInt("fp-min-sample", 1, INT64_MAX);
   const RuleVerification verification =
-      VerifyRules(schema, store.get(), active, rules, incident, limits);
+      VerifyRules(schema, store.get(), active, rules, incident, limits, fp);
   const std::vector<RuleReview>& reviews = verification.reviews;
   const bool force = add && opts.Has("force");
   bool all_accepted = true;

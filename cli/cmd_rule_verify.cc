@@ -18,7 +18,8 @@ RuleVerification VerifyRules(const rulebase::Schema& schema, const rulebase::Sto
                              const std::vector<rulebase::RuleRecord>& active,
                              const std::vector<rulebase::Rule>& candidates,
                              std::optional<std::int64_t> incident,
-                             const solver::VerifierOptions& limits) {
+                             const solver::VerifierOptions& limits,
+                             const audit::FalsePositivePolicy& false_positives) {
   RuleVerification v;
   v.reviews = ReviewRules(schema, active, candidates);
   std::vector<rulebase::Rule> base = store ? LoadActiveRules(*store) : std::vector<rulebase::Rule>{};
@@ -28,6 +29,7 @@ RuleVerification VerifyRules(const rulebase::Schema& schema, const rulebase::Sto
   solver::SupervisedVerifier checker(schema, limits, supervisor);
   checker.SetBase(base);
   audit::SubmissionOptions options;
+  options.false_positives = false_positives;
   std::optional<audit::StoreTransitionLog> log;
   if (store) {
     log.emplace(*store);

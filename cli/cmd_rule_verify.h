@@ -29,7 +29,8 @@ RuleVerification VerifyRules(const rulebase::Schema& schema, const rulebase::Sto
                              const std::vector<rulebase::RuleRecord>& active,
                              const std::vector<rulebase::Rule>& candidates,
                              std::optional<std::int64_t> incident,
-                             const solver::VerifierOptions& limits = {});
+                             const solver::VerifierOptions& limits = {},
+                             const audit::FalsePositivePolicy& false_positives = {});
 
 // Whether a rule with this review may be committed with --force (everything except a clash
 // with an active rule's name or condition, which the store refuses).
