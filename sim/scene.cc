@@ -120,8 +120,17 @@ Vehicle ParseVehicle(const JsonValue& v, const std::string& path, const Road& ro
       if (net.Node(n.string()) < 0) Fail(p, "unknown node \"" + n.string() + "\"");
       nodes.push_back(net.Node(n.string()));
     }
+    // ControlledVehicle.plan_route_to: the first hop is the vehicle's own lane index (with its
+    // lane id), the later hops have lane id None (-1).
+    if (nodes[0] != x.lane_index.from || nodes[1] != x.lane_index.to) {
+      Fail(path + ".route", "must start with the road of the vehicle's lane \"" +
+                                net.NodeName(x.lane_index.from) + "\", \"" +
+                                net.NodeName(x.lane_index.to) + "\", got \"" +
+                                net.NodeName(nodes[0]) + "\", \"" + net.NodeName(nodes[1]) + "\"");
+    }
     x.route.clear();
-    for (size_t k = 0; k + 1 < nodes.size(); ++k) {
+    x.route.push_back(x.lane_index);
+    for (size_t k = 1; k + 1 < nodes.size(); ++k) {
       if (net.EdgeLaneCount(nodes[k], nodes[k + 1]) == 0) {
         Fail(path + ".route", "no road from \"" + net.NodeName(nodes[k]) + "\" to \"" +
                                   net.NodeName(nodes[k + 1]) + "\"");

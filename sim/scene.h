@@ -35,6 +35,11 @@ struct Scene {
   std::vector<Action> actions;
 };
 
+// A vehicle's `route` (node names, scene-format.md) must start with the road of its lane and
+// means what highway-env's `plan_route_to` builds: its first hop is the vehicle's own lane index
+// (with its lane id), the later hops have lane id -1 (None). While that first hop is ahead,
+// MOBIL keeps the vehicle in that lane (behavior.py's "planned route for a specific lane").
+//
 // Parses and validates a scene. On failure returns false, leaves `scene` unchanged and sets
 // `error` to one line: "$.vehicles[1].speed: must be a number, got a string" (the JSON path of
 // the offending value, what is wrong, what is allowed), or "line L, column C: ..." for bad JSON.

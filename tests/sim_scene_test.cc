@@ -266,6 +266,63 @@ TEST_CASE("intersection regulation: the lower-priority vehicle yields, the ego n
   CHECK(scene.world.road().vehicle(1).speed < 8.0);  // it brakes for the crossing traffic
 }
 
+namespace {
+
+// u-turn road: a fast IDM 20 m behind a slow one in lane 0 of a -> b, lane 1 free; the ego far
+// away on c -> d. `route` is spliced into the fast IDM's entry.
+std::string UTurnOvertake(const std::string& route) {
+  return std::string(R"({"scenario": "u_turn",
+    "vehicles": [
+      {"role": "ego", "lane": ["c", "d", 1], "s": 100, "speed": 5, "target_speeds": [0, 5, 10]},
+      {"role": "idm", "lane": ["a", "b", 0], "s": 5, "speed": 25, "target_speed": 25)") +
+         route + R"(},
+      {"role": "idm", "lane": ["a", "b", 0], "s": 30, "speed": 10, "target_speed": 10,
+       "enable_lane_change": false}],
+    "actions": ["IDLE", "IDLE", "IDLE", "IDLE"]})";
+}
+
+// The fast IDM's lane id after each policy step.
+std::vector<int> FastIdmLanes(const std::string& text, Scene* scene) {
+  std::string error;
+  REQUIRE(ParseScene(text, scene, &error));
+  std::vector<int> lanes;
+  ReplayScene(scene, false, [&](int, const World& w) {
+    lanes.push_back(w.road().vehicle(1).lane_index.id);
+  });
+  return lanes;
+}
+
+}  // namespace
+
+TEST_CASE("scene route: the first hop is the vehicle's own lane, so MOBIL keeps it in lane") {
+  // Without a route MOBIL overtakes the slow vehicle through lane 1.
+  Scene free_scene;
+  const std::vector<int> free_lanes = FastIdmLanes(UTurnOvertake(""), &free_scene);
+  CHECK(free_lanes.front() == 0);
+  CHECK(free_scene.world.road().vehicle(1).target_lane_index.id == 1);
+  CHECK(free_lanes.back() == 1);
+  // With a route the first hop is ("a", "b", 0), as plan_route_to builds it: behavior.py's
+  // "planned route for a specific lane" branch refuses the change and it brakes in lane 0.
+  Scene routed;
+  const std::vector<int> routed_lanes =
+      FastIdmLanes(UTurnOvertake(R"(, "route": ["a", "b", "c", "d"])"), &routed);
+  for (int id : routed_lanes) CHECK(id == 0);
+  const Vehicle& v = routed.world.road().vehicle(1);
+  CHECK(v.target_lane_index.id == 0);
+  CHECK(v.speed < 20.0);
+  REQUIRE(v.route.size() == 3);
+  CHECK(v.route[0] == v.lane_index);
+  CHECK(v.route[0].id == 0);
+  CHECK(v.route[1].id == -1);
+  CHECK(v.route[2].id == -1);
+  // A route must start on the vehicle's own road.
+  Scene bad;
+  std::string error;
+  CHECK_FALSE(ParseScene(UTurnOvertake(R"(, "route": ["b", "c", "d"])"), &bad, &error));
+  CHECK(error == "$.vehicles[1].route: must start with the road of the vehicle's lane \"a\", "
+                 "\"b\", got \"b\", \"c\"");
+}
+
 TEST_CASE("highway-fast-v0-like traffic does not collide with itself; the ego always checks") {
   World w(TaskId::kHighway, HighwayFastV0Config());
   w.Reset(1);
