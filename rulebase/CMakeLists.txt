@@ -4,6 +4,7 @@ add_library(rbs_rulebase STATIC
   compiled.cc
   compiled_eval.cc
   eval_exact.cc
+  expr_size.cc
   exact.cc
   json.cc
   obs_csv.cc

@@ -4,7 +4,52 @@
 
 namespace rbs::rulebase::check_internal {
 
+namespace {
+
+std::string TooDeepAfterInlining() {
+  return "the condition nests more than " + std::to_string(kMaxExprDepth) +
+         " levels deep once defs and constants are inlined; simplify it or split the rule";
+}
+
+}  // namespace
+
 ExprPtr Checker::Check(const SynExpr& e, std::vector<Binding>& env) {
+  // The recursion follows def bodies and constant definitions, so it can go deeper than the
+  // syntax tree; constants fold to one node, hence the slack over kMaxExprDepth.
+  if (check_depth_ >= 4 * kMaxExprDepth) Fail(e.loc, TooDeepAfterInlining());
+  ++check_depth_;
+  ExprPtr x;
+  try {
+    x = CheckNode(e, env);
+  } catch (...) {
+    --check_depth_;
+    throw;
+  }
+  --check_depth_;
+  return Measured(x, e.loc);
+}
+
+ExprPtr Checker::Measured(const ExprPtr& x, SourceLoc loc) {
+  if (sizes_.count(x.get())) return x;
+  ExprSize s{1, 1};
+  for (const ExprPtr& a : x->args) {
+    const auto it = sizes_.find(a.get());
+    // Every argument was built by this checker, hence measured; measure it now if not.
+    const ExprSize c = it != sizes_.end() ? it->second : MeasureExpr(*a);
+    s.depth = std::max(s.depth, c.depth + 1);
+    s.nodes = std::min(kMaxExprNodes + 1, s.nodes + c.nodes);
+  }
+  if (s.depth > kMaxExprDepth) Fail(loc, TooDeepAfterInlining());
+  if (s.nodes > kMaxExprNodes) {
+    Fail(loc, "the condition has more than " + std::to_string(kMaxExprNodes) +
+                  " nodes once defs are inlined (a def used twice counts twice); simplify it");
+  }
+  sizes_.emplace(x.get(), s);
+  keep_.push_back(x);
+  return x;
+}
+
+ExprPtr Checker::CheckNode(const SynExpr& e, std::vector<Binding>& env) {
   switch (e.kind) {
     case SynKind::kNumber: {
       std::optional<BigRational> v = BigRational::FromDecimal(e.text);

@@ -5,6 +5,8 @@
 #include <map>
 #include <set>
 #include <string>
+#include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "rulebase/exact.h"
@@ -34,6 +36,14 @@ class Checker {
 
   std::vector<Rule> Run() {
     DeclareNames();
+    // Constants first, in file order: a chain of constants each using the one before then
+    // never recurses deeply.
+    for (const SynConst& c : file_.consts) {
+      try {
+        ConstValue(c.name, c.loc);
+      } catch (const Failed&) {
+      }
+    }
     std::vector<Rule> rules;
     std::map<std::string, SourceLoc> rule_names;
     for (const SynRule& r : file_.rules) {
@@ -44,13 +54,6 @@ class Checker {
       }
       try {
         rules.push_back(CheckRule(r));
-      } catch (const Failed&) {
-      }
-    }
-    // Constants and defs no rule uses are still checked.
-    for (const SynConst& c : file_.consts) {
-      try {
-        ConstValue(c.name, c.loc);
       } catch (const Failed&) {
       }
     }
@@ -103,10 +106,26 @@ class Checker {
   }
 
   // --- def parameter kinds: slot variable if used as p.feature or passed to a slot param ---
+  // Answers are cached per (def, parameter): without cycles (an error of its own) they do not
+  // depend on `visiting`, and the cache keeps defs that call each other many times linear.
   bool ParamIsSlot(const SynDef& d, std::size_t p, std::set<std::string>* visiting) {
-    return UsesAsSlot(*d.body, d.params[p], visiting);
+    const auto key = std::make_pair(d.name, p);
+    if (const auto it = slot_param_.find(key); it != slot_param_.end()) return it->second;
+    const bool slot = UsesAsSlot(*d.body, d.params[p], visiting);
+    slot_param_.emplace(key, slot);
+    return slot;
   }
   bool UsesAsSlot(const SynExpr& e, const std::string& p, std::set<std::string>* visiting) {
+    // Syntax trees are at most kMaxExprDepth deep; a long chain of defs can go deeper.
+    if (slot_depth_ >= 4 * kMaxExprDepth) {
+      Fail(e.loc, "defs call each other more than " + std::to_string(4 * kMaxExprDepth) +
+                      " levels deep; simplify them");
+    }
+    ++slot_depth_;
+    struct Leave {
+      int* depth;
+      ~Leave() { --*depth; }
+    } leave{&slot_depth_};
     if (e.kind == SynKind::kField && e.text == p) return true;
     if (e.kind == SynKind::kQuant && e.var == p) return false;  // shadowed
     if (e.kind == SynKind::kCall && defs_.count(e.text) && !visiting->count(e.text)) {
@@ -135,6 +154,7 @@ class Checker {
   ExprPtr ConstValue(const std::string& name, SourceLoc use) {
     const SynConst& c = file_.consts[static_cast<std::size_t>(consts_.at(name))];
     if (auto it = const_values_.find(name); it != const_values_.end()) return it->second;
+    if (const_failed_.count(name)) throw Failed{};  // its diagnostic is already recorded
     if (std::find(const_stack_.begin(), const_stack_.end(), name) != const_stack_.end()) {
       Fail(use, "recursion: constant '" + name + "' is defined in terms of itself");
     }
@@ -147,11 +167,13 @@ class Checker {
     } catch (const Failed&) {
       in_const_ = false;
       const_stack_.pop_back();
+      const_failed_.insert(name);
       throw;
     }
     in_const_ = false;
     const_stack_.pop_back();
     if (v->type != ExprType::kNumber || v->op != Op::kConst) {
+      const_failed_.insert(name);
       Fail(c.value->loc, "constant '" + name + "' must be a constant number expression");
     }
     const_values_[name] = v;
@@ -243,7 +265,11 @@ class Checker {
     return c;
   }
 
+  // Check() bounds the recursion and measures the result (Measured); CheckNode dispatches.
   ExprPtr Check(const SynExpr& e, std::vector<Binding>& env);
+  ExprPtr CheckNode(const SynExpr& e, std::vector<Binding>& env);
+  // Records x's depth and node count; fails at `loc` beyond kMaxExprDepth or kMaxExprNodes.
+  ExprPtr Measured(const ExprPtr& x, SourceLoc loc);
   ExprPtr CheckName(const SynExpr& e, std::vector<Binding>& env);
   ExprPtr CheckField(const SynExpr& e, std::vector<Binding>& env);
   ExprPtr CheckCall(const SynExpr& e, std::vector<Binding>& env);
@@ -258,8 +284,14 @@ class Checker {
   std::map<std::string, int> consts_, defs_;
   std::map<std::string, ExprPtr> const_values_;
   std::vector<std::string> const_stack_, def_stack_;
+  std::set<std::string> const_failed_;  // constants whose check failed (reported once)
   bool in_const_ = false;
   int next_var_ = 0;
+  int check_depth_ = 0;  // active Check() calls
+  int slot_depth_ = 0;   // active UsesAsSlot() calls
+  std::unordered_map<const Expr*, ExprSize> sizes_;  // every node built, measured
+  std::vector<ExprPtr> keep_;                         // keeps sizes_' keys alive
+  std::map<std::pair<std::string, std::size_t>, bool> slot_param_;  // (def, param) -> slot?
 };
 
 }  // namespace rbs::rulebase::check_internal

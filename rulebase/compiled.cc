@@ -396,6 +396,21 @@ void ShieldCompiler::SlowMargins(const Expr& e) {
 
 std::shared_ptr<const CompiledShield> CompiledShield::Compile(const Schema& schema,
                                                               std::vector<Rule> rules) {
+  // The compiler and the evaluator walk conditions recursively: refuse what ParseRules would.
+  for (const Rule& r : rules) {
+    if (!r.when) throw std::invalid_argument("CompiledShield::Compile: rule '" + r.name +
+                                             "' has no condition");
+    const ExprSize size = MeasureExpr(*r.when);
+    if (!size.within_limits()) {
+      throw std::invalid_argument(
+          "CompiledShield::Compile: rule '" + r.name + "' has a condition " +
+          (size.depth > kMaxExprDepth ? "nested more than " + std::to_string(kMaxExprDepth) +
+                                            " levels deep"
+                                      : "of more than " + std::to_string(kMaxExprNodes) +
+                                            " nodes") +
+          " (the limits of expr.h)");
+    }
+  }
   std::shared_ptr<CompiledShield> c(new CompiledShield());
   c->schema_ = schema;
   c->rules_ = std::move(rules);

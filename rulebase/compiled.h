@@ -37,7 +37,9 @@ namespace rbs::rulebase {
 
 class CompiledShield {
  public:
-  // Compiles `rules` (checked against `schema`). Never fails on checked rules.
+  // Compiles `rules` (checked against `schema`). Never fails on rules from ParseRules; throws
+  // std::invalid_argument naming the rule when a condition exceeds kMaxExprDepth or
+  // kMaxExprNodes (expr.h), e.g. one built by hand.
   static std::shared_ptr<const CompiledShield> Compile(const Schema& schema,
                                                        std::vector<Rule> rules);
 

@@ -31,6 +31,7 @@ class ExactEvaluator {
   }
 
   bool Cond(const Expr& e) {
+    const Level level(this);
     switch (e.op) {
       case Op::kBool: return e.bool_value;
       case Op::kBoolFeature: return obs_[static_cast<std::size_t>(e.offset)] > 0.5;
@@ -93,6 +94,7 @@ class ExactEvaluator {
   }
 
   Interval Num(const Expr& e) {
+    const Level level(this);
     switch (e.op) {
       case Op::kConst: {
         // value is within 3 ulp (of a double) of the exact constant; widen by 4.
@@ -166,6 +168,7 @@ class ExactEvaluator {
   }
 
   BigRational Exact(const Expr& e) {
+    const Level level(this);
     switch (e.op) {
       case Op::kConst: return BigRational::FromRational(e.value);
       case Op::kFeature: case Op::kSlotField: return BigRational::FromDouble(Value(e));
@@ -197,9 +200,30 @@ class ExactEvaluator {
     }
   }
 
+  // One level of the recursion; deeper than kMaxExprDepth throws (rules from ParseRules never
+  // are).
+  class Level {
+   public:
+    explicit Level(ExactEvaluator* ev) : ev_(ev) {
+      if (++ev_->depth_ > kMaxExprDepth) {
+        --ev_->depth_;
+        throw std::invalid_argument("EvaluateExact: the condition nests more than " +
+                                    std::to_string(kMaxExprDepth) +
+                                    " levels deep (the limit of expr.h)");
+      }
+    }
+    ~Level() { --ev_->depth_; }
+    Level(const Level&) = delete;
+    Level& operator=(const Level&) = delete;
+
+   private:
+    ExactEvaluator* ev_;
+  };
+
   const Schema& s_;
   std::span<const double> obs_;
   std::vector<int> slot_;
+  int depth_ = 0;  // active Level guards
 };
 
 }  // namespace

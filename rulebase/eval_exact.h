@@ -16,7 +16,9 @@
 namespace rbs::rulebase {
 
 // True iff `rule.when` holds on `obs` (schema.size() finite doubles). A quantifier ranges over
-// the slots whose `present` is > 0.5; a bool feature is true iff its value is > 0.5.
+// the slots whose `present` is > 0.5; a bool feature is true iff its value is > 0.5. Throws
+// std::invalid_argument when the condition nests deeper than kMaxExprDepth (expr.h; never for
+// rules from ParseRules).
 bool EvaluateExact(const Rule& rule, const Schema& schema, std::span<const double> obs);
 
 // The same for a bare condition with `var_count` variables.

@@ -13,6 +13,19 @@
 
 namespace rbs::rulebase {
 
+// Bounds on the size of a rule condition. The parser and the checker refuse a rule beyond them
+// with a `FILE:LINE:COL: error:` diagnostic, so that every recursive walk over a checked rule
+// (the printers, the compiled shield's compiler, the exact evaluator, the Z3 encoding) stays
+// within the stack and within linear time:
+//  * kMaxExprDepth: the nesting depth of the condition's tree (every operator, call, `not`,
+//    unary minus and quantifier is a level, parentheses are not), also after defs are inlined;
+//    the parser also refuses more than this many nested parentheses;
+//  * kMaxExprNodes: the nodes of the condition's tree after defs are inlined (a def used twice
+//    counts twice).
+// The expert library's largest rule has depth 13 and 488 nodes.
+inline constexpr int kMaxExprDepth = 256;
+inline constexpr std::int64_t kMaxExprNodes = 100000;
+
 // An exact rational number num/den in lowest terms, den > 0, as decimal digit strings (they may
 // exceed 64 bits: `1e-30` has a 31-digit denominator). `value` is the nearest double.
 struct Rational {
@@ -57,6 +70,17 @@ struct Expr {
   int field = -1;          // kSlotField, kBoolSlotField: field index within the row
   int exponent = 0;        // kPow
 };
+
+// The depth (a leaf is 1) and node count of `e`'s tree, shared sub-expressions counted once
+// per use. Iterative and linear in the number of distinct nodes; both values saturate just
+// above the limits (kMaxExprDepth + 1, kMaxExprNodes + 1), so a too-large tree is cheap to
+// detect.
+struct ExprSize {
+  int depth = 0;
+  std::int64_t nodes = 0;
+  bool within_limits() const { return depth <= kMaxExprDepth && nodes <= kMaxExprNodes; }
+};
+ExprSize MeasureExpr(const Expr& e);
 
 // A checked rule: forbids every action in `actions` in the observations where `when` holds.
 struct Rule {

@@ -1,4 +1,5 @@
 // Lexer and recursive-descent parser for the rule language (rules.md section 2).
+#include <algorithm>
 #include <cctype>
 #include <stdexcept>
 
@@ -174,6 +175,12 @@ struct SyntaxError {
   std::string message;
 };
 
+std::string TooDeep() {
+  return "the expression nests more than " + std::to_string(kMaxExprDepth) +
+         " levels deep (parentheses, operators, 'not', quantifiers); simplify it or split the "
+         "rule";
+}
+
 class Parser {
  public:
   Parser(std::vector<Token> toks, SynFile* file, std::vector<Diagnostic>* diags)
@@ -311,6 +318,30 @@ class Parser {
     n->text = std::move(text);
     return n;
   }
+  // Sets n's depth from its arguments; a tree deeper than kMaxExprDepth is an error at `at`
+  // (left-leaning chains such as `a + b + c + ...` grow without recursion in the parser).
+  SynPtr Done(SynPtr n, SourceLoc at) {
+    for (const SynPtr& a : n->args) n->depth = std::max(n->depth, a->depth + 1);
+    if (n->depth > kMaxExprDepth) throw SyntaxError{at, TooDeep()};
+    return n;
+  }
+  // Bounds the parser's own recursion: one level per '(' (which creates no node), `not`, `-`,
+  // quantifier and call, reported at the token that opens the level too many.
+  class Nest {
+   public:
+    explicit Nest(Parser* p) : p_(p) {
+      if (++p_->nesting_ > kMaxExprDepth) {
+        --p_->nesting_;
+        throw SyntaxError{p_->Peek().loc, TooDeep()};
+      }
+    }
+    ~Nest() { --p_->nesting_; }
+    Nest(const Nest&) = delete;
+    Nest& operator=(const Nest&) = delete;
+
+   private:
+    Parser* p_;
+  };
 
   SynPtr Expr() {
     SynPtr first = And();
@@ -321,7 +352,7 @@ class Parser {
       Take();
       n->args.push_back(And());
     }
-    return n;
+    return Done(n, n->loc);
   }
   SynPtr And() {
     SynPtr first = Not();
@@ -332,15 +363,17 @@ class Parser {
       Take();
       n->args.push_back(Not());
     }
-    return n;
+    return Done(n, n->loc);
   }
   SynPtr Not() {
     if (IsWord("not")) {
+      const Nest nest(this);
       SynPtr n = Node(SynKind::kNot, Take().loc, "not");
       n->args.push_back(Not());
-      return n;
+      return Done(n, n->loc);
     }
     if (IsWord("exists") || IsWord("forall")) {
+      const Nest nest(this);
       const Token q = Take();
       SynPtr n = Node(SynKind::kQuant, q.loc, q.text);
       n->var = ExpectName("a variable name after '" + q.text + "'").text;
@@ -350,7 +383,7 @@ class Parser {
       n->group = ExpectName("a group name after 'in'").text;
       ExpectPunct(":", "after the quantifier's group");
       n->args.push_back(Expr());
-      return n;
+      return Done(n, n->loc);
     }
     return Cmp();
   }
@@ -367,7 +400,7 @@ class Parser {
           throw SyntaxError{Peek().loc, "comparisons do not chain: write 'a < b and b < c'"};
         }
       }
-      return n;
+      return Done(n, t.loc);
     }
     if (IsPunct("=")) throw SyntaxError{Peek().loc, "'=' is not a comparison: use '=='"};
     return left;
@@ -378,7 +411,7 @@ class Parser {
       const Token t = Take();
       SynPtr n = Node(SynKind::kBinary, left->loc, t.text);
       n->args = {left, Term()};
-      left = n;
+      left = Done(n, t.loc);
     }
     return left;
   }
@@ -388,15 +421,16 @@ class Parser {
       const Token t = Take();
       SynPtr n = Node(SynKind::kBinary, left->loc, t.text);
       n->args = {left, Unary()};
-      left = n;
+      left = Done(n, t.loc);
     }
     return left;
   }
   SynPtr Unary() {
     if (IsPunct("-")) {
+      const Nest nest(this);
       SynPtr n = Node(SynKind::kNeg, Take().loc, "-");
       n->args.push_back(Unary());
-      return n;
+      return Done(n, n->loc);
     }
     SynPtr base = Atom();
     if (!IsPunct("^")) return base;
@@ -409,16 +443,16 @@ class Parser {
     if (e.text.size() > 3 || std::stoi(e.text) > 64) {
       throw SyntaxError{e.loc, "exponent " + e.text + " is too large (at most 64)"};
     }
-    (void)caret;
     SynPtr n = Node(SynKind::kPow, base->loc, "^");
     n->exponent = std::stoi(e.text);
     n->args.push_back(base);
-    return n;
+    return Done(n, caret.loc);
   }
   SynPtr Atom() {
     const Token& t = Peek();
     if (t.kind == Tok::kNumber) return Node(SynKind::kNumber, t.loc, Take().text);
     if (IsPunct("(")) {
+      const Nest nest(this);
       Take();
       SynPtr inner = Expr();
       ExpectPunct(")", "to close '('");
@@ -435,6 +469,7 @@ class Parser {
       return n;
     }
     if (IsPunct("(")) {
+      const Nest nest(this);
       Take();
       SynPtr n = Node(SynKind::kCall, name.loc, name.text);
       if (!IsPunct(")")) {
@@ -445,13 +480,14 @@ class Parser {
         }
       }
       ExpectPunct(")", "to close the call of '" + name.text + "'");
-      return n;
+      return Done(n, n->loc);
     }
     return Node(SynKind::kName, name.loc, name.text);
   }
 
   std::vector<Token> t_;
   std::size_t p_ = 0;
+  int nesting_ = 0;  // active Nest guards
   SynFile* file_;
   std::vector<Diagnostic>* diags_;
 };

@@ -2,6 +2,7 @@
 // resolved-form printer for checked expressions.
 #include "rulebase/printer.h"
 
+#include <map>
 #include <set>
 #include <stdexcept>
 
@@ -29,32 +30,39 @@ int Precedence(const SynExpr& e) {
   }
 }
 
-void Print(const SynExpr& e, int min_prec, bool rightmost, std::string* out);
+// `depth` counts the levels above e; trees from ParseSyntax are at most kMaxExprDepth deep.
+void Print(const SynExpr& e, int min_prec, bool rightmost, std::string* out, int depth);
 
-void PrintChild(const SynExpr& e, int min_prec, bool rightmost, std::string* out) {
+void PrintChild(const SynExpr& e, int min_prec, bool rightmost, std::string* out, int depth) {
   const bool quant_needs_parens = e.kind == SynKind::kQuant && !rightmost;
   if (Precedence(e) < min_prec || quant_needs_parens) {
     out->push_back('(');
-    Print(e, 0, true, out);
+    Print(e, 0, true, out, depth);
     out->push_back(')');
   } else {
-    Print(e, min_prec, rightmost, out);
+    Print(e, min_prec, rightmost, out, depth);
   }
 }
 
 void PrintList(const SynExpr& e, const char* sep, int arg_prec, bool rightmost,
-               std::string* out) {
+               std::string* out, int depth) {
   for (std::size_t i = 0; i < e.args.size(); ++i) {
     if (i > 0) *out += sep;
     const SynExpr& a = *e.args[i];
     // A nested and/or of the same kind keeps its parentheses so the tree shape is preserved.
     const int prec = a.kind == e.kind ? Precedence(a) + 1 : arg_prec;
-    PrintChild(a, prec, rightmost && i + 1 == e.args.size(), out);
+    PrintChild(a, prec, rightmost && i + 1 == e.args.size(), out, depth);
   }
 }
 
-void Print(const SynExpr& e, int min_prec, bool rightmost, std::string* out) {
+void Print(const SynExpr& e, int min_prec, bool rightmost, std::string* out, int depth) {
   (void)min_prec;
+  if (++depth > kMaxExprDepth) {
+    throw std::invalid_argument("PrintSynExpr: the expression at line " +
+                                std::to_string(e.loc.line) + ", column " +
+                                std::to_string(e.loc.col) + " nests more than " +
+                                std::to_string(kMaxExprDepth) + " levels deep");
+  }
   switch (e.kind) {
     case SynKind::kNumber: case SynKind::kBool: case SynKind::kName:
       *out += e.text;
@@ -66,44 +74,44 @@ void Print(const SynExpr& e, int min_prec, bool rightmost, std::string* out) {
       *out += e.text + "(";
       for (std::size_t i = 0; i < e.args.size(); ++i) {
         if (i > 0) *out += ", ";
-        PrintChild(*e.args[i], 0, true, out);
+        PrintChild(*e.args[i], 0, true, out, depth);
       }
       *out += ")";
       return;
     case SynKind::kNeg:
       *out += "-";
-      PrintChild(*e.args[0], kPrecUnary, rightmost, out);
+      PrintChild(*e.args[0], kPrecUnary, rightmost, out, depth);
       return;
     case SynKind::kNot:
       *out += "not ";
-      PrintChild(*e.args[0], kPrecNot, rightmost, out);
+      PrintChild(*e.args[0], kPrecNot, rightmost, out, depth);
       return;
     case SynKind::kPow:
-      PrintChild(*e.args[0], kPrecAtom, false, out);
+      PrintChild(*e.args[0], kPrecAtom, false, out, depth);
       out->append("^").append(std::to_string(e.exponent));
       return;
     case SynKind::kBinary: {
       const int p = Precedence(e);
       if (p == kPrecCmp) {
-        PrintChild(*e.args[0], kPrecSum, false, out);
+        PrintChild(*e.args[0], kPrecSum, false, out, depth);
         *out += " " + e.text + " ";
-        PrintChild(*e.args[1], kPrecSum, rightmost, out);
+        PrintChild(*e.args[1], kPrecSum, rightmost, out, depth);
       } else {
-        PrintChild(*e.args[0], p, false, out);
+        PrintChild(*e.args[0], p, false, out, depth);
         *out += " " + e.text + " ";
-        PrintChild(*e.args[1], p + 1, rightmost, out);
+        PrintChild(*e.args[1], p + 1, rightmost, out, depth);
       }
       return;
     }
     case SynKind::kAnd:
-      PrintList(e, " and ", kPrecNot, rightmost, out);
+      PrintList(e, " and ", kPrecNot, rightmost, out, depth);
       return;
     case SynKind::kOr:
-      PrintList(e, " or ", kPrecAnd, rightmost, out);
+      PrintList(e, " or ", kPrecAnd, rightmost, out, depth);
       return;
     case SynKind::kQuant:
       *out += e.text + " " + e.var + " in " + e.group + ": ";
-      PrintChild(*e.args[0], 0, true, out);
+      PrintChild(*e.args[0], 0, true, out, depth);
       return;
   }
 }
@@ -117,18 +125,24 @@ std::string QuoteDoc(const std::string& doc) {
   return out + "\"";
 }
 
-void CollectNames(const SynExpr& e, std::set<std::string>* names) {
+void CollectNames(const SynExpr& e, std::set<std::string>* names, int depth = 0) {
+  if (++depth > kMaxExprDepth) {
+    throw std::invalid_argument("PrintRuleStandalone: the expression at line " +
+                                std::to_string(e.loc.line) + ", column " +
+                                std::to_string(e.loc.col) + " nests more than " +
+                                std::to_string(kMaxExprDepth) + " levels deep");
+  }
   if (e.kind == SynKind::kName || e.kind == SynKind::kCall || e.kind == SynKind::kField) {
     names->insert(e.text);
   }
-  for (const SynPtr& a : e.args) CollectNames(*a, names);
+  for (const SynPtr& a : e.args) CollectNames(*a, names, depth);
 }
 
 }  // namespace
 
 std::string PrintSynExpr(const SynExpr& e) {
   std::string out;
-  Print(e, 0, true, &out);
+  Print(e, 0, true, &out, 0);
   return out;
 }
 
@@ -157,22 +171,23 @@ std::string PrintRule(const SynRule& r, const std::vector<std::string>& actions)
 
 std::string PrintRuleStandalone(const SynFile& file, const SynRule& rule,
                                 const std::vector<std::string>& actions) {
-  // The consts and defs the rule uses, transitively, in source order.
+  // The consts and defs the rule uses, transitively (a worklist: linear in the file), printed
+  // in source order.
+  std::map<std::string, const SynExpr*> bodies;
+  for (const SynDef& d : file.defs) bodies.emplace(d.name, d.body.get());
+  for (const SynConst& c : file.consts) bodies.emplace(c.name, c.value.get());
   std::set<std::string> used;
   CollectNames(*rule.when, &used);
-  for (bool grew = true; grew;) {
-    grew = false;
-    for (const SynDef& d : file.defs) {
-      if (!used.count(d.name)) continue;
-      const std::size_t before = used.size();
-      CollectNames(*d.body, &used);
-      grew = grew || used.size() != before;
-    }
-    for (const SynConst& c : file.consts) {
-      if (!used.count(c.name)) continue;
-      const std::size_t before = used.size();
-      CollectNames(*c.value, &used);
-      grew = grew || used.size() != before;
+  std::vector<std::string> todo(used.begin(), used.end());
+  while (!todo.empty()) {
+    const std::string name = std::move(todo.back());
+    todo.pop_back();
+    const auto it = bodies.find(name);
+    if (it == bodies.end() || it->second == nullptr) continue;
+    std::set<std::string> names;
+    CollectNames(*it->second, &names);
+    for (const std::string& n : names) {
+      if (used.insert(n).second) todo.push_back(n);
     }
   }
   std::string out;
@@ -231,7 +246,11 @@ const char* OpText(Op op) {
   }
 }
 
-void Resolved(const Expr& e, const Schema& s, std::string* out) {
+void Resolved(const Expr& e, const Schema& s, std::string* out, int depth) {
+  if (++depth > kMaxExprDepth) {
+    throw std::invalid_argument("ExprToString: the condition nests more than " +
+                                std::to_string(kMaxExprDepth) + " levels deep");
+  }
   auto slot_field = [&]() {
     const RowSpec& row = s.rows().at(static_cast<std::size_t>(e.row));
     out->append("v").append(std::to_string(e.var)).append(".");
@@ -252,33 +271,33 @@ void Resolved(const Expr& e, const Schema& s, std::string* out) {
       return;
     case Op::kNeg: case Op::kNot:
       *out += e.op == Op::kNeg ? "(-" : "(not ";
-      Resolved(*e.args[0], s, out);
+      Resolved(*e.args[0], s, out, depth);
       *out += ")";
       return;
     case Op::kPow:
       *out += "(";
-      Resolved(*e.args[0], s, out);
+      Resolved(*e.args[0], s, out, depth);
       out->append("^").append(std::to_string(e.exponent)).append(")");
       return;
     case Op::kAbs: case Op::kMin: case Op::kMax:
       *out += std::string(OpText(e.op)) + "(";
       for (std::size_t i = 0; i < e.args.size(); ++i) {
         if (i > 0) *out += ", ";
-        Resolved(*e.args[i], s, out);
+        Resolved(*e.args[i], s, out, depth);
       }
       *out += ")";
       return;
     case Op::kExists: case Op::kForall:
       out->append(e.op == Op::kExists ? "(exists v" : "(forall v").append(std::to_string(e.var));
       out->append(" in ").append(s.rows().at(static_cast<std::size_t>(e.row)).name).append(": ");
-      Resolved(*e.args[0], s, out);
+      Resolved(*e.args[0], s, out, depth);
       *out += ")";
       return;
     default:
       *out += "(";
       for (std::size_t i = 0; i < e.args.size(); ++i) {
         if (i > 0) *out += std::string(" ") + OpText(e.op) + " ";
-        Resolved(*e.args[i], s, out);
+        Resolved(*e.args[i], s, out, depth);
       }
       *out += ")";
       return;
@@ -289,7 +308,7 @@ void Resolved(const Expr& e, const Schema& s, std::string* out) {
 
 std::string ExprToString(const Expr& e, const Schema& schema) {
   std::string out;
-  Resolved(e, schema, &out);
+  Resolved(e, schema, &out, 0);
   return out;
 }
 

@@ -9,6 +9,8 @@
 
 namespace rbs::rulebase {
 
+// Precondition for every function here: trees as ParseSyntax builds them, at most
+// kMaxExprDepth (expr.h) deep; a deeper tree throws std::invalid_argument naming its position.
 std::string PrintSynExpr(const SynExpr& e);
 std::string PrintConst(const SynConst& c);   // "const NAME = EXPR"
 std::string PrintDef(const SynDef& d);       // "def NAME(P, Q) = EXPR"

@@ -29,7 +29,8 @@ struct RuleParseResult {
 };
 
 // Parses and checks a rule file against `schema`: syntax, names (with "did you mean"), types,
-// arity, recursion, division by a feature, duplicate names. Each rule's `canonical` is its
+// arity, recursion, division by a feature, duplicate names, and the size bounds of expr.h
+// (kMaxExprDepth, kMaxExprNodes, also after defs are inlined). Each rule's `canonical` is its
 // standalone canonical text (the consts and defs it uses, then the rule).
 RuleParseResult ParseRules(const std::string& text, const std::string& file_name,
                            const Schema& schema);
@@ -40,7 +41,8 @@ std::string PrintFileCanonical(const SynFile& file);
 
 // A readable, fully resolved form of a checked expression (defs inlined, constants folded,
 // variables named v0, v1, ...): `(exists v0 in vehicles: (v0.x > 0))`. Two rules have the same
-// condition iff these strings are equal; used for duplicate detection.
+// condition iff these strings are equal; used for duplicate detection. Throws
+// std::invalid_argument for an expression deeper than kMaxExprDepth (never one from ParseRules).
 std::string ExprToString(const Expr& e, const Schema& schema);
 
 // Key for duplicate detection: the sorted action names and ExprToString(when).

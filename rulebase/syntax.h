@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include "rulebase/expr.h"
+
 namespace rbs::rulebase {
 
 // A position in a source file: 1-based line and column (in bytes).
@@ -51,6 +53,7 @@ struct SynExpr {
   int exponent = 0;    // kPow
   std::vector<SynPtr> args;
   SourceLoc loc;
+  int depth = 1;       // depth of this subtree (a leaf is 1); at most kMaxExprDepth (expr.h)
 };
 
 struct SynConst {
@@ -92,6 +95,8 @@ struct SynFile {
 };
 
 // Parses `text`. Syntax errors are appended to *diagnostics; declarations that parsed are kept.
+// An expression nested deeper than kMaxExprDepth (expr.h), counting parentheses too, is a
+// syntax error at the token where the limit is crossed.
 SynFile ParseSyntax(const std::string& text, const std::string& file_name,
                     std::vector<Diagnostic>* diagnostics);
 

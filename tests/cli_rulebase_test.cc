@@ -103,6 +103,28 @@ TEST_CASE("rbs rule check reports errors as FILE:LINE:COL and changes nothing") 
   CHECK(r.err == "error: --why is required\n");
 }
 
+// Issue 13: these used to overflow the stack (SIGSEGV) in the recursive parser.
+TEST_CASE("rbs rule check: 40,000 parentheses or 100,000 'not' are one error line, exit 2") {
+  const std::string dir = FreshTempDir("cli_rule_deep");
+  const std::string head = "rule deep: forbid faster when ";
+  Write(dir + "/parens.rules",
+        head + std::string(40000, '(') + "ego.vx > 1" + std::string(40000, ')') + "\n");
+  std::string nots;
+  for (int i = 0; i < 100000; ++i) nots += "not ";
+  Write(dir + "/nots.rules", head + nots + "ego.vx > 1\n");
+  const std::string what =
+      ": error: the expression nests more than 256 levels deep (parentheses, operators, 'not', "
+      "quantifiers); simplify it or split the rule\n";
+  auto r = RunRbs("rule check parens.rules", dir);
+  CHECK(r.exit_code == 2);
+  // The error is at the 257th '(' and the 257th 'not'.
+  CHECK(r.err == "parens.rules:1:" + std::to_string(head.size() + 257) + what);
+  r = RunRbs("rule check nots.rules", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "nots.rules:1:" + std::to_string(head.size() + 4 * 256 + 1) + what);
+  CHECK(r.out.empty());
+}
+
 TEST_CASE("rbs shield eval prints forbidden actions and fired rules per row") {
   const std::string dir = FreshTempDir("cli_shield");
   REQUIRE(RunRbs("rule add " + kLibrary + " --force --timeout-ms 300", dir).exit_code == 1);
