@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <cfloat>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <map>
 #include <stdexcept>
@@ -415,7 +416,28 @@ std::shared_ptr<const CompiledShield> CompiledShield::Compile(const Schema& sche
   c->schema_ = schema;
   c->rules_ = std::move(rules);
   ShieldCompiler(c.get()).Run();
+  for (const FlatFeature& f : c->schema_.flat()) {
+    c->lo_.push_back(f.lo);
+    c->hi_.push_back(f.hi);
+  }
   return c;
+}
+
+std::uint32_t AllForbidden(const Schema& schema) {
+  const int n = schema.action_count();
+  return n >= 32 ? ~0u : (1u << n) - 1u;
+}
+
+std::string BadFeature::Describe(const Schema& schema) const {
+  if (valid()) return "";
+  const FlatFeature& f = schema.flat().at(static_cast<std::size_t>(feature));
+  auto num = [](double x) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.17g", x);
+    return std::string(buf);
+  };
+  return "feature '" + f.name + "' is " + num(value) + ", outside its range [" + num(f.lo) +
+         ", " + num(f.hi) + "]";
 }
 
 int CompiledShield::slow_rule_count() const {

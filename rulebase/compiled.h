@@ -19,7 +19,8 @@
 //  * each comparison a < b is tested as fl(a) - fl(b) < eps (or < -eps under `not`), where
 //    eps is a static forward-error bound from the schema's ranges, so the compiled shield never
 //    forbids less than the exact semantics (it may forbid more within eps of a boundary).
-//    Precondition for that guarantee: features lie in their schema ranges;
+//    That guarantee needs features inside their schema ranges: the evaluator checks every
+//    observation and refuses one with a feature outside (or not finite), see BadFeature;
 //  * rules whose sub-expressions relate two slot variables (nested quantifiers over pairs) run
 //    on a slower tree-walking path with the same margins.
 // Compile with -ffp-contract=off (the project does): the margins assume no fused multiply-add.
@@ -115,42 +116,84 @@ class CompiledShield {
   std::vector<int> load_from_;               // loaded buffer index -> observation index
   std::vector<int> present_load_;            // per row: load index of slot 0's `present`, or -1
   std::vector<int> row_slots_;               // per row
+  std::vector<double> lo_, hi_;              // per flat feature: the schema's domain
   int value_count_ = 0;                      // doubles of scratch (loaded + node values)
   double max_margin_ = 0.0;
   // Slow path: margins of comparison nodes in rules_ trees, keyed by node address.
   std::vector<std::pair<const Expr*, double>> slow_eps_;
 };
 
+// A feature of an observation outside the schema's domain: not finite, or outside its range
+// [lo, hi] (Schema::flat()). The compiled margins are sound only inside the domain, and a NaN
+// makes every comparison false, so a shield that evaluated such an observation could allow an
+// unsafe action. The evaluator refuses it instead: it answers AllForbidden(), fires no rule and
+// reports the first such feature (lowest flat index). Every action forbidden is the case "no
+// action allowed" for which the caller already has a fallback (rl: ShieldFallback), so a
+// refused observation always ends in the fallback action.
+struct BadFeature {
+  int feature = -1;    // flat index into the observation; -1: the observation is valid
+  double value = 0.0;  // the offending value
+  bool valid() const { return feature < 0; }
+  // "feature 'vehicles.2.x' is nan, outside its range [-200, 200]"; "" when valid().
+  std::string Describe(const Schema& schema) const;
+};
+
+// A refused row of a batch (ShieldEvaluator::ForbiddenBatch).
+struct BadRow {
+  int row = 0;
+  BadFeature feature;
+};
+
 // The result of one evaluation with details.
 struct ShieldResult {
   std::uint32_t forbidden = 0;     // bit a: action a forbidden
   std::vector<int> fired;          // indices into CompiledShield::rules() of the rules that fired
+  BadFeature bad_input;            // set when the observation was refused (forbidden is then
+                                   // AllForbidden() and fired is empty)
 };
 
+// The mask with every action of `schema` forbidden: the answer to a refused observation.
+std::uint32_t AllForbidden(const Schema& schema);
+
 // Evaluates a compiled shield; holds per-thread scratch. Not thread-safe: use one per thread.
+//
+// Every evaluation first checks the observation against the schema's domain (see BadFeature):
+// a refused observation gets AllForbidden(), no rule fires, and the refusal is reported through
+// the result (ShieldResult::bad_input, ForbiddenBatch's `bad`) and counted (refused(),
+// last_refused()), so a caller that only sees masks can still count such steps.
 class ShieldEvaluator {
  public:
   explicit ShieldEvaluator(std::shared_ptr<const CompiledShield> shield);
 
-  // The forbidden-action mask (early exit per action). obs.size() == schema().size().
+  // The forbidden-action mask (early exit per action). obs.size() == schema().size() (else
+  // std::invalid_argument). AllForbidden() for a refused observation.
   std::uint32_t Forbidden(std::span<const double> obs);
 
   // Mask plus the rules that fired. all_rules false: for each forbidden action, the first rule
   // (in evaluation order) that fired, deduplicated (what firing counts use); true: every rule
-  // that fires, ascending.
+  // that fires, ascending. A refused observation: AllForbidden(), no rule, bad_input set.
   ShieldResult Evaluate(std::span<const double> obs, bool all_rules);
   // The same into `out` (cleared first), reusing its storage: no allocation per call.
   void Evaluate(std::span<const double> obs, bool all_rules, ShieldResult* out);
 
   // Masks for `count` observations stored contiguously (count * schema().size() doubles).
-  void ForbiddenBatch(std::span<const double> obs, int count, std::span<std::uint32_t> out);
+  // Refused rows get AllForbidden(); when `bad` is given it receives them in row order
+  // (cleared first).
+  void ForbiddenBatch(std::span<const double> obs, int count, std::span<std::uint32_t> out,
+                      std::vector<BadRow>* bad = nullptr);
+
+  // Observations refused since this evaluator was constructed (Reset keeps the count), and the
+  // most recent refusal (valid() when there was none).
+  std::int64_t refused() const { return refused_; }
+  const BadFeature& last_refused() const { return last_refused_; }
 
   // Switches to another compiled set (between steps).
   void Reset(std::shared_ptr<const CompiledShield> shield);
   const std::shared_ptr<const CompiledShield>& shield() const { return shield_; }
 
  private:
-  void Load(std::span<const double> obs);
+  // Checks the observation's domain, then loads it; returns the first bad feature (counted).
+  BadFeature Load(std::span<const double> obs);
   bool Fires(int rule);
   bool GuardHolds(int guard, int guard_row);
   std::uint32_t Mask(int node);
@@ -168,6 +211,9 @@ class ShieldEvaluator {
   std::vector<int> slot_;  // slow path: variable -> slot
   std::span<const double> obs_;
   std::uint32_t epoch_ = 0;
+  std::uint32_t all_forbidden_ = 0;
+  std::int64_t refused_ = 0;
+  BadFeature last_refused_;
 };
 
 // Holds the current compiled set for many agents: Publish() swaps atomically; each agent's

@@ -84,6 +84,7 @@ void ShieldEvaluator::Reset(std::shared_ptr<const CompiledShield> shield) {
   if (!shield) throw std::invalid_argument("ShieldEvaluator: null compiled shield");
   shield_ = std::move(shield);
   s_ = shield_.get();
+  all_forbidden_ = AllForbidden(s_->schema_);
   values_.assign(static_cast<std::size_t>(s_->value_count_), 0.0);
   masks_.assign(s_->nodes_.size(), 0);
   stamp_.assign(s_->nodes_.size(), 0);
@@ -97,11 +98,26 @@ void ShieldEvaluator::Reset(std::shared_ptr<const CompiledShield> shield) {
   }
 }
 
-void ShieldEvaluator::Load(std::span<const double> obs) {
+BadFeature ShieldEvaluator::Load(std::span<const double> obs) {
   if (static_cast<int>(obs.size()) != s_->schema_.size()) {
     throw std::invalid_argument("ShieldEvaluator: observation has " + std::to_string(obs.size()) +
                                 " values, the schema has " +
                                 std::to_string(s_->schema_.size()));
+  }
+  // The domain check, branch-free so that it vectorizes; NaN fails both comparisons.
+  const std::size_t dim = obs.size();
+  const double* lo = s_->lo_.data();
+  const double* hi = s_->hi_.data();
+  bool inside = true;
+  for (std::size_t i = 0; i < dim; ++i) inside &= (obs[i] >= lo[i]) & (obs[i] <= hi[i]);
+  if (!inside) {
+    BadFeature bad;
+    for (std::size_t i = 0; i < dim && bad.valid(); ++i) {
+      if (!(obs[i] >= lo[i] && obs[i] <= hi[i])) bad = {static_cast<int>(i), obs[i]};
+    }
+    ++refused_;
+    last_refused_ = bad;
+    return bad;
   }
   obs_ = obs;
   const std::size_t n = s_->load_from_.size();
@@ -119,6 +135,7 @@ void ShieldEvaluator::Load(std::span<const double> obs) {
     std::fill(stamp_.begin(), stamp_.end(), 0);
     epoch_ = 1;
   }
+  return {};
 }
 
 const double* ShieldEvaluator::Values(int id) {
@@ -256,7 +273,7 @@ bool ShieldEvaluator::GuardHolds(int guard, int guard_row) {
 }
 
 std::uint32_t ShieldEvaluator::Forbidden(std::span<const double> obs) {
-  Load(obs);
+  if (!Load(obs).valid()) return all_forbidden_;
   std::uint32_t mask = 0;
   const int actions = static_cast<int>(s_->groups_.size());
   for (int a = 0; a < actions; ++a) {
@@ -284,8 +301,12 @@ void ShieldEvaluator::Evaluate(std::span<const double> obs, bool all_rules, Shie
   ShieldResult& out = *result;
   out.forbidden = 0;
   out.fired.clear();
+  out.bad_input = Load(obs);
+  if (!out.bad_input.valid()) {
+    out.forbidden = all_forbidden_;
+    return;
+  }
   if (!all_rules) {
-    Load(obs);
     const int actions = static_cast<int>(s_->groups_.size());
     for (int a = 0; a < actions; ++a) {
       for (const CompiledShield::Group& g : s_->groups_[static_cast<std::size_t>(a)]) {
@@ -303,7 +324,6 @@ void ShieldEvaluator::Evaluate(std::span<const double> obs, bool all_rules, Shie
     }
     return;
   }
-  Load(obs);
   for (int r = 0; r < static_cast<int>(s_->rules_.size()); ++r) {
     const auto& cr = s_->compiled_[static_cast<std::size_t>(r)];
     if (!GuardHolds(cr.guard, cr.guard_row) || !Fires(r)) continue;
@@ -313,13 +333,18 @@ void ShieldEvaluator::Evaluate(std::span<const double> obs, bool all_rules, Shie
 }
 
 void ShieldEvaluator::ForbiddenBatch(std::span<const double> obs, int count,
-                                     std::span<std::uint32_t> out) {
+                                     std::span<std::uint32_t> out, std::vector<BadRow>* bad) {
   const std::size_t n = static_cast<std::size_t>(s_->schema_.size());
   if (count < 0 || obs.size() != n * static_cast<std::size_t>(count) ||
       out.size() < static_cast<std::size_t>(count)) {
     throw std::invalid_argument("ShieldEvaluator::ForbiddenBatch: sizes do not match");
   }
-  for (int i = 0; i < count; ++i) out[static_cast<std::size_t>(i)] = Forbidden(obs.subspan(i * n, n));
+  if (bad != nullptr) bad->clear();
+  for (int i = 0; i < count; ++i) {
+    const std::int64_t before = refused_;
+    out[static_cast<std::size_t>(i)] = Forbidden(obs.subspan(i * n, n));
+    if (bad != nullptr && refused_ != before) bad->push_back({i, last_refused_});
+  }
 }
 
 // ---- slow path: tree walking with the same margins ----
