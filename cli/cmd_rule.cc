@@ -39,11 +39,15 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
                          "override with the author; name or condition clashes stay refused)");
   }
   opts.Epilog("exit status: 0 every rule accepted, 1 some rule rejected or needs review,\n"
-              "2 usage, syntax or input errors (nothing is changed)");
+              "2 usage, syntax or input errors, or a file with no rules (nothing is changed)");
   if (!opts.Parse(argc, argv, 2)) return kOk;
   const rulebase::Schema schema = SchemaFromOptions(opts);
   std::vector<rulebase::Rule> rules;
   if (!ReadRuleFile(opts.Positional(0), schema, &rules)) return kUsage;
+  if (rules.empty()) {
+    throw UsageError(opts.Positional(0) + " holds no rules (a rule starts with 'rule NAME:'); "
+                     "nothing was " + (add ? "added" : "checked"));
+  }
   std::unique_ptr<rulebase::Store> store;
   std::vector<rulebase::RuleRecord> active;
   if (add || StoreExists(opts)) {

@@ -103,6 +103,22 @@ TEST_CASE("rbs rule check reports errors as FILE:LINE:COL and changes nothing") 
   CHECK(r.err == "error: --why is required\n");
 }
 
+TEST_CASE("rbs rule check|add: a file with no rules is an input error (exit 2)") {
+  const std::string dir = FreshTempDir("cli_rule_empty");
+  Write(dir + "/empty.rules", "");
+  Write(dir + "/decls.rules", "# only declarations\nconst K = 3\ndef near(v) = v.x < K\n");
+  auto r = RunRbs("rule check empty.rules", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.out.empty());
+  CHECK(r.err == "error: empty.rules holds no rules (a rule starts with 'rule NAME:'); nothing "
+                 "was checked\n");
+  r = RunRbs("rule add decls.rules", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "error: decls.rules holds no rules (a rule starts with 'rule NAME:'); nothing "
+                 "was added\n");
+  CHECK_FALSE(std::ifstream(dir + "/rbs.db").good());  // nothing was created
+}
+
 // Issue 13: these used to overflow the stack (SIGSEGV) in the recursive parser.
 TEST_CASE("rbs rule check: 40,000 parentheses or 100,000 'not' are one error line, exit 2") {
   const std::string dir = FreshTempDir("cli_rule_deep");
