@@ -38,8 +38,11 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
     opts.Switch("force", "also commit rules that need review or were rejected (recorded as an "
                          "override with the author; name or condition clashes stay refused)");
   }
-  opts.Epilog("exit status: 0 every rule accepted, 1 some rule rejected or needs review,\n"
-              "2 usage, syntax or input errors, or a file with no rules (nothing is changed)");
+  opts.Epilog(add ? "exit status: 0 every rule committed (accepted, or with --force overridden),\n"
+                    "1 some rule not committed (rejected or needs review), 2 usage, syntax or\n"
+                    "input errors, or a file with no rules (nothing is changed)"
+                  : "exit status: 0 every rule accepted, 1 some rule rejected or needs review,\n"
+                    "2 usage, syntax or input errors, or a file with no rules");
   if (!opts.Parse(argc, argv, 2)) return kOk;
   const rulebase::Schema schema = SchemaFromOptions(opts);
   std::vector<rulebase::Rule> rules;
@@ -119,6 +122,9 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
                   store->path().c_str());
     }
   }
+  // `add` answers "was everything asked for committed?": with --force a review or reject
+  // verdict that was overridden counts as committed (the report still gives the reasons).
+  if (add) return accepted.size() == reviews.size() ? kOk : kNo;
   return all_accepted ? kOk : kNo;
 }
 

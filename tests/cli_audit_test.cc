@@ -35,10 +35,12 @@ TEST_CASE("rbs rule check prints the verification report; exit codes follow rule
   r = RunRbs("rule check vac.rules", dir);  // no database: nothing active
   CHECK(r.exit_code == 1);
   CHECK(r.out.find("vacuous          fail") != std::string::npos);
-  // --force commits a rejected rule and records the override.
+  // --force commits a rejected rule and records the override; everything asked for was
+  // committed, so it exits 0 (the report still gives the reasons).
   r = RunRbs("rule add vac.rules --db t.db --force --author eve", dir);
-  CHECK(r.exit_code == 1);
+  CHECK(r.exit_code == 0);
   CHECK(r.out.find("committed 1 of 1 rules") != std::string::npos);
+  CHECK(r.out.find("vacuous          fail") != std::string::npos);
   CHECK(RunRbs("rule list --db t.db", dir).out.find("vac") != std::string::npos);
 }
 
@@ -48,7 +50,7 @@ TEST_CASE("rbs audit reports redundancy and writes a self-contained HTML page") 
 rule twin: forbid faster when
   exists v in vehicles: v.x > 0 and v.x < 30 and abs(v.y) < 2 and ego.vx >= -40
 )");
-  REQUIRE(RunRbs("rule add base.rules --db t.db --force", dir).exit_code == 1);
+  REQUIRE(RunRbs("rule add base.rules --db t.db --force", dir).exit_code == 0);
   auto r = RunRbs("audit --db t.db --html audit.html", dir);
   CHECK(r.exit_code == 1);  // twin and origin imply each other
   CHECK(r.out.find("could be retired together: twin") != std::string::npos);

@@ -25,7 +25,7 @@ const char* kObsCsv =
 }  // namespace
 
 // The library has states where every action is forbidden (the verifier's deadlock check says
-// so, verdict "review"), so adding it takes --force and exits 1.
+// so, verdict "review"), so adding it takes --force; every rule is committed, so it exits 0.
 TEST_CASE("rbs rule add commits the library; list, show, retire, export work") {
   const std::string dir = FreshTempDir("cli_rule");
   // A short solver bound keeps the test fast; a check that runs out is unknown -> review.
@@ -34,8 +34,9 @@ TEST_CASE("rbs rule add commits the library; list, show, retire, export work") {
   REQUIRE(CountRules(kLibrary) > 10);
   auto r = RunRbs("rule add " + kLibrary + " --force --timeout-ms 300", dir);
   INFO(r.err);
-  REQUIRE(r.exit_code == 1);
+  REQUIRE(r.exit_code == 0);
   CHECK(r.out.find("committed " + n + " of " + n + " rules to ./rbs.db") != std::string::npos);
+  CHECK(r.out.find(": review") != std::string::npos);  // the reasons are still reported
 
   r = RunRbs("rule list --json", dir);
   CHECK(r.exit_code == 0);
@@ -73,7 +74,7 @@ TEST_CASE("rbs rule add commits the library; list, show, retire, export work") {
   REQUIRE(r.exit_code == 0);
   Write(dir + "/exported.rules", r.out);
   r = RunRbs("rule add exported.rules --db copy.db --force --timeout-ms 300", dir);
-  CHECK(r.exit_code == 1);
+  CHECK(r.exit_code == 0);
   CHECK(r.out.find("committed " + less + " of " + less + " rules to copy.db") !=
         std::string::npos);
 }
@@ -143,7 +144,7 @@ TEST_CASE("rbs rule check: 40,000 parentheses or 100,000 'not' are one error lin
 
 TEST_CASE("rbs shield eval prints forbidden actions and fired rules per row") {
   const std::string dir = FreshTempDir("cli_shield");
-  REQUIRE(RunRbs("rule add " + kLibrary + " --force --timeout-ms 300", dir).exit_code == 1);
+  REQUIRE(RunRbs("rule add " + kLibrary + " --force --timeout-ms 300", dir).exit_code == 0);
   Write(dir + "/obs.csv", kObsCsv);
   auto r = RunRbs("shield eval obs.csv --json", dir);
   INFO(r.err);
