@@ -1,9 +1,12 @@
 #include "audit/store_bridge.h"
 
 #include <algorithm>
+#include <limits>
 #include <map>
+#include <set>
 
 #include "audit/json_writer.h"
+#include "rulebase/json.h"
 
 namespace rbs::audit {
 
@@ -114,11 +117,40 @@ std::vector<rulebase::CheckRecord> CheckRecords(const RuleReport& rr, const solv
   return out;
 }
 
+namespace {
+
+// The rule versions committed past a review or reject verdict. Whoever commits with --force
+// records `rule_forced` {"name": N, ...} before the store's `rule_accepted` {"name": N,
+// "version_id": V, ...} of the same commit; an accept without a pending override is not forced.
+std::set<std::int64_t> ForcedVersions(const rulebase::Store& store) {
+  std::set<std::int64_t> forced;
+  std::set<std::string> pending;
+  for (const rulebase::AuditEvent& e : store.AuditLog(std::numeric_limits<std::int64_t>::max())) {
+    if (e.event != "rule_forced" && e.event != "rule_accepted") continue;
+    std::string error;
+    const std::optional<rulebase::Json> payload = rulebase::ParseJson(e.payload_json, &error);
+    const rulebase::Json* name = payload ? payload->Find("name") : nullptr;
+    if (name == nullptr || !name->IsString()) continue;
+    if (e.event == "rule_forced") {
+      pending.insert(name->AsString());
+      continue;
+    }
+    const rulebase::Json* version = payload->Find("version_id");
+    if (pending.erase(name->AsString()) > 0 && version != nullptr && version->IsNumber()) {
+      forced.insert(static_cast<std::int64_t>(version->AsNumber()));
+    }
+  }
+  return forced;
+}
+
+}  // namespace
+
 AuditInput AuditInputFromStore(const rulebase::Store& store, std::vector<rulebase::Rule> active) {
   AuditInput in;
   in.active = std::move(active);
   std::map<std::string, std::int64_t> firings;
   for (const auto& [name, n] : store.FiringCounts()) firings[name] = n;
+  const std::set<std::int64_t> forced = ForcedVersions(store);
   std::map<std::int64_t, std::vector<std::string>> explained_by;
   for (const auto& r : store.ActiveRules()) {
     RuleMeta m;
@@ -127,6 +159,7 @@ AuditInput AuditInputFromStore(const rulebase::Store& store, std::vector<rulebas
     m.incident = r.incident_id;
     m.added = r.created_at;
     m.firings = firings[r.name];
+    m.forced = forced.count(r.version_id) > 0;
     in.meta.push_back(m);
     if (r.incident_id) explained_by[*r.incident_id].push_back(r.name);
   }

@@ -39,7 +39,9 @@ std::vector<rulebase::CheckRecord> CheckRecords(const RuleReport& report,
 // How many of the most recent incidents AuditInputFromStore loads with their observation.
 inline constexpr std::size_t kIncidentPictures = 12;
 
-// Metadata, firing counts and incidents of the store for AuditBase.
+// Metadata, firing counts and incidents of the store for AuditBase. RuleMeta::forced comes
+// from the audit log: a `rule_forced` entry for the rule's name before the `rule_accepted`
+// entry that committed its active version.
 AuditInput AuditInputFromStore(const rulebase::Store& store,
                                std::vector<rulebase::Rule> active);
 

@@ -64,4 +64,48 @@ rule twin: forbid faster when
   CHECK(r.err.rfind("error: ", 0) == 0);
 }
 
+// The head of a rule's entry in `rbs audit --json` (up to its first nested object).
+std::string AuditEntry(const std::string& json, const std::string& name) {
+  const std::size_t at = json.find("{\"name\": \"" + name + "\"");
+  if (at == std::string::npos) return "";
+  return json.substr(at, json.find('}', at) - at);
+}
+
+// Issue 13: --force exits 0 when everything asked for was committed, and the audit marks the
+// rule versions that entered past a verdict (from the audit log's rule_forced entries).
+TEST_CASE("rbs rule add --force exits 0 when all is committed; rbs audit --json shows forced") {
+  const std::string dir = FreshTempDir("cli_audit_forced");
+  Write(dir + "/base.rules", kBase);
+  Write(dir + "/twin.rules", R"(
+rule twin: forbid faster when
+  exists v in vehicles: v.x > 0 and v.x < 30 and abs(v.y) < 2 and ego.vx >= -40
+)");
+  REQUIRE(RunRbs("rule add base.rules --db t.db", dir).exit_code == 0);
+  auto r = RunRbs("rule add twin.rules --db t.db", dir);  // redundant: reject, not committed
+  CHECK(r.exit_code == 1);
+  CHECK(r.out.find("committed 0 of 1 rules") != std::string::npos);
+  r = RunRbs("rule add twin.rules --db t.db --force --author eve", dir);
+  CHECK(r.exit_code == 0);
+  CHECK(r.out.find("rule twin (forbid faster): reject") != std::string::npos);
+  CHECK(r.out.find("implied by origin") != std::string::npos);
+  CHECK(r.out.find("committed 1 of 1 rules") != std::string::npos);
+  r = RunRbs("audit --db t.db --json", dir);
+  CHECK(AuditEntry(r.out, "origin").find("\"forced\": false") != std::string::npos);
+  CHECK(AuditEntry(r.out, "twin").find("\"forced\": true") != std::string::npos);
+  // Not everything committed: a name clash is never forced, so --force exits 1.
+  Write(dir + "/clash.rules", "rule twin: forbid slower when ego.vx > 39\n"
+                              "rule slow: forbid slower when ego.vx > 38 and ego.vx < 37\n");
+  r = RunRbs("rule add clash.rules --db t.db --force", dir);
+  CHECK(r.exit_code == 1);
+  CHECK(r.out.find("committed 1 of 2 rules") != std::string::npos);
+  // The flag belongs to the version: twin retired and added again without a verdict to
+  // override is not forced.
+  REQUIRE(RunRbs("rule retire twin --db t.db --why again", dir).exit_code == 0);
+  REQUIRE(RunRbs("rule retire origin --db t.db --why again", dir).exit_code == 0);
+  REQUIRE(RunRbs("rule add twin.rules --db t.db", dir).exit_code == 0);
+  r = RunRbs("audit --db t.db --json", dir);
+  CHECK(AuditEntry(r.out, "twin").find("\"forced\": false") != std::string::npos);
+  CHECK(AuditEntry(r.out, "slow").find("\"forced\": true") != std::string::npos);
+}
+
 }  // namespace
