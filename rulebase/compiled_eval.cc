@@ -108,8 +108,10 @@ BadFeature ShieldEvaluator::Load(std::span<const double> obs) {
   const std::size_t dim = obs.size();
   const double* lo = s_->lo_.data();
   const double* hi = s_->hi_.data();
-  bool inside = true;
-  for (std::size_t i = 0; i < dim; ++i) inside &= (obs[i] >= lo[i]) & (obs[i] <= hi[i]);
+  int inside = 1;
+  for (std::size_t i = 0; i < dim; ++i) {
+    inside &= static_cast<int>(obs[i] >= lo[i]) & static_cast<int>(obs[i] <= hi[i]);
+  }
   if (!inside) {
     BadFeature bad;
     for (std::size_t i = 0; i < dim && bad.valid(); ++i) {
