@@ -13,6 +13,7 @@ option(RBS_BUILD_TESTS "Build the Catch2 test binaries and register them with ct
 option(RBS_BUILD_BENCHMARKS "Build the benchmark programs in bench/" OFF)
 option(RBS_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(RBS_WERROR "Treat compiler warnings as errors" OFF)
+option(RBS_BUILD_FUZZERS "Build the libFuzzer targets in fuzz/ (clang; instruments everything)" OFF)
 
 # Determinism and the shield's exactness: no fused multiply-add contraction, no fast-math.
 add_compile_options(-ffp-contract=off -fno-fast-math -Wall -Wextra)
@@ -21,6 +22,15 @@ if(RBS_WERROR)
 endif()
 if(RBS_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(RBS_BUILD_FUZZERS)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "RBS_BUILD_FUZZERS needs clang: -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  # Coverage for libFuzzer and the sanitizers on all code; fuzz/ links libFuzzer's main.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer -g)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
@@ -47,4 +57,7 @@ if(RBS_BUILD_TESTS)
 endif()
 if(RBS_BUILD_BENCHMARKS)
   add_subdirectory(bench)
+endif()
+if(RBS_BUILD_FUZZERS)
+  add_subdirectory(fuzz)
 endif()
