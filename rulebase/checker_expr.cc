@@ -39,9 +39,11 @@ ExprPtr Checker::Measured(const ExprPtr& x, SourceLoc loc) {
     s.depth = std::max(s.depth, c.depth + 1);
     s.nodes = std::min(kMaxExprNodes + 1, s.nodes + c.nodes);
   }
-  if (s.depth > kMaxExprDepth) Fail(loc, TooDeepAfterInlining());
+  // Inside an inlined def, the place to change is the outermost call that got there.
+  const SourceLoc at = inline_sites_.empty() ? loc : inline_sites_.front();
+  if (s.depth > kMaxExprDepth) Fail(at, TooDeepAfterInlining());
   if (s.nodes > kMaxExprNodes) {
-    Fail(loc, "the condition has more than " + std::to_string(kMaxExprNodes) +
+    Fail(at, "the condition has more than " + std::to_string(kMaxExprNodes) +
                   " nodes once defs are inlined (a def used twice counts twice); simplify it");
   }
   sizes_.emplace(x.get(), s);
@@ -246,14 +248,17 @@ ExprPtr Checker::InlineDef(const SynExpr& call, const SynDef& d, std::vector<Bin
     inner.push_back(b);
   }
   def_stack_.push_back(d.name);
+  inline_sites_.push_back(call.loc);
   ExprPtr body;
   try {
     body = Check(*d.body, inner);
   } catch (const Failed&) {
     def_stack_.pop_back();
+    inline_sites_.pop_back();
     throw;
   }
   def_stack_.pop_back();
+  inline_sites_.pop_back();
   return body;
 }
 

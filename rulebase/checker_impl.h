@@ -268,7 +268,8 @@ class Checker {
   // Check() bounds the recursion and measures the result (Measured); CheckNode dispatches.
   ExprPtr Check(const SynExpr& e, std::vector<Binding>& env);
   ExprPtr CheckNode(const SynExpr& e, std::vector<Binding>& env);
-  // Records x's depth and node count; fails at `loc` beyond kMaxExprDepth or kMaxExprNodes.
+  // Records x's depth and node count; fails beyond kMaxExprDepth or kMaxExprNodes, at `loc`
+  // or, inside an inlined def, at the outermost call being inlined.
   ExprPtr Measured(const ExprPtr& x, SourceLoc loc);
   ExprPtr CheckName(const SynExpr& e, std::vector<Binding>& env);
   ExprPtr CheckField(const SynExpr& e, std::vector<Binding>& env);
@@ -284,6 +285,7 @@ class Checker {
   std::map<std::string, int> consts_, defs_;
   std::map<std::string, ExprPtr> const_values_;
   std::vector<std::string> const_stack_, def_stack_;
+  std::vector<SourceLoc> inline_sites_;  // the calls whose def bodies are being checked
   std::set<std::string> const_failed_;  // constants whose check failed (reported once)
   bool in_const_ = false;
   int next_var_ = 0;

@@ -108,9 +108,10 @@ TEST_CASE("bounds: the checker measures the condition after defs are inlined") {
   for (int k = 1; k < 300; ++k) {
     chain += "def f" + std::to_string(k) + "(u) = f" + std::to_string(k - 1) + "(u) + 1\n";
   }
-  // f_k's body has depth k + 2 once inlined (u is a feature, depth 1): f255's is 257.
+  // f_k's body has depth k + 2 once inlined (u is a feature, depth 1): f255's is 257. The
+  // error is at the rule's call, where the expansion starts.
   CHECK(FirstError(chain + kHead + "f299(ego.vx) > 0\n", HighwaySchema()) ==
-        "t.rules:256:15" + kTooDeepInlined);
+        "t.rules:301:" + std::to_string(kHead.size() + 1) + kTooDeepInlined);
   CHECK(FirstError(chain + kHead + "f200(ego.vx) > 0\n", HighwaySchema()) == "");
   // Constants fold to one node. They are checked in file order, so a long chain of constants
   // each using the one before is fine; written the other way round it recurses and is refused.
@@ -147,8 +148,9 @@ TEST_CASE("bounds: defs that square their argument 40 times are refused, not exp
     defs += "def s" + std::to_string(k) + "(u) = s1(s" + std::to_string(k - 1) + "(u))\n";
   }
   const std::string err = FirstError(defs + kHead + "s40(ego.vx) > 0\n", HighwaySchema());
-  CHECK(err == "t.rules:1:13: error: the condition has more than 100000 nodes once defs are "
-               "inlined (a def used twice counts twice); simplify it");
+  CHECK(err == "t.rules:41:" + std::to_string(kHead.size() + 1) +
+                 ": error: the condition has more than 100000 nodes once defs are inlined (a "
+                 "def used twice counts twice); simplify it");
   // s15 has 2^16 - 1 nodes: within the bound.
   const std::vector<Rule> ok = MustParse(defs + kHead + "s15(ego.vx) > 0\n", HighwaySchema());
   CHECK(MeasureExpr(*ok[0].when).nodes == 65535 + 2);
