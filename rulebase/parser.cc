@@ -44,6 +44,9 @@ std::string Describe(const Token& t) {
   }
 }
 
+// A longer number literal is refused (the exponent is bounded by 400 as well).
+constexpr std::size_t kMaxNumberChars = 400;
+
 class Lexer {
  public:
   explicit Lexer(const std::string& text) : s_(text) {}
@@ -128,6 +131,12 @@ class Lexer {
       t->kind = Tok::kBad;
       t->text = "malformed number '" + t->text + s_[i_] +
                 "...': a number is digits with an optional fraction and exponent (5, 0.5, 1e-3)";
+    } else if (t->text.size() > kMaxNumberChars) {
+      // Its exact rational would take time quadratic in its length to build and reduce.
+      t->kind = Tok::kBad;
+      t->text = "number '" + t->text.substr(0, 10) + "...' has " +
+                std::to_string(t->text.size()) + " characters, more than " +
+                std::to_string(kMaxNumberChars);
     }
   }
 

@@ -96,7 +96,8 @@ struct SynFile {
 
 // Parses `text`. Syntax errors are appended to *diagnostics; declarations that parsed are kept.
 // An expression nested deeper than kMaxExprDepth (expr.h), counting parentheses too, is a
-// syntax error at the token where the limit is crossed.
+// syntax error at the token where the limit is crossed; so is a number literal of more than
+// 400 characters.
 SynFile ParseSyntax(const std::string& text, const std::string& file_name,
                     std::vector<Diagnostic>* diagnostics);
 

@@ -90,6 +90,16 @@ TEST_CASE("bounds: the parser refuses deep nesting at the token that opens level
         "t.rules:2:34: error: expected a number, a name or '(', got end of file");
 }
 
+TEST_CASE("bounds: a number literal longer than 400 characters is refused") {
+  // 200,000 digits took 12 s to turn into an exact rational (quadratic in the length).
+  CHECK(FirstError(kHead + "ego.vx > 0." + std::string(200000, '0') + "1", HighwaySchema()) ==
+        "t.rules:1:" + std::to_string(kHead.size() + 10) +
+            ": error: number '0.00000000...' has 200003 characters, more than 400");
+  const std::string longest = "0." + std::string(397, '0') + "1";  // 400 characters
+  const std::vector<Rule> r = MustParse(kHead + "ego.vx > " + longest, HighwaySchema());
+  CHECK(r[0].when->args[1]->value.den == "1" + std::string(398, '0'));
+}
+
 TEST_CASE("bounds: a long left-leaning chain is refused where it gets too deep") {
   // `ego.vx + 1 + 1 ...`: the parser loops, but the tree gets one level deeper per '+'.
   const std::string ok = kHead + "ego.vx" + Repeat(" + 1", 250) + " > 0";
