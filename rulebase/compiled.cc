@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <cfloat>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <map>
 #include <stdexcept>
@@ -396,11 +397,47 @@ void ShieldCompiler::SlowMargins(const Expr& e) {
 
 std::shared_ptr<const CompiledShield> CompiledShield::Compile(const Schema& schema,
                                                               std::vector<Rule> rules) {
+  // The compiler and the evaluator walk conditions recursively: refuse what ParseRules would.
+  for (const Rule& r : rules) {
+    if (!r.when) throw std::invalid_argument("CompiledShield::Compile: rule '" + r.name +
+                                             "' has no condition");
+    const ExprSize size = MeasureExpr(*r.when);
+    if (!size.within_limits()) {
+      throw std::invalid_argument(
+          "CompiledShield::Compile: rule '" + r.name + "' has a condition " +
+          (size.depth > kMaxExprDepth ? "nested more than " + std::to_string(kMaxExprDepth) +
+                                            " levels deep"
+                                      : "of more than " + std::to_string(kMaxExprNodes) +
+                                            " nodes") +
+          " (the limits of expr.h)");
+    }
+  }
   std::shared_ptr<CompiledShield> c(new CompiledShield());
   c->schema_ = schema;
   c->rules_ = std::move(rules);
   ShieldCompiler(c.get()).Run();
+  for (const FlatFeature& f : c->schema_.flat()) {
+    c->lo_.push_back(f.lo);
+    c->hi_.push_back(f.hi);
+  }
   return c;
+}
+
+std::uint32_t AllForbidden(const Schema& schema) {
+  const int n = schema.action_count();
+  return n >= 32 ? ~0u : (1u << n) - 1u;
+}
+
+std::string BadFeature::Describe(const Schema& schema) const {
+  if (valid()) return "";
+  const FlatFeature& f = schema.flat().at(static_cast<std::size_t>(feature));
+  auto num = [](double x) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.17g", x);
+    return std::string(buf);
+  };
+  return "feature '" + f.name + "' is " + num(value) + ", outside its range [" + num(f.lo) +
+         ", " + num(f.hi) + "]";
 }
 
 int CompiledShield::slow_rule_count() const {

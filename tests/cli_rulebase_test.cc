@@ -25,7 +25,7 @@ const char* kObsCsv =
 }  // namespace
 
 // The library has states where every action is forbidden (the verifier's deadlock check says
-// so, verdict "review"), so adding it takes --force and exits 1.
+// so, verdict "review"), so adding it takes --force; every rule is committed, so it exits 0.
 TEST_CASE("rbs rule add commits the library; list, show, retire, export work") {
   const std::string dir = FreshTempDir("cli_rule");
   // A short solver bound keeps the test fast; a check that runs out is unknown -> review.
@@ -34,8 +34,9 @@ TEST_CASE("rbs rule add commits the library; list, show, retire, export work") {
   REQUIRE(CountRules(kLibrary) > 10);
   auto r = RunRbs("rule add " + kLibrary + " --force --timeout-ms 300", dir);
   INFO(r.err);
-  REQUIRE(r.exit_code == 1);
+  REQUIRE(r.exit_code == 0);
   CHECK(r.out.find("committed " + n + " of " + n + " rules to ./rbs.db") != std::string::npos);
+  CHECK(r.out.find(": review") != std::string::npos);  // the reasons are still reported
 
   r = RunRbs("rule list --json", dir);
   CHECK(r.exit_code == 0);
@@ -73,7 +74,7 @@ TEST_CASE("rbs rule add commits the library; list, show, retire, export work") {
   REQUIRE(r.exit_code == 0);
   Write(dir + "/exported.rules", r.out);
   r = RunRbs("rule add exported.rules --db copy.db --force --timeout-ms 300", dir);
-  CHECK(r.exit_code == 1);
+  CHECK(r.exit_code == 0);
   CHECK(r.out.find("committed " + less + " of " + less + " rules to copy.db") !=
         std::string::npos);
 }
@@ -103,9 +104,47 @@ TEST_CASE("rbs rule check reports errors as FILE:LINE:COL and changes nothing") 
   CHECK(r.err == "error: --why is required\n");
 }
 
+TEST_CASE("rbs rule check|add: a file with no rules is an input error (exit 2)") {
+  const std::string dir = FreshTempDir("cli_rule_empty");
+  Write(dir + "/empty.rules", "");
+  Write(dir + "/decls.rules", "# only declarations\nconst K = 3\ndef near(v) = v.x < K\n");
+  auto r = RunRbs("rule check empty.rules", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.out.empty());
+  CHECK(r.err == "error: empty.rules holds no rules (a rule starts with 'rule NAME:'); nothing "
+                 "was checked\n");
+  r = RunRbs("rule add decls.rules", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "error: decls.rules holds no rules (a rule starts with 'rule NAME:'); nothing "
+                 "was added\n");
+  CHECK_FALSE(std::ifstream(dir + "/rbs.db").good());  // nothing was created
+}
+
+// Issue 13: these used to overflow the stack (SIGSEGV) in the recursive parser.
+TEST_CASE("rbs rule check: 40,000 parentheses or 100,000 'not' are one error line, exit 2") {
+  const std::string dir = FreshTempDir("cli_rule_deep");
+  const std::string head = "rule deep: forbid faster when ";
+  Write(dir + "/parens.rules",
+        head + std::string(40000, '(') + "ego.vx > 1" + std::string(40000, ')') + "\n");
+  std::string nots;
+  for (int i = 0; i < 100000; ++i) nots += "not ";
+  Write(dir + "/nots.rules", head + nots + "ego.vx > 1\n");
+  const std::string what =
+      ": error: the expression nests more than 256 levels deep (parentheses, operators, 'not', "
+      "quantifiers); simplify it or split the rule\n";
+  auto r = RunRbs("rule check parens.rules", dir);
+  CHECK(r.exit_code == 2);
+  // The error is at the 257th '(' and the 257th 'not'.
+  CHECK(r.err == "parens.rules:1:" + std::to_string(head.size() + 257) + what);
+  r = RunRbs("rule check nots.rules", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "nots.rules:1:" + std::to_string(head.size() + 4 * 256 + 1) + what);
+  CHECK(r.out.empty());
+}
+
 TEST_CASE("rbs shield eval prints forbidden actions and fired rules per row") {
   const std::string dir = FreshTempDir("cli_shield");
-  REQUIRE(RunRbs("rule add " + kLibrary + " --force --timeout-ms 300", dir).exit_code == 1);
+  REQUIRE(RunRbs("rule add " + kLibrary + " --force --timeout-ms 300", dir).exit_code == 0);
   Write(dir + "/obs.csv", kObsCsv);
   auto r = RunRbs("shield eval obs.csv --json", dir);
   INFO(r.err);
