@@ -178,8 +178,8 @@ AuditInput AuditInputFromStore(const rulebase::Store& store, std::vector<rulebas
       // The most recent ones carry the observation the audit page draws.
       if (const auto full = store.GetIncident(i.id); full && !full->observations.empty()) {
         const std::int64_t at = s.root_cause_step >= 0 ? s.root_cause_step : i.step;
-        const size_t row = static_cast<size_t>(
-            std::clamp<std::int64_t>(at, 0, static_cast<std::int64_t>(full->observations.size()) - 1));
+        const size_t row = static_cast<size_t>(std::clamp<std::int64_t>(
+            at, 0, static_cast<std::int64_t>(full->observations.size()) - 1));
         s.observation = full->observations[row];
       }
     }

@@ -111,8 +111,8 @@ FalsePositiveResult ScanFalsePositives(const rulebase::Schema& schema, const rul
 // A concrete answer to the deadlock check before the solver is asked: an observed state (the
 // incident's, then the logged ones) inside the schema's domain (ranges and invariants) where
 // `rule` fires, `base` together with `rule` forbids every action and `base` alone did not (a
-// new deadlock, as solver::Checker::Deadlock asks), confirmed by the exact evaluator. Such a state is
-// a witness of the same question the solver answers (solver::Checker::Deadlock), found in
+// new deadlock, as solver::Checker::Deadlock asks), confirmed by the exact evaluator. Such a state
+// is a witness of the same question the solver answers (solver::Checker::Deadlock), found in
 // milliseconds instead of seconds. nullopt when none is found (the solver decides then).
 std::optional<solver::DeadlockResult> FindObservedDeadlock(
     const rulebase::Schema& schema, const std::vector<rulebase::Rule>& base,

@@ -142,10 +142,10 @@ int ReplayLibrary(const LibraryReplayOptions& o) {
     active.push_back(rules[i]);
   }
   const double worst = *std::max_element(t.report_ms.begin(), t.report_ms.end());
-  std::printf("summary (order %s): report median %.1f ms, max %.1f ms; %d checks, %d unknown; "
-              "%d of %zu rules not accepted (forced)\n",
-              o.order.c_str(), Median(t.report_ms), worst, t.checks, t.unknown, forced,
-              rules.size());
+  std::printf(
+      "summary (order %s): report median %.1f ms, max %.1f ms; %d checks, %d unknown; "
+      "%d of %zu rules not accepted (forced)\n",
+      o.order.c_str(), Median(t.report_ms), worst, t.checks, t.unknown, forced, rules.size());
   std::printf("answered by:");
   for (const auto& [m, n] : t.by_method) std::printf(" %s %d", m.c_str(), n);
   std::printf("\n");

@@ -49,7 +49,8 @@ int RunSchema(int argc, char** argv) {
   const rulebase::Schema& rs = loop::HighwaySchema();
   std::printf("\ninvariants (every observation satisfies them; the verifier assumes them):\n");
   for (const rulebase::Invariant& inv : rs.invariants()) {
-    std::printf("  %-13s %s\n", rulebase::InvariantKindName(inv.kind), rs.InvariantText(inv).c_str());
+    std::printf("  %-13s %s\n", rulebase::InvariantKindName(inv.kind),
+                rs.InvariantText(inv).c_str());
   }
   return kOk;
 }

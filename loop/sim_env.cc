@@ -95,17 +95,9 @@ const rulebase::Schema& HighwaySchema() {
     if (!s) throw std::logic_error("the simulator's feature schema is malformed: " + error);
     for (const sim::ObservationInvariant& si : sim::ObservationInvariants()) {
       rulebase::Invariant inv;
-      bool known = false;
-      for (rulebase::InvariantKind k :
-           {rulebase::InvariantKind::kAlways, rulebase::InvariantKind::kUnitPair,
-            rulebase::InvariantKind::kDisc, rulebase::InvariantKind::kAbsentZero,
-            rulebase::InvariantKind::kPresentFirst, rulebase::InvariantKind::kOneHot,
-            rulebase::InvariantKind::kForward}) {
-        if (si.kind == rulebase::InvariantKindName(k)) {
-          inv.kind = k;
-          known = true;
-        }
-      }
+      const std::optional<rulebase::InvariantKind> kind = rulebase::InvariantKindFromName(si.kind);
+      const bool known = kind.has_value();
+      if (known) inv.kind = *kind;
       inv.row = si.row;
       inv.fields = si.fields;
       inv.features = si.features;

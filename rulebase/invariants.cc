@@ -136,7 +136,8 @@ std::optional<std::string> CheckOne(const Schema& s, const Invariant& inv,
     case InvariantKind::kForward: {
       const int r = inv.row_index;
       auto f = [&](int k) {
-        return obs[static_cast<std::size_t>(s.Offset(r, 0, inv.field_index[static_cast<std::size_t>(k)]))];
+        return obs[static_cast<std::size_t>(
+            s.Offset(r, 0, inv.field_index[static_cast<std::size_t>(k)]))];
       };
       const double along = f(0) * f(2) + f(1) * f(3);
       if (!(along >= 0.0)) {
@@ -179,6 +180,15 @@ const char* InvariantKindName(InvariantKind kind) {
       return "forward";
   }
   return "?";
+}
+
+std::optional<InvariantKind> InvariantKindFromName(const std::string& name) {
+  for (InvariantKind k : {InvariantKind::kAlways, InvariantKind::kUnitPair, InvariantKind::kDisc,
+                          InvariantKind::kAbsentZero, InvariantKind::kPresentFirst,
+                          InvariantKind::kOneHot, InvariantKind::kForward}) {
+    if (name == InvariantKindName(k)) return k;
+  }
+  return std::nullopt;
 }
 
 bool Schema::AddInvariant(Invariant inv, std::string* error) {
@@ -227,8 +237,8 @@ std::string Schema::InvariantText(const Invariant& inv) const {
              Num(inv.tolerance) + ")" +
              (rows()[static_cast<std::size_t>(inv.row_index)].quantifiable ? " when present" : "");
     case InvariantKind::kDisc:
-      return inv.row + ": " + inv.fields[0] + "^2 + " + inv.fields[1] + "^2 <= " +
-             Num(inv.radius) + "^2 when present";
+      return inv.row + ": " + inv.fields[0] + "^2 + " + inv.fields[1] + "^2 <= " + Num(inv.radius) +
+             "^2 when present";
     case InvariantKind::kAbsentZero:
       return inv.row + ": every feature of an absent slot is 0";
     case InvariantKind::kPresentFirst:

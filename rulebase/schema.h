@@ -75,6 +75,8 @@ enum class InvariantKind : std::uint8_t {
 // "always", "unit", "disc", "absent_zero", "present_first", "one_hot", "forward" (the JSON
 // "kind").
 const char* InvariantKindName(InvariantKind kind);
+// The kind with that name; std::nullopt for an unknown name.
+std::optional<InvariantKind> InvariantKindFromName(const std::string& name);
 
 struct Invariant {
   InvariantKind kind = InvariantKind::kAlways;

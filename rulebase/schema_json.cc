@@ -75,21 +75,16 @@ bool ReadInvariant(const Json& j, std::size_t i, const std::string& source, Sche
   if (!j.is_object()) return Bad(error, source, where + " must be an object");
   const Json* kind = json::Find(j, "kind");
   Invariant inv;
-  bool known = false;
-  for (InvariantKind k : {InvariantKind::kAlways, InvariantKind::kUnitPair, InvariantKind::kDisc,
-                          InvariantKind::kAbsentZero, InvariantKind::kPresentFirst,
-                          InvariantKind::kOneHot, InvariantKind::kForward}) {
-    if (kind != nullptr && kind->is_string() && kind->get<std::string>() == InvariantKindName(k)) {
-      inv.kind = k;
-      known = true;
-    }
-  }
-  if (!known) {
+  const std::optional<InvariantKind> k =
+      kind != nullptr && kind->is_string() ? InvariantKindFromName(kind->get<std::string>())
+                                           : std::nullopt;
+  if (!k) {
     return Bad(error, source,
                where + ".kind must be one of \"always\", \"unit\", \"disc\", "
                        "\"absent_zero\", \"present_first\", \"one_hot\", \"forward\", got " +
                    (kind == nullptr ? std::string("nothing") : json::Dump(*kind)));
   }
+  inv.kind = *k;
   if (const Json* row = json::Find(j, "row")) {
     if (!row->is_string()) return Bad(error, source, where + ".row must be a string");
     inv.row = row->get<std::string>();

@@ -91,7 +91,8 @@ z3::expr Encoder::Domain(const std::vector<int>& world, bool linear_only) {
   }
   const bool was = abstract_;
   abstract_ = linear_only;  // quadratic invariants over the abstracted products
-  for (const rulebase::Invariant& inv : schema_.invariants()) parts.push_back(Invariant(inv, world));
+  for (const rulebase::Invariant& inv : schema_.invariants())
+    parts.push_back(Invariant(inv, world));
   abstract_ = was;
   return z3::mk_and(parts);
 }

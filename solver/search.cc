@@ -43,7 +43,10 @@ struct Layout {
 class Robust {
  public:
   Robust(const Schema& s, const Layout& layout, std::span<const double> obs)
-      : s_(s), present_(layout.present), base_(layout.base), width_(layout.width),
+      : s_(s),
+        present_(layout.present),
+        base_(layout.base),
+        width_(layout.width),
         obs_(obs.data()) {
     slot_.assign(8, 0);
   }
@@ -100,7 +103,8 @@ class Robust {
         const int pf = present_[static_cast<std::size_t>(e.row)];
         double r = exists ? -kNoSlot : kNoSlot;
         int best = -1;
-        if (static_cast<int>(slot_.size()) <= e.var) slot_.resize(static_cast<std::size_t>(e.var) + 1);
+        if (static_cast<int>(slot_.size()) <= e.var)
+          slot_.resize(static_cast<std::size_t>(e.var) + 1);
         ++depth_;
         const int base = base_[static_cast<std::size_t>(e.row)];
         const int width = width_[static_cast<std::size_t>(e.row)];
@@ -205,18 +209,17 @@ class Robust {
   const Cache* cache_ = nullptr;
 };
 
-
 // ---- the domain: what a state may look like -------------------------------------------------
 
 struct RowModel {
   bool group = false;
-  int present = -1;                          // field index of `present` (groups)
+  int present = -1;  // field index of `present` (groups)
   bool absent_zero = false;
-  std::vector<std::pair<int, int>> units;    // unit heading pairs (field indices)
-  std::vector<std::pair<int, int>> discs;    // (field pair index into `disc_pairs`)
+  std::vector<std::pair<int, int>> units;  // unit heading pairs (field indices)
+  std::vector<std::pair<int, int>> discs;  // (field pair index into `disc_pairs`)
   std::vector<double> disc_radius;
-  std::vector<bool> fixed;                   // per field: fixed by an `always` invariant
-  std::vector<int> unit_of;                  // per field: index into `units`, or -1
+  std::vector<bool> fixed;   // per field: fixed by an `always` invariant
+  std::vector<int> unit_of;  // per field: index into `units`, or -1
 };
 
 class Domain {
@@ -255,7 +258,8 @@ class Domain {
     for (std::size_t r = 0; r < rows_.size(); ++r) {
       const int slots = s_.rows()[r].slots;
       for (int j = 0; j < slots; ++j) {
-        if (!rows_[r].group || Uniform(rng) < 1.0 / 3.0) SampleSlot(rng, static_cast<int>(r), j, obs);
+        if (!rows_[r].group || Uniform(rng) < 1.0 / 3.0)
+          SampleSlot(rng, static_cast<int>(r), j, obs);
       }
     }
     for (int i : free_scalars_) obs[static_cast<std::size_t>(i)] = SampleValue(rng, i);
@@ -273,7 +277,8 @@ class Domain {
       return;
     }
     const int r = pick;
-    const int slot = static_cast<int>(rng() % static_cast<std::uint64_t>(s_.rows()[static_cast<std::size_t>(r)].slots));
+    const int slot = static_cast<int>(
+        rng() % static_cast<std::uint64_t>(s_.rows()[static_cast<std::size_t>(r)].slots));
     const RowModel& m = rows_[static_cast<std::size_t>(r)];
     if (m.group) {
       const std::size_t po = static_cast<std::size_t>(s_.Offset(r, slot, m.present));
@@ -436,10 +441,11 @@ class Domain {
   double SampleAngle(std::mt19937_64& rng, const std::vector<double>& obs) const {
     const double u = Uniform(rng);
     if (u < 0.35) return -kPi + 2.0 * kPi * Uniform(rng);
-    if (u < 0.6 || pairs_seen_.empty()) return kPi / 2 * static_cast<double>(static_cast<int>(rng() % 4) - 1);
+    if (u < 0.6 || pairs_seen_.empty())
+      return kPi / 2 * static_cast<double>(static_cast<int>(rng() % 4) - 1);
     const auto& p = pairs_seen_[rng() % pairs_seen_.size()];
-    const double base = std::atan2(obs[static_cast<std::size_t>(p.second)],
-                                   obs[static_cast<std::size_t>(p.first)]);
+    const double base =
+        std::atan2(obs[static_cast<std::size_t>(p.second)], obs[static_cast<std::size_t>(p.first)]);
     const int k = Uniform(rng) < 0.7 ? ((rng() & 1) ? 0 : 2) : ((rng() & 1) ? 1 : -1);
     return base + kPi / 2 * k;
   }
@@ -693,8 +699,7 @@ struct Scorer {
     for (const Clause& c : goal) {
       bool any = false;
       for (const Literal& l : c) {
-        if (rulebase::EvaluateConditionExact(*l.rule->when, l.rule->var_count, s, obs) ==
-            l.holds) {
+        if (rulebase::EvaluateConditionExact(*l.rule->when, l.rule->var_count, s, obs) == l.holds) {
           any = true;
           break;
         }
@@ -829,8 +834,8 @@ std::optional<std::vector<double>> SearchState(const Schema& schema,
   if (stats) {
     stats->evaluations += scorer.evaluations;
     stats->confirmations += confirmations;
-    stats->ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
-                     .count();
+    stats->ms +=
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   }
   return found;
 }

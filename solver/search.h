@@ -38,16 +38,16 @@ using Clause = std::vector<Literal>;
 
 struct SearchOptions {
   std::uint64_t seed = 1;
-  int restarts = 6;    // independent climbs
-  int samples = 48;    // random states per restart; the best one is climbed from
-  int steps = 600;     // mutation steps per climb
+  int restarts = 6;  // independent climbs
+  int samples = 48;  // random states per restart; the best one is climbed from
+  int steps = 600;   // mutation steps per climb
   // A climb gives up after this many steps without a better score.
   int patience = 250;
 };
 
 // What the search did (for reports and benchmarks).
 struct SearchStats {
-  int evaluations = 0;  // states scored
+  int evaluations = 0;    // states scored
   int confirmations = 0;  // exact confirmations run (a failed one is a rounding near a boundary)
   double ms = 0.0;
 };

@@ -4,7 +4,6 @@
 // An invariant the simulator does not guarantee would make the verifier reason about too few
 // states; this test is what keeps them true.
 #include <catch2/catch.hpp>
-
 #include <cstdio>
 #include <random>
 #include <string>

@@ -1,6 +1,5 @@
 // Domain invariants of a schema: declaration, JSON, and the test of an observation.
 #include <catch2/catch.hpp>
-
 #include <vector>
 
 #include "rulebase/invariants.h"
@@ -15,7 +14,9 @@ namespace {
 // A real-looking highway observation: the ego heading east at 25 m/s, one vehicle 20 m ahead.
 std::vector<double> Street(const Schema& s) {
   std::vector<double> o(static_cast<std::size_t>(s.size()), 0.0);
-  auto set = [&](const char* name, double v) { o[static_cast<std::size_t>(s.FlatIndex(name))] = v; };
+  auto set = [&](const char* name, double v) {
+    o[static_cast<std::size_t>(s.FlatIndex(name))] = v;
+  };
   set("ego.present", 1);
   set("ego.x", 100);
   set("ego.vx", 25);
@@ -34,7 +35,8 @@ std::vector<double> Street(const Schema& s) {
 TEST_CASE("the highway schema declares the invariants of the observation builder") {
   const Schema& s = HighwaySchema();
   std::vector<std::string> kinds;
-  for (const rbs::rulebase::Invariant& inv : s.invariants()) kinds.push_back(InvariantKindName(inv.kind));
+  for (const rbs::rulebase::Invariant& inv : s.invariants())
+    kinds.push_back(InvariantKindName(inv.kind));
   CHECK(kinds == std::vector<std::string>{"always", "unit", "forward", "unit", "disc", "disc",
                                           "absent_zero", "absent_zero", "present_first",
                                           "one_hot"});
@@ -58,8 +60,7 @@ TEST_CASE("an observation outside the domain is named with the broken fact") {
   CHECK(broken("ego.cos_h", 0) == "ego: cos_h^2 + sin_h^2 = 0, not 1 within 1e-06");
   CHECK(broken("vehicles.0.sin_h", 0.7) ==
         "vehicles.0: cos_h^2 + sin_h^2 = 0.85, not 1 within 1e-06");
-  CHECK(broken("vehicles.3.x", 4) ==
-        "vehicles.3.x = 4 in an absent slot (absent slots are all 0)");
+  CHECK(broken("vehicles.3.x", 4) == "vehicles.3.x = 4 in an absent slot (absent slots are all 0)");
   CHECK(broken("task_merge", 1) ==
         "2 of task_highway, task_merge, task_ego_merge, task_intersection, task_two_way, "
         "task_u_turn are 1; exactly one must be");
@@ -104,9 +105,10 @@ TEST_CASE("bad invariants are refused with a message naming the value") {
     CHECK_FALSE(ParseSchemaJson(head + inv + "]}", "t.json", &error));
     return error;
   };
-  CHECK(error_of(R"({"kind": "circle"})") ==
-        "t.json: invariants[0].kind must be one of \"always\", \"unit\", \"disc\", \"absent_zero\", "
-        "\"present_first\", \"one_hot\", \"forward\", got \"circle\"");
+  CHECK(
+      error_of(R"({"kind": "circle"})") ==
+      "t.json: invariants[0].kind must be one of \"always\", \"unit\", \"disc\", \"absent_zero\", "
+      "\"present_first\", \"one_hot\", \"forward\", got \"circle\"");
   CHECK(error_of(R"({"kind": "unit", "row": "ego", "fields": ["x", "d"]})") ==
         "t.json: invariants[0]: invariant unit: row \"ego\" has no field \"d\"");
   CHECK(error_of(R"({"kind": "absent_zero", "row": "ego"})") ==

@@ -2,7 +2,6 @@
 // inside the domain, the same verdicts as Z3 alone, new-deadlock semantics, and the expert
 // library's questions answered definitely.
 #include <catch2/catch.hpp>
-
 #include <map>
 #include <random>
 
