@@ -47,16 +47,27 @@ std::uint64_t Salt(const std::string& a, std::uint64_t b) {
 }  // namespace
 
 std::optional<std::vector<double>> Verifier::Impl::Search(const std::vector<Clause>& goal,
-                                                          std::uint64_t salt, bool quick,
-                                                          const std::string& start_from) {
+                                                          std::uint64_t salt, int effort,
+                                                          const rulebase::Rule* start) {
   if (!options.search_first) return std::nullopt;
   SearchOptions so;
   so.seed = options.search_seed ^ salt;
-  so.restarts = quick ? 1 : options.search_restarts;
+  so.restarts = effort == 0 ? 1 : effort == 1 ? options.search_restarts
+                                              : 4 * options.search_restarts;
   so.steps = options.search_steps;
   std::vector<std::vector<double>> starts;
-  const auto it = fires_at.find(start_from);
-  if (it != fires_at.end()) starts.push_back(it->second);
+  if (start != nullptr) {
+    auto it = fires_at.find(start->name);
+    if (it == fires_at.end()) {
+      // A state where the start rule fires (a one-clause search, usually a millisecond).
+      SearchOptions one = so;
+      one.restarts = 2;
+      if (auto obs = SearchState(schema, {{{start, true}}}, one)) {
+        it = fires_at.emplace(start->name, std::move(*obs)).first;
+      }
+    }
+    if (it != fires_at.end()) starts.push_back(it->second);
+  }
   return SearchState(schema, goal, so, starts);
 }
 
@@ -97,7 +108,7 @@ DeadlockWitness Verifier::Impl::WitnessAt(std::vector<double> observation,
 CheckResult Verifier::Impl::Satisfiable(const BaseEntry& e, bool positive) {
   Stopwatch sw;
   CheckResult out;
-  if (auto obs = Search({{{&e.rule, positive}}}, Salt(e.rule.name, positive ? 1 : 2))) {
+  if (auto obs = Search({{{&e.rule, positive}}}, Salt(e.rule.name, positive ? 1 : 2), 1)) {
     if (positive) fires_at[e.rule.name] = std::move(*obs);  // a start for later searches
     out.result = Result::kPass;
     out.method = "search";
@@ -155,8 +166,8 @@ CheckResult Verifier::Impl::RedundantFor(const BaseEntry& e, int action,
   }
   std::vector<Clause> goal{{{&e.rule, true}}};
   for (int i : members) goal.push_back({{&base[static_cast<std::size_t>(i)].rule, false}});
-  if (Search(goal, Salt(e.rule.name, 3 + static_cast<std::uint64_t>(action)), true,
-             e.rule.name)) {
+  if (Search(goal, Salt(e.rule.name, 3 + static_cast<std::uint64_t>(action)), 0, &e.rule) ||
+      Search(goal, Salt(e.rule.name, 13 + static_cast<std::uint64_t>(action)), 1, &e.rule)) {
     out.result = Result::kPass;
     out.method = "search";
     return out;
@@ -203,9 +214,9 @@ Result Verifier::Impl::RuleSubsumedFor(const BaseEntry& e, int victim, int actio
   for (int i : Members(action)) {
     if (i != victim) goal.push_back({{&base[static_cast<std::size_t>(i)].rule, false}});
   }
-  if (Search(goal, Salt(base[static_cast<std::size_t>(victim)].rule.name + "|" + e.rule.name,
-                        static_cast<std::uint64_t>(action)),
-             true, base[static_cast<std::size_t>(victim)].rule.name)) {
+  const rulebase::Rule* victim_rule = &base[static_cast<std::size_t>(victim)].rule;
+  const std::uint64_t salt = Salt(victim_rule->name + "|" + e.rule.name, action);
+  if (Search(goal, salt, 0, victim_rule) || Search(goal, salt + 1, 1, victim_rule)) {
     MergeMethod(&out->method, "search");
     return Result::kPass;
   }
@@ -289,9 +300,9 @@ DeadlockResult Verifier::Impl::DeadlockQuery(const BaseEntry* extra) {
   const std::string salt = extra ? extra->rule.name : std::string("base");
   std::vector<Clause> goal = ForbidAll(own);
   if (extra) goal.push_back({{&extra->rule, true}});
-  // Tiers, cheapest first: a quick search, a full search, the proof by projections on the
-  // linear abstraction, then the exact solver.
-  for (int tier = 0; tier < 2; ++tier) {
+  // Tiers, cheapest first: a quick and a full search, the proof by projections on the linear
+  // abstraction, a long search, then the exact solver.
+  auto search = [&](int effort) {
     for (std::size_t k = 0; k < (extra ? own.size() : 1); ++k) {
       std::vector<Clause> g = goal;
       if (extra) {
@@ -299,21 +310,28 @@ DeadlockResult Verifier::Impl::DeadlockQuery(const BaseEntry* extra) {
           g.push_back({{&base[static_cast<std::size_t>(i)].rule, false}});
         }
       }
-      if (auto obs = Search(g, Salt(salt, 100 + k + 10 * static_cast<std::uint64_t>(tier)),
-                            tier == 0, extra ? extra->rule.name : std::string())) {
+      const std::uint64_t seed = Salt(salt, 100 + k + 10 * static_cast<std::uint64_t>(effort));
+      if (auto obs = Search(g, seed, effort, extra ? &extra->rule : nullptr)) {
         out.result = Result::kFail;
         out.method = "search";
         out.reason = extra ? "it creates a state where every action is forbidden"
                            : "there is a state where every action is forbidden";
         res.witness = WitnessAt(std::move(*obs), extra);
-        out.ms = sw.Ms();
-        return res;
+        return true;
       }
     }
+    return false;
+  };
+  if (search(0) || search(1)) {
+    out.ms = sw.Ms();
+    return res;
   }
   if (extra && DeadlockProjectedUnsat(*extra, false, &out)) {
     out.result = Result::kPass;
     out.method = "z3-projection";
+  } else if (search(2)) {
+    out.ms = sw.Ms();
+    return res;
   }
   std::optional<z3::model> model;
   std::vector<int> world;
@@ -331,7 +349,7 @@ DeadlockResult Verifier::Impl::DeadlockQuery(const BaseEntry* extra) {
     // Information: states that every action was already forbidden in, where the rule fires.
     std::vector<Clause> old = ForbidAll({});
     old.push_back({{&extra->rule, true}});
-    if (auto obs = Search(old, Salt(salt, 200), false, salt)) {
+    if (auto obs = Search(old, Salt(salt, 200), 1, &extra->rule)) {
       res.existing = WitnessAt(std::move(*obs), extra);
     }
   }
@@ -342,7 +360,8 @@ DeadlockResult Verifier::Impl::DeadlockQuery(const BaseEntry* extra) {
 z3::check_result Verifier::Impl::ProveUnsat(const std::vector<const BaseEntry*>& any_of,
                                             const std::vector<const BaseEntry*>& none_of,
                                             const std::vector<int>& world, bool nonlinear,
-                                            bool exact, CheckResult* out) {
+                                            bool exact, std::uint64_t rlimit,
+                                            CheckResult* out) {
   auto formulas = [&]() {
     z3::expr_vector any(ctx);
     for (const BaseEntry* e : any_of) any.push_back(enc.Condition(*e->rule.when, world));
@@ -351,8 +370,7 @@ z3::check_result Verifier::Impl::ProveUnsat(const std::vector<const BaseEntry*>&
     return fs;
   };
   z3::params p(ctx);
-  const std::uint64_t limit = exact ? options.proof_rlimit : options.abstraction_rlimit;
-  p.set("rlimit", static_cast<unsigned>(std::min<std::uint64_t>(limit, ~0u)));
+  p.set("rlimit", static_cast<unsigned>(std::min<std::uint64_t>(rlimit, ~0u)));
   if (options.timeout_ms > 0) p.set("timeout", options.timeout_ms);
   if (exact) {
     const std::vector<z3::expr> fs = formulas();
@@ -400,8 +418,9 @@ bool Verifier::Impl::DeadlockProjectedUnsat(const BaseEntry& extra, bool exact,
     std::vector<const BaseEntry*> negs;
     for (int i : negatives) negs.push_back(&base[static_cast<std::size_t>(i)]);
     bool proven = false;
-    // The abstraction of every clause (milliseconds), or the exact formulas.
-    for (int pass = exact ? 1 : 0; pass < 2 && !proven; ++pass) {
+    // The abstraction of every clause, first on a fifth of its budget (a proof is usually
+    // quick, a spurious model slow), or the exact formulas.
+    for (int pass = exact ? 2 : 0; pass < (exact ? 3 : 2) && !proven; ++pass) {
       for (const auto& clause : clauses) {
         SlotNeeds need = NeedsOf(schema, rulebase::Expr{}, true);
         bool nonlinear = false;
@@ -410,7 +429,10 @@ bool Verifier::Impl::DeadlockProjectedUnsat(const BaseEntry& extra, bool exact,
           nonlinear = nonlinear || e->nonlinear;
         }
         for (const BaseEntry* e : negs) nonlinear = nonlinear || e->nonlinear;
-        if (ProveUnsat(clause, negs, need.World(schema), nonlinear, pass == 1, out) ==
+        const std::uint64_t budget =
+            pass == 0 ? options.abstraction_rlimit / 5 : pass == 1 ? options.abstraction_rlimit
+                                                                   : options.proof_rlimit;
+        if (ProveUnsat(clause, negs, need.World(schema), nonlinear, pass == 2, budget, out) ==
             z3::unsat) {
           proven = true;
           break;

@@ -761,20 +761,21 @@ std::optional<std::vector<double>> SearchState(const Schema& schema,
     return true;
   };
   std::vector<double> cur(static_cast<std::size_t>(schema.size())), cand = cur;
-  std::size_t next_start = 0;
+  std::vector<const std::vector<double>*> usable;
+  for (const std::vector<double>& s : starts) {
+    if (static_cast<int>(s.size()) == schema.size() && SafeUsableNaN(s) &&
+        !rulebase::CheckObservation(schema, s)) {
+      usable.push_back(&s);
+    }
+  }
   for (int restart = 0; restart < options.restarts && !found; ++restart) {
-    // The start: a given state (while any are left), else the best of `samples` random ones.
+    // The start: the given states in turn on every other climb (they hold what is hardest to
+    // reach, such as a rule that fires only near a junction), else the best random sample.
     double cur_score = -std::numeric_limits<double>::infinity();
     bool all = false;
-    while (next_start < starts.size()) {
-      const std::vector<double>& s = starts[next_start++];
-      if (static_cast<int>(s.size()) != schema.size() || !SafeUsableNaN(s) ||
-          rulebase::CheckObservation(schema, s)) {
-        continue;
-      }
-      cur = s;
+    if (!usable.empty() && restart % 2 == 0) {
+      cur = *usable[static_cast<std::size_t>(restart / 2) % usable.size()];
       cur_score = scorer.Score(cur, &all, nullptr);
-      break;
     }
     if (cur_score == -std::numeric_limits<double>::infinity()) {
       for (int k = 0; k < options.samples; ++k) {

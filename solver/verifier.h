@@ -51,7 +51,7 @@ struct VerifierOptions {
   // (vacuous, tautology, redundant, subsumes: pass; deadlock: fail), so that Z3 is only asked
   // to prove that no such state exists. false = Z3 only (the reference).
   bool search_first = true;
-  int search_restarts = 6;  // SearchOptions::restarts
+  int search_restarts = 6;  // SearchOptions::restarts of a full search (a long one: 4x)
   int search_steps = 600;   // SearchOptions::steps
   std::uint64_t search_seed = 1;
 };

@@ -97,12 +97,11 @@ struct Verifier::Impl {
   int GuardIndex(const z3::expr& literal) const;
 
   // The concrete-state search (search.h): a confirmed state satisfying `goal`, or nullopt.
-  // `salt` varies the seed per question. Records the time in *out when it finds one.
-  // `quick`: one restart instead of VerifierOptions::search_restarts. `start_from`: a rule
-  // whose known firing state (fires_at) is climbed from first.
+  // `salt` varies the seed per question. `effort`: 0 one climb, 1 VerifierOptions::search_restarts
+  // climbs, 2 four times as many. `start`: a rule whose known firing state (fires_at, found on
+  // demand) is climbed from first.
   std::optional<std::vector<double>> Search(const std::vector<Clause>& goal, std::uint64_t salt,
-                                            bool quick = false,
-                                            const std::string& start_from = "");
+                                            int effort, const rulebase::Rule* start = nullptr);
   // The deadlock witness at a concrete observation: per action a rule that fires on it exactly
   // (`extra` first), exact = every action has one.
   DeadlockWitness WitnessAt(std::vector<double> observation, const BaseEntry* extra);
@@ -135,12 +134,12 @@ struct Verifier::Impl {
   bool DeadlockProjectedUnsat(const BaseEntry& extra, bool exact, CheckResult* out);
   // Whether some rule of `any_of` fires while none of `none_of` does, over `world`: on the
   // linear abstraction of the feature products (Encoder::SetAbstractProducts; unsat there is a
-  // proof), or exactly when `exact`; under VerifierOptions::proof_rlimit. unsat = proven
+  // proof), or exactly when `exact`; under Z3 resource limit `rlimit`. unsat = proven
   // impossible.
   z3::check_result ProveUnsat(const std::vector<const BaseEntry*>& any_of,
                               const std::vector<const BaseEntry*>& none_of,
                               const std::vector<int>& world, bool nonlinear, bool exact,
-                              CheckResult* out);
+                              std::uint64_t rlimit, CheckResult* out);
 
   rulebase::Schema schema;
   VerifierOptions options;
