@@ -12,8 +12,6 @@ add_executable(rbs
   cmd_version.cc
   cmd_rule.cc
   cmd_rule_common.cc
-  cmd_rule_review.cc
-  cmd_rule_verify.cc
   cmd_log.cc
   cmd_shield.cc
   cmd_audit.cc

@@ -6,12 +6,11 @@
 #include <fstream>
 
 #include "audit/base_audit.h"
-#include "audit/store_bridge.h"
 #include "cli/args.h"
 #include "cli/observation_picture.h"
 #include "cli/cmd_rule_common.h"
 #include "cli/commands.h"
-#include "solver/supervised.h"
+#include "loop/store_commands.h"
 
 namespace rbs::cli {
 
@@ -27,13 +26,10 @@ int RunAudit(int argc, char** argv) {
   if (!opts.Parse(argc, argv, 1)) return kOk;
   const rulebase::Schema schema = SchemaFromOptions(opts);
   const auto store = OpenStore(opts, schema, /*read_only=*/true, /*must_exist=*/true);
-  solver::SupervisorOptions supervisor;
-  supervisor.watchdog_ms = static_cast<unsigned>(opts.GetInt("watchdog-ms", 100, 3'600'000));
-  solver::SupervisedVerifier checker(schema, {}, supervisor);
-  audit::AuditInput input = audit::AuditInputFromStore(*store, LoadActiveRules(*store));
-  const audit::StoreTransitionLog log(*store);
-  if (!opts.Has("no-log") && log.size() > 0) input.log = &log;
-  const audit::BaseAudit result = audit::AuditBase(schema, checker, input);
+  loop::StoreAuditOptions audit_options;
+  audit_options.use_log = !opts.Has("no-log");
+  audit_options.watchdog_ms = static_cast<unsigned>(opts.GetInt("watchdog-ms", 100, 3'600'000));
+  const audit::BaseAudit result = loop::AuditStore(*store, schema, audit_options);
   if (opts.Has("html")) {
     const std::string path = opts.Get("html");
     std::ofstream out(path, std::ios::binary);
@@ -47,11 +43,7 @@ int RunAudit(int argc, char** argv) {
   if (opts.Has("html") && !opts.Has("json")) {
     std::printf("wrote %s\n", opts.Get("html").c_str());
   }
-  bool clean = result.deadlock.check.result == solver::Result::kPass;
-  for (const auto& r : result.rules) {
-    clean = clean && r.redundant.result == solver::Result::kPass;
-  }
-  return clean ? kOk : kNo;
+  return loop::AuditClean(result) ? kOk : kNo;
 }
 
 }  // namespace rbs::cli

@@ -5,7 +5,7 @@
 #include "cli/args.h"
 #include "cli/cmd_rule_common.h"
 #include "cli/commands.h"
-#include "json/json.h"
+#include "loop/store_commands.h"
 #include "rulebase/obs_csv.h"
 #include "rulebase/schema_json.h"
 
@@ -29,27 +29,10 @@ int LogImport(int argc, char** argv) {
       rulebase::ParseObservationCsv(*text, opts.Positional(0), schema, true, &error);
   if (!t) throw UsageError(error);
   auto store = OpenStore(opts, schema, false, false);
-  std::map<std::string, rulebase::TransitionRows> by_task;
-  const std::size_t dim = static_cast<std::size_t>(schema.size());
-  for (int i = 0; i < t->rows; ++i) {
-    const auto k = static_cast<std::size_t>(i);
-    rulebase::TransitionRows& r = by_task[t->tasks[k]];
-    r.run_id = opts.Get("run");
-    r.task = t->tasks[k];
-    r.observations.insert(r.observations.end(), t->observations.begin() + k * dim,
-                          t->observations.begin() + (k + 1) * dim);
-    r.actions.push_back(t->actions[k]);
-    r.episodes.push_back(t->episodes[k]);
-    r.steps.push_back(t->steps[k]);
-  }
-  for (const auto& [task, rows] : by_task) {
-    try {
-      const std::int64_t kept = store->AppendTransitions(rows);
-      std::printf("task %s: %zu transitions read, %lld stored or sampled in\n", task.c_str(),
-                  rows.actions.size(), static_cast<long long>(kept));
-    } catch (const rulebase::StoreError& e) {
-      throw UsageError(e.what());
-    }
+  for (const loop::ImportedTask& task :
+       loop::ImportTransitions(store.get(), *t, schema, opts.Get("run"))) {
+    std::printf("task %s: %lld transitions read, %lld stored or sampled in\n", task.task.c_str(),
+                static_cast<long long>(task.read), static_cast<long long>(task.kept));
   }
   std::printf("imported %d transitions into %s\n", t->rows, store->path().c_str());
   return kOk;
@@ -64,18 +47,7 @@ int LogStats(int argc, char** argv) {
   auto store = OpenStore(opts, schema, true, true);
   const rulebase::TransitionStats st = store->GetTransitionStats();
   if (opts.Has("json")) {
-    using json::Json;
-    Json tasks = Json::array();
-    for (const auto& t : st.tasks) {
-      Json per = Json::object();
-      for (std::size_t a = 0; a < t.per_action.size(); ++a) {
-        per[schema.actions()[a]] = t.per_action[a];
-      }
-      tasks.push_back(
-          {{"task", t.task}, {"seen", t.seen}, {"stored", t.stored}, {"per_action", per}});
-    }
-    const Json doc = {{"tasks", tasks}, {"chunks", st.chunks}, {"bytes", st.bytes}};
-    std::printf("%s\n", json::Dump(doc).c_str());
+    std::printf("%s\n", loop::TransitionStatsJson(st, schema).c_str());
     return kOk;
   }
   std::printf("%-14s %10s %10s", "task", "seen", "stored");

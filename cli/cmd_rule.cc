@@ -5,7 +5,6 @@
 
 #include "cli/args.h"
 #include "cli/cmd_rule_common.h"
-#include "cli/cmd_rule_verify.h"
 #include "cli/commands.h"
 #include "json/json.h"
 #include "rulebase/printer.h"
@@ -77,59 +76,31 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
   const RuleVerification verification =
       VerifyRules(schema, store.get(), active, rules, incident, limits, fp);
   const std::vector<RuleReview>& reviews = verification.reviews;
-  const bool force = add && opts.Has("force");
   bool all_accepted = true;
-  std::vector<rulebase::NewRule> accepted;
-  const char* user = std::getenv("USER");
-  const std::string author = opts.Has("author") ? opts.Get("author")
-                             : (user != nullptr && *user != '\0') ? user : "rbs";
-  for (const RuleReview& r : reviews) {
-    if (r.verdict != "accept") {
-      all_accepted = false;
-      if (!force || !Forceable(r)) continue;
-    }
-    rulebase::NewRule n;
-    n.rule = r.rule;
-    n.author = author;
-    n.incident_id = incident;
-    n.checks = r.checks;
-    accepted.push_back(std::move(n));
-  }
+  for (const RuleReview& r : reviews) all_accepted = all_accepted && r.verdict == "accept";
+  int committed = 0;
   if (add) {
-    for (const RuleReview& r : reviews) {
-      if (r.verdict == "accept") continue;
-      const bool forced = force && Forceable(r);
-      Json payload = Json::object();
-      if (forced) payload["author"] = author;
-      payload["name"] = r.rule.name;
-      payload["verdict"] = r.verdict;
-      payload["reasons"] = r.reasons;
-      store->RecordDecision(forced                 ? "rule_forced"
-                            : r.verdict == "reject" ? "rule_rejected"
-                                                    : "rule_needs_review",
-                            json::Dump(payload));
-    }
-    if (!accepted.empty()) {
-      try {
-        store->AddRules(accepted, opts.Has("note") ? opts.Get("note")
-                                                   : "rbs rule add " + opts.Positional(0));
-      } catch (const rulebase::StoreError& e) {
-        throw UsageError(e.what());
-      }
-    }
+    const char* user = std::getenv("USER");
+    loop::CommitOptions commit;
+    commit.force = opts.Has("force");
+    commit.author = opts.Has("author") ? opts.Get("author")
+                    : (user != nullptr && *user != '\0') ? user : "rbs";
+    commit.incident = incident;
+    commit.note = opts.Has("note") ? opts.Get("note") : "rbs rule add " + opts.Positional(0);
+    committed = loop::CommitReviews(store.get(), reviews, commit);
   }
   if (opts.Has("json")) {
     std::fputs(verification.json.c_str(), stdout);
   } else {
     std::fputs(verification.text.c_str(), stdout);
     if (add) {
-      std::printf("committed %zu of %zu rules to %s\n", accepted.size(), reviews.size(),
+      std::printf("committed %d of %zu rules to %s\n", committed, reviews.size(),
                   store->path().c_str());
     }
   }
   // `add` answers "was everything asked for committed?": with --force a review or reject
   // verdict that was overridden counts as committed (the report still gives the reasons).
-  if (add) return accepted.size() == reviews.size() ? kOk : kNo;
+  if (add) return static_cast<std::size_t>(committed) == reviews.size() ? kOk : kNo;
   return all_accepted ? kOk : kNo;
 }
 
@@ -143,15 +114,7 @@ int RuleList(int argc, char** argv) {
   auto store = OpenStore(opts, schema, true, true);
   const std::vector<rulebase::RuleRecord> rules = store->ListRules(opts.Has("all"));
   if (opts.Has("json")) {
-    Json arr = Json::array();
-    for (const rulebase::RuleRecord& r : rules) {
-      Json o = {{"name", r.name},         {"version", r.version}, {"actions", r.actions},
-                {"class", r.mistake_class}, {"doc", r.doc},         {"active", r.active},
-                {"author", r.author},       {"created_at", r.created_at}};
-      if (!r.active) o["retired_why"] = r.retired_why;
-      arr.push_back(std::move(o));
-    }
-    std::printf("%s\n", json::Dump(arr).c_str());
+    std::printf("%s\n", loop::RuleListJson(rules).c_str());
     return kOk;
   }
   std::printf("%-28s %-3s %-8s %-24s %-18s %s\n", "name", "v", "status", "forbids", "class",

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "cli/args.h"
+#include "loop/rule_verification.h"
 #include "loop/training_store.h"
 #include "rulebase/expr.h"
 #include "rulebase/schema.h"
@@ -37,21 +38,11 @@ using loop::LoadActiveRules;
 // Space-separated action names of a rule, in schema order.
 std::string ActionNames(const rulebase::Rule& rule, const rulebase::Schema& schema);
 
-// The review of submitted rules before `rule check` reports and `rule add` commits. This build
-// runs the duplicate check (name and condition against the active rules and earlier rules of
-// the same file); the verification report (solver checks, rules.md section 4) plugs in here by
-// filling `checks`, `reasons` and `verdict` for each rule.
-struct RuleReview {
-  rulebase::Rule rule;
-  std::string verdict = "accept";        // accept | review | reject
-  std::vector<std::string> reasons;      // why not accepted
-  std::vector<rulebase::CheckRecord> checks;
-};
-std::vector<RuleReview> ReviewRules(const rulebase::Schema& schema,
-                                    const std::vector<rulebase::RuleRecord>& active,
-                                    const std::vector<rulebase::Rule>& candidates);
-// Text (one line per rule, reasons indented) and the JSON report shape of rules.md section 4.
-std::string ReviewText(const std::vector<RuleReview>& reviews, const rulebase::Schema& schema);
-std::string ReviewJson(const std::vector<RuleReview>& reviews, const rulebase::Schema& schema);
+// The review and verification of submitted rules (loop/rule_verification.h).
+using loop::Forceable;
+using loop::ReviewRules;
+using loop::RuleReview;
+using loop::RuleVerification;
+using loop::VerifyRules;
 
 }  // namespace rbs::cli

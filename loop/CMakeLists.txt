@@ -7,7 +7,9 @@ add_library(rbs_loop STATIC
   interactive_analyst.cc
   library_mae.cc
   rule_shield.cc
+  rule_verification.cc
   sim_env.cc
+  store_commands.cc
   training_session.cc
   training_store.cc
   versions.cc

@@ -13,8 +13,6 @@ namespace {
 // like the authors' trainer (max_ep_len 500) every episode is truncated at kMaxEpisodeSteps.
 class SimEnv : public rl::Env {
  public:
-  static constexpr int kMaxEpisodeSteps = 500;
-
   explicit SimEnv(sim::World world) : world_(std::move(world)) {}
 
   int ActionCount() const override { return sim::kActionCount; }

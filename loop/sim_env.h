@@ -10,6 +10,10 @@
 
 namespace rbs::loop {
 
+// Highway episodes are truncated after this many policy steps (the two-way task ends only on a
+// crash; the authors' trainer uses max_ep_len 500).
+inline constexpr int kMaxEpisodeSteps = 500;
+
 // Names accepted by --env, for messages.
 std::vector<std::string> EnvChoices();
 
