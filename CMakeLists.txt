@@ -41,6 +41,32 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
 find_package(nlohmann_json 3.11 REQUIRED)
 
+# The Python module (python/): on by default when Debian's pybind11 and the Python headers are
+# found. The interpreter is the system's /usr/bin/python3 (whose headers and numpy match
+# Debian's pybind11), not a python3 earlier on PATH such as a pyenv shim; pass
+# -DPython3_EXECUTABLE=... to choose another.
+if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python3_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "The Python interpreter of the rbs module")
+endif()
+find_package(Python3 3.9 COMPONENTS Interpreter Development.Module QUIET)
+set(PYBIND11_FINDPYTHON ON)
+find_package(pybind11 2.6 CONFIG QUIET)
+if(pybind11_FOUND AND Python3_FOUND)
+  set(rbs_python_default ON)
+else()
+  set(rbs_python_default OFF)
+endif()
+option(RBS_BUILD_PYTHON "Build the Python module rbs (python/; needs pybind11-dev, python3-dev)"
+       ${rbs_python_default})
+if(RBS_BUILD_PYTHON)
+  if(NOT pybind11_FOUND OR NOT Python3_FOUND)
+    message(FATAL_ERROR "RBS_BUILD_PYTHON needs pybind11-dev and python3-dev "
+                        "(scripts/install-deps.sh installs them)")
+  endif()
+  # The static libraries are linked into the module, a shared object.
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+endif()
+
 configure_file(loop/version.h.in ${CMAKE_BINARY_DIR}/generated/rbs/version.h @ONLY)
 
 add_subdirectory(json)
@@ -52,6 +78,9 @@ add_subdirectory(audit)
 add_subdirectory(loop)
 add_subdirectory(cli)
 add_subdirectory(examples)
+if(RBS_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
 include(cmake/rbsInstall.cmake)
 
 if(RBS_BUILD_TESTS)

@@ -1,0 +1,216 @@
+"""rbs: a rule-based safety shield for learning agents, from Python.
+
+    import numpy as np, rbs
+
+    env = rbs.Env("multi_task", seed=3)        # a task of `rbs sim run`, or "multi_task"
+    obs, info = env.reset(seed=3)              # obs: float32 (88,); info["action_mask"]: bool (5,)
+    obs, reward, terminated, truncated, info = env.step(1)
+
+    base = rbs.RuleBase("rules.db")            # an rbs database, created if missing
+    report = base.check(rule_text)             # dict: `rbs rule check --json`
+    report = base.add(rule_text, force=False)  # dict; commits what the verdicts allow
+    shield = base.shield()                     # or rbs.Shield(rule_text)
+    allowed = shield.allowed(obs_batch)        # bool (N, 5); True = allowed
+    fired = shield.explain(obs)                # [(action name, rule name), ...]
+
+Errors are exceptions with the one-line messages of the `rbs` command: rbs.InputError, its
+subclasses rbs.RuleError (file, line, column) and rbs.ObservationError.
+"""
+import csv as _csv
+import io as _io
+import json as _json
+import os as _os
+
+from . import _errors
+from ._errors import InputError, ObservationError, RuleError
+from . import _rbs
+from ._rbs import ACTION_NAMES, FEATURE_HIGH, FEATURE_LOW, FEATURE_NAMES, TASKS, TRACE_HEADER
+from ._rbs import Shield
+
+__all__ = ["Env", "RuleBase", "Shield", "InputError", "RuleError", "ObservationError",
+           "Box", "Discrete", "ACTION_NAMES", "FEATURE_NAMES", "TASKS", "TRACE_HEADER"]
+
+
+class Discrete:
+    """The action space: integers 0..n-1 (gymnasium.spaces.Discrete's attributes)."""
+
+    def __init__(self, n):
+        self.n = n
+        self.shape = ()
+        self.dtype = "int64"
+
+    def contains(self, x):
+        return isinstance(x, (int,)) and 0 <= x < self.n or (
+            hasattr(x, "__index__") and 0 <= int(x) < self.n)
+
+    def __repr__(self):
+        return f"Discrete({self.n})"
+
+
+class Box:
+    """The observation space: float32 vectors with per-feature bounds (the schema's ranges;
+    gymnasium.spaces.Box's attributes)."""
+
+    def __init__(self, low, high, shape, dtype):
+        import numpy as np
+        self.low = np.asarray(low, dtype=dtype)
+        self.high = np.asarray(high, dtype=dtype)
+        self.shape = tuple(shape)
+        self.dtype = np.dtype(dtype)
+
+    def contains(self, x):
+        import numpy as np
+        x = np.asarray(x)
+        return x.shape == self.shape and bool(np.all(x >= self.low) and np.all(x <= self.high))
+
+    def __repr__(self):
+        return f"Box({self.shape}, {self.dtype})"
+
+
+def _config_text(config):
+    # highway-env values as the JSON text `rbs sim run --config key=value` reads.
+    return {str(k): _json.dumps(v.tolist() if hasattr(v, "tolist") else v)
+            for k, v in (config or {}).items()}
+
+
+class Env(_rbs.Env):
+    """A driving task of the C++ simulator with Gymnasium's reset/step signatures.
+
+    Env(task, seed=None, config=None, shield=None):
+      task    one of rbs.TASKS: "highway", "merge", "ego_merge", "intersection", "two_way",
+              "u_turn" or "multi_task" (every episode draws one of the six from its seed);
+      seed    the seed of the first reset() without one (then seed+1, seed+2, ...);
+      config  highway-env config keys ({"lanes_count": 4, "vehicles_count": 30}), as
+              `rbs sim run --config`; not for multi_task;
+      shield  an rbs.Shield: action_masks() and info["action_mask"] become the task's valid
+              actions less the ones the shield forbids.
+
+    reset(seed=None, options=None) -> (obs, info); step(action) -> (obs, reward, terminated,
+    truncated, info). obs is float32 (88,) in rbs.FEATURE_NAMES order. info holds
+    "action_mask" (bool (5,)), "valid_actions", "shield_forbidden" (the valid actions the
+    shield removed), "shield_fallback" (True when the shield forbade every valid action or
+    refused the observation: the mask is then the valid actions, the fallback of the paper's
+    shield), "shield_refused" (only then: why the shield refused the observation), "task",
+    "episode_step"; step() adds "crashed" and "cost" (1.0 on a crash). Episodes are truncated
+    after 500 steps, as in `rbs train`.
+    """
+
+    metadata = {"render_modes": []}
+    render_mode = None
+
+    def __init__(self, task=None, seed=None, config=None, shield=None, *, scene=None):
+        super().__init__(task, seed=seed, config=_config_text(config), shield=shield,
+                         scene=None if scene is None else _os.fspath(scene))
+        self.observation_space = Box(FEATURE_LOW, FEATURE_HIGH, (len(FEATURE_NAMES),), "float32")
+        self.action_space = Discrete(len(ACTION_NAMES))
+
+    @classmethod
+    def from_scene(cls, path, shield=None):
+        """An Env at the initial state of a scene file (scene-format.md; reset() returns to it);
+        scene_actions are its actions and trace_rows(step) the rows `rbs sim replay --trace`
+        writes for the current state. The same as Env(scene=path)."""
+        return cls(scene=path, shield=shield)
+
+    def reset(self, seed=None, options=None):
+        return super().reset(seed=seed)
+
+    def close(self):
+        pass
+
+
+def _log_csv(data):
+    """CSV text of a log given as a path, a DataFrame-like object (to_csv) or a mapping from
+    column name to a sequence of values."""
+    if isinstance(data, (str, bytes, _os.PathLike)):
+        path = _os.fspath(data)
+        try:
+            with open(path, "r", encoding="utf-8", newline="") as f:
+                return f.read(), path
+        except OSError as e:
+            raise InputError(f"cannot read {path}: {e.strerror}") from None
+    if hasattr(data, "to_csv"):
+        return data.to_csv(index=False), "<dataframe>"
+    if hasattr(data, "keys"):
+        columns = list(data.keys())
+        values = [list(data[c].tolist() if hasattr(data[c], "tolist") else data[c])
+                  for c in columns]
+        if "action" in columns:  # action indices as names
+            k = columns.index("action")
+            values[k] = [ACTION_NAMES[a] if isinstance(a, int) and 0 <= a < len(ACTION_NAMES)
+                         else a for a in values[k]]
+        lengths = {len(v) for v in values}
+        if len(lengths) > 1:
+            raise InputError("import_log: the columns have different lengths: " +
+                             ", ".join(f"{c} {len(v)}" for c, v in zip(columns, values)))
+        out = _io.StringIO()
+        w = _csv.writer(out, lineterminator="\n")
+        w.writerow(columns)
+        for row in zip(*values):
+            w.writerow([repr(float(x)) if isinstance(x, float) else x for x in row])
+        return out.getvalue(), "<columns>"
+    raise InputError("import_log takes a CSV path, a DataFrame-like object or a mapping of "
+                     f"columns, got {type(data).__name__}")
+
+
+class RuleBase:
+    """An rbs database (SQLite), created if missing: what `rbs rule`, `rbs audit` and `rbs log`
+    do, from Python. Every method opens the file for the call, so it sees what other processes
+    committed. RuleBase(path, schema=None): schema is a JSON schema file (default: highway)."""
+
+    def __init__(self, path, schema=None):
+        self._base = _rbs._RuleBase(_os.fspath(path),
+                                    None if schema is None else _os.fspath(schema))
+
+    @property
+    def path(self):
+        return self._base.path
+
+    def check(self, rule_text, *, file="<rules>", timeout_ms=10000, fp_max_rate=0.05,
+              fp_min_sample=30):
+        """The report of `rbs rule check --json` as a dict; changes nothing. Raises RuleError
+        for a text that does not parse or check."""
+        return _json.loads(self._base.check(rule_text, file, timeout_ms, fp_max_rate,
+                                            fp_min_sample))
+
+    def add(self, rule_text, force=False, *, file="<rules>", author=None, incident=None,
+            note=None, timeout_ms=10000, fp_max_rate=0.05, fp_min_sample=30):
+        """Checks the rules like check(), commits the accepted ones (force=True: also those
+        needing review or rejected, except name or condition clashes) in one transaction and
+        returns the report (`rbs rule add --json`). Decisions on the others are recorded."""
+        return _json.loads(self._base.add(rule_text, file, force, author, incident, note,
+                                          timeout_ms, fp_max_rate, fp_min_sample))
+
+    def rules(self, all=False):
+        """The active rules (all=True: also retired ones) as `rbs rule list --json`."""
+        return _json.loads(self._base.rules(all))
+
+    def audit(self, use_log=True, watchdog_ms=30000):
+        """The audit of the whole base, as `rbs audit --json`."""
+        return _json.loads(self._base.audit(use_log, watchdog_ms))
+
+    def import_log(self, data, run="import"):
+        """Adds logged safe transitions (false-positive evidence): a CSV file as for
+        `rbs log import` (header action,<feature>,..., optional task, episode, step; missing
+        features are 0), a DataFrame-like object or a mapping of columns. The whole table is
+        checked first. Returns {task: {"read": n, "kept": k}}."""
+        text, name = _log_csv(data)
+        return {task: {"read": read, "kept": kept}
+                for task, read, kept in self._base.import_log(text, name, run)}
+
+    def log_stats(self):
+        """Counts of the logged transitions per task and action (`rbs log stats --json`)."""
+        return _json.loads(self._base.log_stats())
+
+    def retire(self, name, why):
+        """Retires an active rule into a new rule-set snapshot (`rbs rule retire`)."""
+        self._base.retire(name, why)
+
+    def shield(self):
+        """An rbs.Shield compiled from the active rules now."""
+        return self._base.shield()
+
+    def __repr__(self):
+        return f"rbs.RuleBase({self.path!r})"
+
+
+from . import gym  # noqa: E402  (rbs.gym.register())
