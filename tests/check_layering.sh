@@ -7,7 +7,7 @@ set -uo pipefail
 check_tree() {
   local root="$1" bad=0
   local src_dirs=() d
-  for d in json sim rulebase solver rl audit loop cli examples bench tests; do
+  for d in json sim rulebase solver rl audit loop cli python examples bench tests; do
     [[ -d "$root/$d" ]] && src_dirs+=("$root/$d")
   done
   [[ ${#src_dirs[@]} -eq 0 ]] && return 0
@@ -33,15 +33,20 @@ check_tree() {
       [[ "$top" == json ]] ||
         { echo "layering: $rel includes nlohmann-json (only json/ may; use json/json.h)"; bad=1; }
     fi
+    if [[ "$inc" =~ [\<\"]pybind11/ ]]; then
+      [[ "$top" == python ]] ||
+        { echo "layering: $rel includes pybind11 (only python/ may)"; bad=1; }
+    fi
     forbidden=""
     case "$top" in
-      json) forbidden="sim|rulebase|solver|rl|audit|loop|cli" ;;
-      sim) forbidden="rulebase|solver|rl|audit|loop|cli" ;;
-      rulebase) forbidden="sim|solver|rl|audit|loop|cli" ;;
-      solver) forbidden="json|sim|rl|audit|loop|cli" ;;
-      rl) forbidden="json|sim|rulebase|solver|audit|loop|cli" ;;
-      audit) forbidden="sim|rl|loop|cli" ;;
-      loop) forbidden="cli" ;;
+      json) forbidden="sim|rulebase|solver|rl|audit|loop|cli|python" ;;
+      sim) forbidden="rulebase|solver|rl|audit|loop|cli|python" ;;
+      rulebase) forbidden="sim|solver|rl|audit|loop|cli|python" ;;
+      solver) forbidden="json|sim|rl|audit|loop|cli|python" ;;
+      rl) forbidden="json|sim|rulebase|solver|audit|loop|cli|python" ;;
+      audit) forbidden="sim|rl|loop|cli|python" ;;
+      loop) forbidden="cli|python" ;;
+      python) forbidden="cli" ;;
     esac
     if [[ -n "$forbidden" && "$inc" =~ \"($forbidden)/([^\"]*)\" ]]; then
       echo "layering: $rel includes ${BASH_REMATCH[1]}/${BASH_REMATCH[2]} ($top/ may not depend on it)"
@@ -86,6 +91,12 @@ self_test() {
   plant audit/b.cc '#include "loop/rule_shield.h"'
   plant loop/a.cc '#include "cli/args.h"'
   plant loop/b.h '#include <sqlite3.h>'
+  plant python/a.cc '#include "cli/args.h"'
+  plant python/b.cc '#include <sqlite3.h>'
+  plant python/c.cc '#include <z3++.h>'
+  plant python/d.cc '#include <nlohmann/json.hpp>'
+  plant loop/d.cc '#include <pybind11/pybind11.h>'
+  plant loop/e.cc '#include "python/bindings.h"'
   plant loop/c.cc 'std::random_device rd;'
   plant sim/b.cc 'int x = rand();'
   plant rl/d.cc 'void f() { std::srand(3); }'
@@ -93,6 +104,8 @@ self_test() {
   rm -rf "$tmp/t" && mkdir -p "$tmp/t/rulebase" "$tmp/t/sim"
   printf '#include <sqlite3.h>\n' > "$tmp/t/rulebase/a.cc"
   printf 'int operand(int);\n' > "$tmp/t/sim/b.cc"
+  mkdir -p "$tmp/t/python"
+  printf '#include <pybind11/pybind11.h>\n#include "loop/sim_env.h"\n' > "$tmp/t/python/a.cc"
   if ! check_tree "$tmp/t"; then echo "self-test: a clean tree was rejected"; fails=1; fi
   [[ $fails -eq 0 ]] && echo "self-test: every planted violation was caught"
   return $fails
