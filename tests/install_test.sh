@@ -34,4 +34,18 @@ grep -q "summary: ppo-rs on multi_task" "$tmp/demo.txt" ||
 grep -q "share/rbs/rules/highway.rules" "$tmp/demo.txt" ||
   { echo "install_test: rbs demo did not use the installed library"; exit 1; }
 [[ -s demo-out/episodes.csv ]] || { echo "install_test: rbs demo wrote no demo-out/"; exit 1; }
+# The Python package, when the build has it: importable from the prefix's site-packages alone.
+pydir="$(sed -n 's/^RBS_PYTHON_INSTALL_DIR:STRING=//p' "$build/CMakeCache.txt")"
+python="$(sed -n 's/^Python3_EXECUTABLE:FILEPATH=//p' "$build/CMakeCache.txt")"
+if [[ -n "$pydir" && -e "$build/python/rbs/__init__.py" ]]; then
+  [[ -e "$prefix/$pydir/rbs/__init__.py" ]] || { echo "install_test: no $prefix/$pydir/rbs"; exit 1; }
+  PYTHONPATH="$prefix/$pydir" "$python" -c '
+import rbs
+env = rbs.Env("highway", seed=1)
+obs, info = env.reset()
+shield = rbs.Shield("rule f: forbid faster when ego.vx > -100\n")
+assert shield.allowed(obs).tolist() == [True, True, True, False, True]
+assert rbs.__file__.startswith("'"$prefix"'"), rbs.__file__
+print("python: ok")' || { echo "install_test: the installed Python package does not work"; exit 1; }
+fi
 echo "install_test: ok"
