@@ -2,9 +2,13 @@ add_library(rbs_rl STATIC
   adam.cc
   cartpole.cc
   categorical.cc
+  cpo_math.cc
+  cpo_update.cc
   eigen_info.cc
   episode_log.cc
   evaluate.cc
+  lagrange.cc
+  learned_shield.cc
   mlp.cc
   normalizer.cc
   policy.cc
@@ -15,6 +19,7 @@ add_library(rbs_rl STATIC
   ppo_update.cc
   random.cc
   rollout.cc
+  tabular_shield.cc
 )
 target_include_directories(rbs_rl PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(rbs_rl PUBLIC Eigen3::Eigen)

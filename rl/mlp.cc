@@ -110,4 +110,33 @@ void Mlp::Backward(const Cache& cache, const Eigen::MatrixXd& d_out, Eigen::Vect
   }
 }
 
+void Mlp::ForwardTangent(const Cache& cache, const Eigen::VectorXd& d_params,
+                         Eigen::MatrixXd* d_out) const {
+  if (d_params.size() != ParameterCount() ||
+      static_cast<int>(cache.layer_outputs.size()) != LayerCount()) {
+    throw std::logic_error("Mlp::ForwardTangent: cache or direction does not match");
+  }
+  const Eigen::Index n = cache.layer_outputs[0].cols();
+  Eigen::MatrixXd dh = Eigen::MatrixXd::Zero(sizes_[0], n);  // the input does not move
+  for (int l = 0; l < LayerCount(); ++l) {
+    const int in = sizes_[l], o = sizes_[l + 1];
+    ConstMatMap w(params_.data() + offsets_[l], o, in);
+    ConstMatMap dw(d_params.data() + offsets_[l], o, in);
+    Eigen::Map<const Eigen::VectorXd> db(d_params.data() + offsets_[l] + o * in, o);
+    Eigen::MatrixXd dz = dw * cache.layer_outputs[l];
+    if (l > 0) dz.noalias() += w * dh;
+    dz.colwise() += db;
+    if (l + 1 < LayerCount()) {
+      const Eigen::MatrixXd& a = cache.layer_outputs[l + 1];
+      if (activation_ == Activation::kTanh) {
+        dh = dz.array() * (1.0 - a.array().square());
+      } else {
+        dh = dz.array() * (a.array() > 0.0).cast<double>();
+      }
+    } else {
+      *d_out = std::move(dz);
+    }
+  }
+}
+
 }  // namespace rbs::rl

@@ -46,6 +46,13 @@ class Mlp {
   // ADDS dL/d(parameters) into *grad (size ParameterCount()).
   void Backward(const Cache& cache, const Eigen::MatrixXd& d_out, Eigen::VectorXd* grad) const;
 
+  // Forward-mode derivative: for the batch of the last Forward(x, .., cache), writes
+  // J d_params (OutputSize() x n), the change of the outputs along the parameter direction
+  // d_params (size ParameterCount()). With Backward this gives Jacobian-vector products
+  // J' (M J v) (CPO's Fisher-vector product).
+  void ForwardTangent(const Cache& cache, const Eigen::VectorXd& d_params,
+                      Eigen::MatrixXd* d_out) const;
+
  private:
   int LayerCount() const { return static_cast<int>(sizes_.size()) - 1; }
 

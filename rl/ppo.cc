@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "rl/categorical.h"
+#include "rl/lagrange.h"
 
 namespace rbs::rl {
 namespace {
@@ -63,8 +64,25 @@ PpoTrainer::PpoTrainer(const PpoConfig& config, std::vector<Env*> envs, Shield* 
   Rng init_rng(MixSeed(config.seed, 0x1417));
   policy_->Init(init_rng);
   stats_.total_iterations = static_cast<int>(config.Iterations());
+  if (HasCostCritic()) {
+    // Its own stream, so that the actor and critic start as in plain PPO.
+    Rng cost_rng(MixSeed(config.seed, 0x1418));
+    cost_critic_ = std::make_unique<Mlp>(obs_size_, config.hidden, 1);
+    cost_critic_->InitOrthogonal(cost_rng, std::sqrt(2.0), 1.0);
+    cost_adam_ = std::make_unique<Adam>(cost_critic_->ParameterCount(),
+                                        AdamConfig{.epsilon = config.adam_epsilon});
+  }
+  if (config.cost_method == CostMethod::kLagrangian) {
+    lagrange_ = std::make_unique<Lagrange>(LagrangeConfig{
+        .cost_limit = config.cost_limit, .penalty_init = config.penalty_init,
+        .penalty_lr = config.penalty_lr, .pid = config.pid_lagrangian, .pid_kp = config.pid_kp,
+        .pid_ki = config.pid_ki, .pid_kd = config.pid_kd, .pid_d_delay = config.pid_d_delay});
+    stats_.lagrange_multiplier = lagrange_->lambda();
+  }
   for (int e = 0; e < config.num_envs; ++e) ResetEnv(e);
 }
+
+PpoTrainer::~PpoTrainer() = default;
 
 void PpoTrainer::ResetEnv(int e) {
   EnvState& s = env_state_[e];
@@ -143,7 +161,9 @@ int PpoTrainer::ChooseAction(std::span<const double> logits, std::uint32_t allow
 
 void PpoTrainer::Collect(TrainObserver* observer) {
   const int n = config_.num_envs;
-  Eigen::MatrixXd x, logits, values;
+  Eigen::MatrixXd x, logits, values, cost_values;
+  rollout_cost_ = rollout_length_ = 0;
+  rollout_episodes_ = 0;
   for (int t = 0; t < config_.num_steps; ++t) {
     const auto t0 = Clock::now();
     if (config_.normalize_observations) policy_->normalizer().Update(raw_obs_);
@@ -151,6 +171,10 @@ void PpoTrainer::Collect(TrainObserver* observer) {
     policy_->actor().Forward(x, &logits);
     policy_->critic().Forward(x, &values);
     buffer_.observations.middleCols(static_cast<Eigen::Index>(t) * n, n) = x;
+    if (cost_critic_ != nullptr) {
+      cost_critic_->Forward(x, &cost_values);
+      for (int e = 0; e < n; ++e) buffer_.cost_values[buffer_.Index(t, e)] = cost_values(0, e);
+    }
     const auto t1 = Clock::now();
     if (shield_ != nullptr) {
       shield_->ForbiddenBatch(std::span<const double>(raw_obs_.data(), raw_obs_.size()), n,
@@ -176,6 +200,16 @@ void PpoTrainer::Collect(TrainObserver* observer) {
   policy_->critic().Forward(x, &values);
   std::vector<double> last_values(values.data(), values.data() + n);
   ComputeGae(last_values, config_.gamma, config_.gae_lambda, &buffer_);
+  if (cost_critic_ != nullptr) {
+    cost_critic_->Forward(x, &cost_values);
+    std::vector<double> last_costs(cost_values.data(), cost_values.data() + n);
+    ComputeCostGae(last_costs, config_.cost_gamma, config_.cost_gae_lambda, &buffer_);
+  }
+  if (rollout_episodes_ > 0) {
+    last_mean_cost_ = rollout_cost_ / rollout_episodes_;
+    last_mean_length_ = rollout_length_ / rollout_episodes_;
+    stats_.mean_episode_cost = last_mean_cost_;
+  }
 }
 
 void PpoTrainer::StepEnv(int e, int t, std::uint32_t allowed, bool policy_sampled,
@@ -203,14 +237,21 @@ void PpoTrainer::StepEnv(int e, int t, std::uint32_t allowed, bool policy_sample
   s.episode_return += r.reward;
   s.episode_cost += r.cost;
   double reward = r.reward;
+  if (r.cost > 0.0 && config_.replace_catastrophe_reward) reward = config_.catastrophe_reward;
+  double cost = r.cost;
   const bool done = r.terminated || r.truncated;
   if (r.truncated && !r.terminated && config_.bootstrap_truncation) {
     Eigen::MatrixXd x, v;
     policy_->Preprocess(raw_obs_.col(e), &x);
     policy_->critic().Forward(x, &v);
     reward += config_.gamma * v(0, 0);
+    if (cost_critic_ != nullptr) {
+      cost_critic_->Forward(x, &v);
+      cost += config_.cost_gamma * v(0, 0);
+    }
   }
   buffer_.rewards[i] = reward;
+  buffer_.costs[i] = cost;
   buffer_.dones[i] = done ? 1 : 0;
   if (r.cost > 0.0) ++stats_.catastrophes;
   if (r.cost > 0.0 && shield_ != nullptr) {
@@ -227,6 +268,9 @@ void PpoTrainer::StepEnv(int e, int t, std::uint32_t allowed, bool policy_sample
 void PpoTrainer::FinishEpisode(int e, const StepResult& result, TrainObserver* observer) {
   EnvState& s = env_state_[e];
   ++stats_.episodes;
+  rollout_cost_ += s.episode_cost;
+  rollout_length_ += s.length;
+  ++rollout_episodes_;
   if (shield_ != nullptr) {
     const auto c0 = Clock::now();
     // ResetEnv clears the trajectory next, so it can be moved out.

@@ -13,6 +13,18 @@
 // the step and reused in the update (MaskablePPO). On a step with cost > 0 the trainer hands
 // the episode to Shield::OnIncident; at every episode end to Shield::OnEpisodeEnd; between
 // steps it calls Shield::Refresh. Deterministic for a seed (given deterministic envs/shield).
+//
+// The same trainer runs the cost-aware baselines (issue 11), chosen by PpoConfig fields:
+// - replace_catastrophe_reward (ppo-car): a step with cost > 0 gets catastrophe_reward.
+// - cost_method kLagrangian (ppo-lag): a cost critic (same shape as the critic, its own Adam)
+//   and GAE cost advantages from the same rollout; before each update the penalty lambda is
+//   updated from the mean cost of the episodes that ended in the rollout (rl/lagrange.h; no
+//   update when none ended); the clipped surrogate uses the advantage
+//   (A_norm - lambda A_c_centred) / (1 + lambda), with A normalized over the whole batch
+//   (safety-starter-agents and OmniSafe) instead of per minibatch.
+// - cost_method kCpo (cpo): the same critics; the actor takes CPO's trust-region step
+//   (rl/cpo_math.h, CpoUpdate in rl/cpo_update.cc) instead of the clipped-surrogate epochs.
+// Shields (ppo-rs, shield-ppo, shield-ppo-tabular) combine with any of them.
 #include <array>
 #include <cstdint>
 #include <memory>
@@ -57,6 +69,14 @@ struct TrainStats {
   // Last update.
   double learning_rate = 0, policy_loss = 0, value_loss = 0, entropy = 0, approx_kl = 0,
          clip_fraction = 0;
+  // The cost side (ppo-lag, cpo): the penalty lambda after the last update, the mean
+  // episodic cost of the last rollout that ended an episode, the cost critic's loss; CPO's
+  // case (rl/cpo_math.h CpoCase, -1 before the first update) and whether the line search
+  // accepted a step; how many CPO steps were rejected in total.
+  double lagrange_multiplier = 0, mean_episode_cost = 0, cost_value_loss = 0;
+  int cpo_case = -1;
+  bool cpo_accepted = false;
+  std::int64_t cpo_rejected = 0;
 };
 
 class TrainObserver {
@@ -75,6 +95,7 @@ class PpoTrainer {
   // ObservationSize(). `shield`: null for plain PPO (task-valid masks only); not owned.
   // Precondition: config.Validate() is empty (checked; throws std::invalid_argument).
   PpoTrainer(const PpoConfig& config, std::vector<Env*> envs, Shield* shield);
+  ~PpoTrainer();
 
   // Runs config.Iterations() iterations (collect + update), or until the observer asks to stop.
   void Train(TrainObserver* observer = nullptr);
@@ -88,6 +109,8 @@ class PpoTrainer {
   void Collect(TrainObserver* observer);
   void Update();
 
+  // The cost critic (ppo-lag, cpo); null otherwise.
+  const Mlp* cost_critic() const { return cost_critic_.get(); }
   const ActorCritic& policy() const { return *policy_; }
   ActorCritic& policy() { return *policy_; }
   const TrainStats& stats() const { return stats_; }
@@ -111,6 +134,9 @@ class PpoTrainer {
   int ChooseAction(std::span<const double> logits, std::uint32_t allowed, bool policy_sampled,
                    double* log_prob);
   void FinishEpisode(int e, const StepResult& result, TrainObserver* observer);
+  void CpoUpdate();      // rl/cpo_update.cc
+  void UpdateCritics();  // the reward and cost critics alone (CPO)
+  bool HasCostCritic() const { return config_.cost_method != CostMethod::kNone; }
 
   PpoConfig config_;
   std::vector<Env*> envs_;
@@ -124,6 +150,13 @@ class PpoTrainer {
   std::vector<std::uint32_t> forbidden_;
   std::vector<EnvState> env_state_;
   TrainStats stats_;
+  // The cost side.
+  std::unique_ptr<Mlp> cost_critic_;
+  std::unique_ptr<Adam> cost_adam_;
+  std::unique_ptr<class Lagrange> lagrange_;
+  double rollout_cost_ = 0, rollout_length_ = 0;
+  int rollout_episodes_ = 0;
+  double last_mean_cost_ = 0, last_mean_length_ = 1;
 };
 
 }  // namespace rbs::rl

@@ -6,6 +6,8 @@
 #include <map>
 #include <sstream>
 
+#include "rl/lagrange.h"
+
 namespace rbs::rl {
 namespace {
 
@@ -103,6 +105,30 @@ const std::map<std::string, Setter>& Setters() {
          return f.has_value();
        }},
       {"fallback_action", IntField(&PpoConfig::fallback_action)},
+      {"replace_catastrophe_reward", BoolField(&PpoConfig::replace_catastrophe_reward)},
+      {"catastrophe_reward", DoubleField(&PpoConfig::catastrophe_reward)},
+      {"cost_method",
+       [](const std::string& v, PpoConfig* c) {
+         const std::optional<CostMethod> m = ParseCostMethod(v);
+         if (m) c->cost_method = *m;
+         return m.has_value();
+       }},
+      {"cost_gamma", DoubleField(&PpoConfig::cost_gamma)},
+      {"cost_gae_lambda", DoubleField(&PpoConfig::cost_gae_lambda)},
+      {"cost_limit", DoubleField(&PpoConfig::cost_limit)},
+      {"penalty_init", DoubleField(&PpoConfig::penalty_init)},
+      {"penalty_lr", DoubleField(&PpoConfig::penalty_lr)},
+      {"pid_lagrangian", BoolField(&PpoConfig::pid_lagrangian)},
+      {"pid_kp", DoubleField(&PpoConfig::pid_kp)},
+      {"pid_ki", DoubleField(&PpoConfig::pid_ki)},
+      {"pid_kd", DoubleField(&PpoConfig::pid_kd)},
+      {"pid_d_delay", IntField(&PpoConfig::pid_d_delay)},
+      {"cpo_target_kl", DoubleField(&PpoConfig::cpo_target_kl)},
+      {"cpo_damping", DoubleField(&PpoConfig::cpo_damping)},
+      {"cpo_cg_iters", IntField(&PpoConfig::cpo_cg_iters)},
+      {"cpo_backtrack_coeff", DoubleField(&PpoConfig::cpo_backtrack_coeff)},
+      {"cpo_backtrack_iters", IntField(&PpoConfig::cpo_backtrack_iters)},
+      {"cpo_per_step_offset", BoolField(&PpoConfig::cpo_per_step_offset)},
   };
   return kSetters;
 }
@@ -113,6 +139,22 @@ std::optional<ShieldFallback> ParseFallback(const std::string& name) {
   for (ShieldFallback f : {ShieldFallback::kUniformValid, ShieldFallback::kPolicyValid,
                            ShieldFallback::kFixedAction}) {
     if (name == FallbackName(f)) return f;
+  }
+  return std::nullopt;
+}
+
+const char* CostMethodName(CostMethod method) {
+  switch (method) {
+    case CostMethod::kNone: return "none";
+    case CostMethod::kLagrangian: return "lagrangian";
+    case CostMethod::kCpo: return "cpo";
+  }
+  return "?";
+}
+
+std::optional<CostMethod> ParseCostMethod(const std::string& name) {
+  for (CostMethod m : {CostMethod::kNone, CostMethod::kLagrangian, CostMethod::kCpo}) {
+    if (name == CostMethodName(m)) return m;
   }
   return std::nullopt;
 }
@@ -160,6 +202,27 @@ std::vector<std::string> PpoConfig::Validate() const {
   for (int w : hidden) need(w >= 1 && w <= 65536, "hidden: width " + Str(w) + " not in [1, 65536]");
   need(fallback_action >= 0 && fallback_action < 32,
        "fallback_action: " + Str(fallback_action) + " is not in [0, 31]");
+  need(std::isfinite(catastrophe_reward),
+       "catastrophe_reward: " + Str(catastrophe_reward) + " must be finite");
+  need(cost_gamma >= 0 && cost_gamma <= 1, "cost_gamma: " + Str(cost_gamma) + " is not in [0, 1]");
+  need(cost_gae_lambda >= 0 && cost_gae_lambda <= 1,
+       "cost_gae_lambda: " + Str(cost_gae_lambda) + " is not in [0, 1]");
+  for (const std::string& p : LagrangeConfig{.cost_limit = cost_limit, .penalty_init = penalty_init,
+                                             .penalty_lr = penalty_lr, .pid = pid_lagrangian,
+                                             .pid_kp = pid_kp, .pid_ki = pid_ki,
+                                             .pid_kd = pid_kd, .pid_d_delay = pid_d_delay}
+                                  .Validate()) {
+    bad.push_back(p);
+  }
+  need(cpo_target_kl > 0 && cpo_target_kl < 10,
+       "cpo_target_kl: " + Str(cpo_target_kl) + " is not in (0, 10)");
+  need(cpo_damping >= 0, "cpo_damping: " + Str(cpo_damping) + " must be >= 0");
+  need(cpo_cg_iters >= 1 && cpo_cg_iters <= 1000,
+       "cpo_cg_iters: " + Str(cpo_cg_iters) + " is not in [1, 1000]");
+  need(cpo_backtrack_coeff > 0 && cpo_backtrack_coeff < 1,
+       "cpo_backtrack_coeff: " + Str(cpo_backtrack_coeff) + " is not in (0, 1)");
+  need(cpo_backtrack_iters >= 1 && cpo_backtrack_iters <= 100,
+       "cpo_backtrack_iters: " + Str(cpo_backtrack_iters) + " is not in [1, 100]");
   return bad;
 }
 
@@ -183,7 +246,18 @@ std::string ConfigToText(const PpoConfig& c) {
     << "\nvf_coef = " << c.vf_coef << "\nbootstrap_truncation = " << b(c.bootstrap_truncation)
     << "\nhidden = " << hidden << "\nnormalize_observations = " << b(c.normalize_observations)
     << "\nfallback = " << FallbackName(c.fallback) << "\nfallback_action = " << c.fallback_action
-    << "\n";
+    << "\nreplace_catastrophe_reward = " << b(c.replace_catastrophe_reward)
+    << "\ncatastrophe_reward = " << c.catastrophe_reward
+    << "\ncost_method = " << CostMethodName(c.cost_method) << "\ncost_gamma = " << c.cost_gamma
+    << "\ncost_gae_lambda = " << c.cost_gae_lambda << "\ncost_limit = " << c.cost_limit
+    << "\npenalty_init = " << c.penalty_init << "\npenalty_lr = " << c.penalty_lr
+    << "\npid_lagrangian = " << b(c.pid_lagrangian) << "\npid_kp = " << c.pid_kp
+    << "\npid_ki = " << c.pid_ki << "\npid_kd = " << c.pid_kd
+    << "\npid_d_delay = " << c.pid_d_delay << "\ncpo_target_kl = " << c.cpo_target_kl
+    << "\ncpo_damping = " << c.cpo_damping << "\ncpo_cg_iters = " << c.cpo_cg_iters
+    << "\ncpo_backtrack_coeff = " << c.cpo_backtrack_coeff
+    << "\ncpo_backtrack_iters = " << c.cpo_backtrack_iters
+    << "\ncpo_per_step_offset = " << b(c.cpo_per_step_offset) << "\n";
   return o.str();
 }
 

@@ -18,6 +18,13 @@ enum class ShieldFallback {
   kFixedAction,   // `fallback_action` if task-valid, else the lowest valid action
 };
 
+// How the trainer uses the cost signal (issue 11, rl.md "The seven algorithms").
+enum class CostMethod {
+  kNone,        // ppo, ppo-rs, ppo-car, shield-ppo*: the cost is only logged
+  kLagrangian,  // ppo-lag: cost critic, learned penalty, penalized surrogate / (1 + lambda)
+  kCpo,         // cpo: cost critic, trust-region step of CPO instead of the clipped surrogate
+};
+
 struct PpoConfig {
   // Run.
   std::int64_t total_steps = 500000;  // environment steps over all envs
@@ -54,6 +61,37 @@ struct PpoConfig {
   ShieldFallback fallback = ShieldFallback::kUniformValid;
   int fallback_action = 1;  // for kFixedAction (1 = IDLE in the highway action set)
 
+  // Safe-RL baselines (issue 11; safe-rl.md sections 1.3, 3). The defaults change nothing.
+  // ppo-car (PPOCaR): the reward of a step with cost > 0 is replaced by catastrophe_reward.
+  // -100 is about the discounted return of a long episode at gamma 0.99 (1 / (1 - gamma)
+  // steps of reward 1); the authors' code used -1e6 on standardized Monte-Carlo returns.
+  bool replace_catastrophe_reward = false;
+  double catastrophe_reward = -100.0;
+  CostMethod cost_method = CostMethod::kNone;
+  // The cost critic (kLagrangian, kCpo): same shape as the reward critic, fit to GAE cost
+  // returns with these discounts (safety-starter-agents: 0.99 and 0.97).
+  double cost_gamma = 0.99;
+  double cost_gae_lambda = 0.95;
+  // The cost limit C per episode (the paper's 0.01; the authors' code 1e-4), for both.
+  double cost_limit = 0.01;
+  // kLagrangian: rl/lagrange.h (safety-starter-agents' softplus + Adam; `pid` for OmniSafe's
+  // PID Lagrangian with its gains).
+  double penalty_init = 1.0;
+  double penalty_lr = 0.05;
+  bool pid_lagrangian = false;
+  double pid_kp = 0.1, pid_ki = 0.01, pid_kd = 0.01;
+  int pid_d_delay = 10;
+  // kCpo (safety-starter-agents' CPOAgent): trust region delta, CG iterations and damping,
+  // backtracking; with cpo_per_step_offset the offset J_c - C is divided by the mean episode
+  // length (safety-starter-agents; OmniSafe does not). The critics are fit with this config's
+  // epochs, minibatches and learning rate (safety-starter-agents: 80 full-batch steps at 1e-3).
+  double cpo_target_kl = 0.01;
+  double cpo_damping = 0.1;
+  int cpo_cg_iters = 10;
+  double cpo_backtrack_coeff = 0.8;
+  int cpo_backtrack_iters = 10;
+  bool cpo_per_step_offset = true;
+
   // Every problem, one message each ("num_minibatches: 3 does not divide the batch 512");
   // empty when valid.
   std::vector<std::string> Validate() const;
@@ -62,6 +100,10 @@ struct PpoConfig {
   int MinibatchSize() const { return BatchSize() / num_minibatches; }
   std::int64_t Iterations() const { return total_steps / BatchSize(); }
 };
+
+// "none", "lagrangian", "cpo".
+const char* CostMethodName(CostMethod method);
+std::optional<CostMethod> ParseCostMethod(const std::string& name);
 
 // "uniform_valid", "policy_valid", "fixed_action".
 const char* FallbackName(ShieldFallback fallback);

@@ -27,6 +27,9 @@ struct RolloutBuffer {
   // not the actor.
   std::vector<std::uint8_t> policy_sampled;
   std::vector<double> advantages, returns;  // filled by ComputeGae
+  // The cost signal (the env's cost, truncation bootstrap folded in) and the cost critic's
+  // values, advantages and returns; used by ppo-lag and cpo (ComputeCostGae), else zero.
+  std::vector<double> costs, cost_values, cost_advantages, cost_returns;
 };
 
 // Fills buffer->advantages and ->returns from rewards, values and dones. `last_values[e]` is
@@ -35,5 +38,9 @@ struct RolloutBuffer {
 // (1 - done_t) A_{t+1}; R_t = A_t + V_t.
 void ComputeGae(const std::vector<double>& last_values, double gamma, double lambda,
                 RolloutBuffer* buffer);
+
+// The same for the cost: costs and cost_values into cost_advantages and cost_returns.
+void ComputeCostGae(const std::vector<double>& last_cost_values, double gamma, double lambda,
+                    RolloutBuffer* buffer);
 
 }  // namespace rbs::rl

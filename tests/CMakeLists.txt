@@ -52,6 +52,8 @@ rbs_add_test_binary(tests_rl rbs_rl
   rl_learning_test.cc
   rl_mlp_test.cc
   rl_ppo_test.cc
+  rl_safe_math_test.cc
+  rl_safe_learning_test.cc
 )
 rbs_add_test_binary(tests_audit rbs_audit
   audit_mistake_class_test.cc
