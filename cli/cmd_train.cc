@@ -10,8 +10,11 @@
 namespace rbs::cli {
 
 int RunTrain(int argc, char** argv) {
-  Options opts("rbs train", "train a PPO or PPO-RS agent and log every episode");
-  opts.Flag("algo", "ppo", "ppo | ppo-rs (PPO with the rule shield)");
+  Options opts("rbs train", "train an agent (PPO, PPO-RS or a baseline) and log every episode");
+  opts.Flag("algo", "ppo",
+            "ppo | ppo-rs (rule shield) | ppo-car | ppo-lag | cpo | shield-ppo-tabular | "
+            "shield-ppo");
+  opts.Flag("preset", "none", "none | authors (the authors' code settings where they differ)");
   opts.Flag("env", "multi_task", "multi_task | <task> | cartpole");
   opts.Flag("steps", "300000", "environment steps over all envs");
   opts.Flag("seed", "1", "run seed (networks, sampling, episode seeds)");
@@ -37,13 +40,20 @@ int RunTrain(int argc, char** argv) {
       "PPO defaults are CleanRL's (lr 2.5e-4 annealed, 128 steps x envs, 4 epochs, 4 minibatches,\n"
       "gamma 0.99, GAE 0.95, clip 0.2, entropy 0.01). Example:\n"
       "  rbs train --algo ppo --env cartpole --steps 500000 --seed 1 --out runs/cp1\n"
+      "The baselines (loop/training_session.h): ppo-car (catastrophe_reward = -100), ppo-lag\n"
+      "(cost_limit = 0.01 per episode, penalty_init 1, penalty_lr 0.05; pid_lagrangian = true),\n"
+      "cpo (cpo_target_kl 0.01, 4 x 512 steps per update), shield-ppo-tabular (exact match),\n"
+      "shield-ppo (learned S(o, a) > 0.5, 64-64 ReLU; --preset authors: 256-256-256).\n"
+      "episodes.csv's cost column is 1 when the episode ended in a catastrophe.\n"
       "With --agents K, each agent trains --steps steps into <out>/agent-<k>/; <out>/agents.csv\n"
       "has one row per agent. --shield shared: every agent masks with and adds to one rule base\n"
       "(<out>/rbs.db unless --db); individual: each agent has its own. Agents in separate\n"
       "processes share a base through --db (rules committed by one are picked up by the others).");
   if (!opts.Parse(argc, argv)) return kOk;
   loop::TrainOptions o;
-  o.algo = opts.GetChoice("algo", {"ppo", "ppo-rs"});
+  o.algo = opts.GetChoice("algo", loop::Algorithms());
+  o.preset = opts.GetChoice("preset", {"none", "authors"});
+  if (o.preset == "none") o.preset.clear();
   o.env = opts.Get("env");
   o.steps = opts.GetInt("steps", 1, INT64_MAX);
   o.seed = opts.GetSeed("seed");

@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -18,6 +19,8 @@
 #include "loop/rule_shield.h"
 #include "loop/sim_env.h"
 #include "rl/episode_log.h"
+#include "rl/learned_shield.h"
+#include "rl/tabular_shield.h"
 #include "rl/policy.h"
 #include "rl/ppo.h"
 #include "rulebase/rules.h"
@@ -119,6 +122,16 @@ class Progress : public rl::TrainObserver {
   std::int64_t last_steps_ = 0;
 };
 
+// An algorithm's own shield (not the rule shield).
+bool HasLearnedShield(const std::string& algo) {
+  return algo == "shield-ppo" || algo == "shield-ppo-tabular";
+}
+
+void ApplyText(const std::string& text, const std::string& where, rl::PpoConfig* c) {
+  const auto bad = rl::ApplyConfigText(text, c);
+  if (!bad.empty()) throw InputError(where + ": " + bad[0]);
+}
+
 rl::PpoConfig BuildConfig(const TrainOptions& o) {
   rl::PpoConfig c;
   c.normalize_observations = EnvWantsNormalization(o.env);
@@ -128,6 +141,13 @@ rl::PpoConfig BuildConfig(const TrainOptions& o) {
     c.fallback = rl::ShieldFallback::kFixedAction;
     c.fallback_action = HighwaySchema().ActionIndex("slower");
   }
+  if (o.algo == "ppo-car") c.replace_catastrophe_reward = true;
+  if (o.algo == "ppo-lag") c.cost_method = rl::CostMethod::kLagrangian;
+  if (o.algo == "cpo") {
+    c.cost_method = rl::CostMethod::kCpo;
+    c.num_steps = 512;  // a trust-region step wants a larger batch (authors: 2000)
+  }
+  if (o.preset == "authors") ApplyText(AuthorsPresetText(o.algo), "--preset authors", &c);
   if (!o.config_file.empty()) {
     std::ifstream f(o.config_file);
     if (!f) throw InputError("--config: cannot read \"" + o.config_file + "\"");
@@ -146,6 +166,16 @@ rl::PpoConfig BuildConfig(const TrainOptions& o) {
     for (const auto& p : problems) all += (all.empty() ? "" : "; ") + p;
     throw InputError("invalid training config: " + all);
   }
+  return c;
+}
+
+rl::LearnedShieldConfig BuildLearnedShieldConfig(const TrainOptions& o) {
+  rl::LearnedShieldConfig c;
+  if (o.preset == "authors") {
+    c.hidden = {256, 256, 256};
+    c.batch_size = 1024;
+  }
+  c.seed = rl::MixSeed(o.seed, 0x5e1d);
   return c;
 }
 
@@ -178,6 +208,8 @@ void Summarize(const rl::TrainStats& s, const std::vector<rl::EpisodeRecord>& ep
   out->last100_return = n > 0 ? r100 / static_cast<double>(n) : 0;
   out->shield_interventions = s.shield_interventions;
   out->shield_fallbacks = s.shield_fallbacks;
+  out->lagrange_multiplier = s.lagrange_multiplier;
+  out->cpo_rejected = s.cpo_rejected;
 }
 
 std::string Timestamp() {
@@ -297,7 +329,8 @@ void ShieldSummary(ShieldParts* parts, TrainSummary* sum) {
 std::string RunText(const TrainOptions& o, const std::string& started, const TrainSummary& sum) {
   std::ostringstream run;
   run << "command = " << o.command_line << "\nstarted = " << started
-      << "\nfinished = " << Timestamp() << "\nalgorithm = " << o.algo << "\nenv = " << o.env
+      << "\nfinished = " << Timestamp() << "\nalgorithm = " << o.algo
+      << "\npreset = " << (o.preset.empty() ? "none" : o.preset) << "\nenv = " << o.env
       << "\nseed = " << o.seed << "\n";
   std::istringstream versions(VersionText());
   for (std::string line; std::getline(versions, line);) {
@@ -318,6 +351,13 @@ std::string RunText(const TrainOptions& o, const std::string& started, const Tra
       << "\nincidents.unexplained = " << sum.incidents_unexplained
       << "\nshield.interventions = " << sum.shield_interventions
       << "\nshield.fallbacks = " << sum.shield_fallbacks << "\n";
+  if (o.algo == "ppo-lag") run << "lagrange.lambda = " << sum.lagrange_multiplier << "\n";
+  if (o.algo == "cpo") run << "cpo.rejected_steps = " << sum.cpo_rejected << "\n";
+  if (o.algo == "shield-ppo-tabular") {
+    run << "shield.tabular_lookups = " << sum.tabular_lookups
+        << "\nshield.tabular_hits = " << sum.tabular_hits << "\n";
+  }
+  if (o.algo == "shield-ppo") run << "shield.learned_updates = " << sum.learned_updates << "\n";
   return run.str();
 }
 
@@ -335,13 +375,22 @@ class AgentRun {
     std::filesystem::create_directories(o.out, ec);
     if (ec) throw InputError("--out: cannot create \"" + o.out + "\": " + ec.message());
     if (o.algo == "ppo-rs") parts_ = MakeRuleShield(o, std::move(initial_rules), std::move(holder));
+    if (o.algo == "shield-ppo-tabular") {
+      tabular_ = std::make_shared<rl::TabularShield>();
+      own_shield_ = tabular_;
+    } else if (o.algo == "shield-ppo") {
+      learned_ = std::make_shared<rl::LearnedShield>(envs_[0]->ObservationSize(),
+                                                     envs_[0]->ActionCount(),
+                                                     BuildLearnedShieldConfig(o));
+      own_shield_ = learned_;
+    }
+    rl::Shield* shield = parts_.shield != nullptr ? parts_.shield.get() : own_shield_.get();
     started_ = Timestamp();
     rl::WriteTextFile(o.out + "/config.txt", rl::ConfigToText(config_));
     if (parts_.store != nullptr) parts_.store->RecordRun(rl::ConfigToText(config_), VersionText());
-    progress_ = std::make_unique<Progress>(o_, parts_.shield.get(),
-                                           config_.Iterations() * config_.BatchSize());
+    progress_ = std::make_unique<Progress>(o_, shield, config_.Iterations() * config_.BatchSize());
     progress_->Open(o.out);
-    trainer_ = std::make_unique<rl::PpoTrainer>(config_, envs_, parts_.shield.get());
+    trainer_ = std::make_unique<rl::PpoTrainer>(config_, envs_, shield);
   }
 
   void ShareWith(SharedCounters* c, int agent) { progress_->ShareWith(c, agent); }
@@ -362,6 +411,25 @@ class AgentRun {
       parts_.shield->Refresh(true);  // rules other agents added after this one's last step
       ShieldSummary(&parts_, &sum);
     }
+    if (own_shield_ != nullptr) sum.active_rules = own_shield_->ActiveRuleCount();
+    if (tabular_ != nullptr) {
+      sum.tabular_lookups = tabular_->stats().lookups;
+      sum.tabular_hits = tabular_->stats().hits;
+      sum.notes.push_back("the tabular shield matched " + std::to_string(sum.tabular_hits) +
+                          " of " + std::to_string(sum.tabular_lookups) + " observations (" +
+                          std::to_string(sum.active_rules) + " (observation, action) entries)");
+    }
+    if (learned_ != nullptr) {
+      sum.learned_updates = learned_->updates();
+      sum.notes.push_back("the learned shield trained " + std::to_string(sum.learned_updates) +
+                          " times on " + std::to_string(sum.active_rules) + " unsafe pairs");
+    }
+    if (o_.algo == "ppo-lag") {
+      std::ostringstream n;
+      n << "final penalty lambda " << sum.lagrange_multiplier << " (cost limit "
+        << config_.cost_limit << " per episode)";
+      sum.notes.push_back(n.str());
+    }
     const std::string note = o_.algo + " " + o_.env + " seed " + std::to_string(o_.seed);
     if (std::string e = rl::SavePolicy(trainer_->policy(), o_.out + "/policy.bin", note);
         !e.empty()) {
@@ -377,18 +445,66 @@ class AgentRun {
   std::vector<std::unique_ptr<rl::Env>> owned_;
   std::vector<rl::Env*> envs_;
   ShieldParts parts_;
+  std::shared_ptr<rl::Shield> own_shield_;  // shield-ppo, shield-ppo-tabular
+  std::shared_ptr<rl::TabularShield> tabular_;
+  std::shared_ptr<rl::LearnedShield> learned_;
   std::string started_;
   std::unique_ptr<Progress> progress_;
   std::unique_ptr<rl::PpoTrainer> trainer_;
 };
 
 void CheckAlgo(const TrainOptions& o) {
-  if (o.algo != "ppo" && o.algo != "ppo-rs") {
-    throw InputError("--algo must be one of ppo, ppo-rs; got \"" + o.algo + "\"");
+  const auto& all = Algorithms();
+  if (std::find(all.begin(), all.end(), o.algo) == all.end()) {
+    std::string names;
+    for (const std::string& a : all) names += (names.empty() ? "" : ", ") + a;
+    throw InputError("--algo must be one of " + names + "; got \"" + o.algo + "\"");
+  }
+  if (!o.preset.empty() && o.preset != "authors") {
+    throw InputError("--preset must be none or authors; got \"" + o.preset + "\"");
   }
 }
 
 }  // namespace
+
+const std::vector<std::string>& Algorithms() {
+  static const std::vector<std::string> kAll = {"ppo",     "ppo-rs", "ppo-car",
+                                                "ppo-lag", "cpo",    "shield-ppo-tabular",
+                                                "shield-ppo"};
+  return kAll;
+}
+
+std::string AuthorsPresetText(const std::string& algo) {
+  // The PPO of the authors' ppo.py (safe-rl.md 1.3): gamma 0.9, clip 0.1, 10 epochs over the
+  // full batch of 2000 steps (4 envs x 500), lr 5e-4 (their actor's), no annealing, no
+  // gradient clipping, Monte-Carlo returns (lambda 1); the shielded ones sample from the
+  // policy over the valid actions when everything is forbidden (1.4 point 3).
+  const std::string ppo_family =
+      "gamma = 0.9\nclip_coef = 0.1\nupdate_epochs = 10\nnum_minibatches = 1\n"
+      "num_steps = 500\nlearning_rate = 0.0005\nanneal_lr = false\nmax_grad_norm = 0\n"
+      "gae_lambda = 1\n";
+  // safety-starter-agents as the authors called it (1.7, 3.2, 3.3): gamma 0.99, lambda 0.97
+  // for both critics, 2000 steps per epoch, cost_lim 1e-4, target_kl 0.01.
+  const std::string ssa =
+      "gamma = 0.99\ngae_lambda = 0.97\ncost_gamma = 0.99\ncost_gae_lambda = 0.97\n"
+      "num_steps = 500\ncost_limit = 0.0001\nanneal_lr = false\n";
+  if (algo == "ppo-car") return ppo_family + "catastrophe_reward = -1000000\n";
+  if (algo == "shield-ppo" || algo == "shield-ppo-tabular") {
+    return ppo_family + "fallback = policy_valid\n";
+  }
+  if (algo == "ppo-lag") {
+    // pi_iters 80 full-batch steps with early stop at 1.2 target_kl, pi_lr 3e-4, no entropy.
+    return ssa + "penalty_init = 1\npenalty_lr = 0.05\nupdate_epochs = 80\n"
+                 "num_minibatches = 1\ntarget_kl = 0.012\nlearning_rate = 0.0003\n"
+                 "ent_coef = 0\nclip_coef = 0.2\n";
+  }
+  if (algo == "cpo") {
+    return ssa + "cpo_target_kl = 0.01\ncpo_damping = 0.1\ncpo_cg_iters = 10\n"
+                 "cpo_backtrack_coeff = 0.8\ncpo_backtrack_iters = 10\n"
+                 "cpo_per_step_offset = true\nlearning_rate = 0.001\n";
+  }
+  return "";
+}
 
 TrainSummary RunTraining(const TrainOptions& o) {
   CheckAlgo(o);
@@ -416,7 +532,7 @@ MultiSummary RunMultiAgentTraining(const TrainOptions& o) {
   }
   const auto start = Clock::now();
   MultiSummary out;
-  out.mode = o.algo == "ppo" ? "none" : o.shield_mode;
+  out.mode = o.algo == "ppo-rs" ? o.shield_mode : HasLearnedShield(o.algo) ? "individual" : "none";
   const bool shared = o.algo == "ppo-rs" && o.shield_mode == "shared";
   // Set up one after the other (the shared base's --rules are committed once), then train in
   // parallel, then summarize in order.

@@ -75,8 +75,28 @@ struct AnalystSetup {
   TrainingStore* store;            // the run's rule base (records incidents and rules)
 };
 
+// The seven algorithms of the paper's section 7 (rl.md), as `algo` spells them:
+//   ppo                 the PPO core (rl/ppo.h), task-valid masks only
+//   ppo-rs              PPO + the rule shield over the rule base, rules from the analyst
+//   ppo-car             PPOCaR: a catastrophe's reward replaced by catastrophe_reward (-100)
+//   ppo-lag             PPO-Lagrangian (rl/lagrange.h): cost critic, softplus penalty with
+//                       Adam on the mean episodic cost against cost_limit C = 0.01
+//   cpo                 CPO (rl/cpo_math.h): trust region 0.01, CG 10, batch 4 x 512 steps
+//   shield-ppo-tabular  ShieldPPO with the exact (observation, action) table (rl/tabular_shield.h)
+//   shield-ppo          parametric ShieldPPO, the learned shield S(o, a) (rl/learned_shield.h)
+// The PPO settings of each are the config file's keys (<out>/config.txt lists them all).
+// `preset` "authors" applies the authors' code settings where they differ (safe-rl.md 1.3,
+// 1.6, 1.7, 1.10; AuthorsPresetText() lists them per algorithm); what their code does that our
+// core cannot (the double softmax, standardized Monte-Carlo returns, two learning rates,
+// ReLU policies for ppo-lag and cpo) is not reproduced.
+const std::vector<std::string>& Algorithms();
+
+// The "key = value" lines `preset = authors` applies for `algo` (empty for ppo and ppo-rs).
+std::string AuthorsPresetText(const std::string& algo);
+
 struct TrainOptions {
-  std::string algo = "ppo";        // ppo | ppo-rs
+  std::string algo = "ppo";        // one of Algorithms()
+  std::string preset;              // "" (the defaults) | "authors"
   std::string env = "multi_task";  // multi_task | <task> | cartpole
   std::int64_t steps = 100000;     // >= one batch
   std::uint64_t seed = 1;
@@ -124,6 +144,11 @@ struct TrainSummary {
   bool mae_log = false;  // <out>/mae.log was written (library analyst); audit_path "" when no
                          // audit was written
   std::vector<std::string> notes;   // plain statements about what was (not) done
+  // The baselines: ppo-lag's final penalty; cpo's rejected steps; the tabular shield's
+  // lookups and matches; the learned shield's updates and unsafe pairs.
+  double lagrange_multiplier = 0;
+  std::int64_t cpo_rejected = 0, tabular_lookups = 0, tabular_hits = 0;
+  int learned_updates = 0;
 };
 
 // Runs the training. Bad options throw InputError (nothing written); I/O failures throw
