@@ -33,6 +33,8 @@ if(benchmark_FOUND)
 endif()
 
 # rl: the whole PPO / PPO-RS loop on multi_task with the compiled expert library as the shield.
+add_executable(rl_baselines_bench rl_baselines_bench.cc)
+target_link_libraries(rl_baselines_bench PRIVATE rbs_loop)
 add_executable(rl_multitask_bench rl_multitask_bench.cc)
 target_link_libraries(rl_multitask_bench PRIVATE rbs_loop)
 target_compile_definitions(rl_multitask_bench PRIVATE RBS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
