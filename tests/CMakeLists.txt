@@ -73,6 +73,7 @@ rbs_add_test_binary(tests_cli rbs_sim
   cli_test.cc
   cli_sim_test.cc
   cli_rl_test.cc
+  cli_baselines_test.cc
   cli_rulebase_test.cc
   cli_audit_test.cc
   cli_run.cc
