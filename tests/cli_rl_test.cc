@@ -73,7 +73,8 @@ TEST_CASE("rbs train and eval reject bad input with one line naming the value") 
   CHECK(r.err == "error: --steps must be a positive integer, got \"-3\"\n");
   r = RunRbs("train --algo sac --env cartpole", dir);
   CHECK(r.exit_code == 2);
-  CHECK(r.err == "error: --algo must be one of ppo, ppo-rs; got \"sac\"\n");
+  CHECK(r.err == "error: --algo must be one of ppo, ppo-rs, ppo-car, ppo-lag, cpo, "
+                 "shield-ppo-tabular, shield-ppo; got \"sac\"\n");
   r = RunRbs("train --env moon --steps 1000", dir);
   CHECK(r.exit_code == 2);
   CHECK(r.err.find("error: --env must be one of multi_task, highway") == 0);
