@@ -501,7 +501,7 @@ std::string AuthorsPresetText(const std::string& algo) {
   if (algo == "cpo") {
     return ssa + "cpo_target_kl = 0.01\ncpo_damping = 0.1\ncpo_cg_iters = 10\n"
                  "cpo_backtrack_coeff = 0.8\ncpo_backtrack_iters = 10\n"
-                 "cpo_per_step_offset = true\nlearning_rate = 0.001\n";
+                 "cpo_per_step_offset = true\ncpo_fvp_stride = 1\nlearning_rate = 0.001\n";
   }
   return "";
 }

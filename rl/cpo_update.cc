@@ -76,16 +76,26 @@ void PpoTrainer::CpoUpdate() {
     Eigen::VectorXd bc = Eigen::VectorXd::Zero(actor.ParameterCount());
     actor.Backward(cache, dg, &g);
     actor.Backward(cache, db, &bc);
+    // The Fisher-vector products on every cpo_fvp_stride-th step (OpenAI baselines' TRPO uses
+    // every 5th): the products dominate the update's cost.
+    const int stride = config_.cpo_fvp_stride, ns = (n + stride - 1) / stride;
+    Eigen::MatrixXd xs(obs_size_, ns), ps(na, ns), logits_s;
+    for (int k = 0; k < ns; ++k) {
+      xs.col(k) = x.col(k * stride);
+      ps.col(k) = p_old.col(k * stride);
+    }
+    Mlp::Cache cache_s;
+    actor.Forward(xs, &logits_s, &cache_s);
     auto fvp = [&](const Eigen::VectorXd& v) {
       Eigen::MatrixXd jv;
-      actor.ForwardTangent(cache, v, &jv);
-      Eigen::MatrixXd u(na, n);
-      for (int k = 0; k < n; ++k) {
-        const double pu = p_old.col(k).dot(jv.col(k));
-        u.col(k) = (p_old.col(k).array() * (jv.col(k).array() - pu)).matrix() / n;
+      actor.ForwardTangent(cache_s, v, &jv);
+      Eigen::MatrixXd u(na, ns);
+      for (int k = 0; k < ns; ++k) {
+        const double pu = ps.col(k).dot(jv.col(k));
+        u.col(k) = (ps.col(k).array() * (jv.col(k).array() - pu)).matrix() / ns;
       }
       Eigen::VectorXd out = Eigen::VectorXd::Zero(actor.ParameterCount());
-      actor.Backward(cache, u, &out);
+      actor.Backward(cache_s, u, &out);
       return Eigen::VectorXd(out + config_.cpo_damping * v);
     };
     // The constraint offset: (J_c - d), per step when divided by the mean episode length.

@@ -129,6 +129,7 @@ const std::map<std::string, Setter>& Setters() {
       {"cpo_backtrack_coeff", DoubleField(&PpoConfig::cpo_backtrack_coeff)},
       {"cpo_backtrack_iters", IntField(&PpoConfig::cpo_backtrack_iters)},
       {"cpo_per_step_offset", BoolField(&PpoConfig::cpo_per_step_offset)},
+      {"cpo_fvp_stride", IntField(&PpoConfig::cpo_fvp_stride)},
   };
   return kSetters;
 }
@@ -221,6 +222,8 @@ std::vector<std::string> PpoConfig::Validate() const {
        "cpo_cg_iters: " + Str(cpo_cg_iters) + " is not in [1, 1000]");
   need(cpo_backtrack_coeff > 0 && cpo_backtrack_coeff < 1,
        "cpo_backtrack_coeff: " + Str(cpo_backtrack_coeff) + " is not in (0, 1)");
+  need(cpo_fvp_stride >= 1 && cpo_fvp_stride <= 1000,
+       "cpo_fvp_stride: " + Str(cpo_fvp_stride) + " is not in [1, 1000]");
   need(cpo_backtrack_iters >= 1 && cpo_backtrack_iters <= 100,
        "cpo_backtrack_iters: " + Str(cpo_backtrack_iters) + " is not in [1, 100]");
   return bad;
@@ -257,7 +260,8 @@ std::string ConfigToText(const PpoConfig& c) {
     << "\ncpo_damping = " << c.cpo_damping << "\ncpo_cg_iters = " << c.cpo_cg_iters
     << "\ncpo_backtrack_coeff = " << c.cpo_backtrack_coeff
     << "\ncpo_backtrack_iters = " << c.cpo_backtrack_iters
-    << "\ncpo_per_step_offset = " << b(c.cpo_per_step_offset) << "\n";
+    << "\ncpo_per_step_offset = " << b(c.cpo_per_step_offset)
+    << "\ncpo_fvp_stride = " << c.cpo_fvp_stride << "\n";
   return o.str();
 }
 

@@ -91,6 +91,9 @@ struct PpoConfig {
   double cpo_backtrack_coeff = 0.8;
   int cpo_backtrack_iters = 10;
   bool cpo_per_step_offset = true;
+  // The Fisher-vector products use every cpo_fvp_stride-th step of the batch (1: all; the
+  // authors' safety-starter-agents uses all, OpenAI baselines' TRPO every 5th).
+  int cpo_fvp_stride = 4;
 
   // Every problem, one message each ("num_minibatches: 3 does not divide the batch 512");
   // empty when valid.
