@@ -106,7 +106,7 @@ namespace {
 
 // Inside the solver's domain: every feature within its range, bools 0 or 1, the schema's
 // invariants holding (the verifier reasons about exactly these states).
-bool InRanges(const rulebase::Schema& schema, std::span<const double> obs) {
+bool InDomain(const rulebase::Schema& schema, std::span<const double> obs) {
   return !rulebase::CheckObservation(schema, obs);
 }
 
@@ -140,7 +140,7 @@ std::optional<solver::DeadlockResult> ObservedDeadlock(const rulebase::Schema& s
     if (must_fire != nullptr && only_rule->Forbidden(obs) == 0) return false;
     if ((with_rule.Forbidden(obs) & all) != all) return false;
     if (base_only && (base_only->Forbidden(obs) & all) == all) return false;
-    if (!InRanges(schema, obs)) return false;
+    if (!InDomain(schema, obs)) return false;
     if (must_fire != nullptr && !rulebase::EvaluateExact(*must_fire, schema, obs)) return false;
     solver::DeadlockWitness w;
     w.observation.assign(obs.begin(), obs.end());
@@ -220,7 +220,7 @@ std::vector<std::string> SoleForbidders(const rulebase::Schema& schema,
     bool in_ranges = false, checked = false;
     for (int i : fired.fired) {
       if (!open[i] || (masks[i] & sole) == 0) continue;
-      if (!checked) in_ranges = InRanges(schema, obs), checked = true;
+      if (!checked) in_ranges = InDomain(schema, obs), checked = true;
       if (!in_ranges || !rulebase::EvaluateExact(rules[i], schema, obs)) continue;
       open[i] = 0;
       --remaining;

@@ -710,13 +710,6 @@ struct Scorer {
   }
 };
 
-bool SafeUsableNaN(std::span<const double> obs) {
-  for (double v : obs) {
-    if (!std::isfinite(v)) return false;
-  }
-  return true;
-}
-
 }  // namespace
 
 void CompactSlots(const Schema& schema, std::vector<double>& observation) {
@@ -763,8 +756,7 @@ std::optional<std::vector<double>> SearchState(const Schema& schema,
   std::vector<double> cur(static_cast<std::size_t>(schema.size())), cand = cur;
   std::vector<const std::vector<double>*> usable;
   for (const std::vector<double>& s : starts) {
-    if (static_cast<int>(s.size()) == schema.size() && SafeUsableNaN(s) &&
-        !rulebase::CheckObservation(schema, s)) {
+    if (!rulebase::CheckObservation(schema, s)) {  // size, finite values, ranges, invariants
       usable.push_back(&s);
     }
   }
