@@ -5,6 +5,7 @@
 #include "cli/args.h"
 #include "cli/cmd_rule_common.h"
 #include "cli/commands.h"
+#include "json/json.h"
 #include "loop/store_commands.h"
 #include "rulebase/obs_csv.h"
 #include "rulebase/schema_json.h"
@@ -67,12 +68,46 @@ int LogStats(int argc, char** argv) {
   return kOk;
 }
 
+int LogRuns(int argc, char** argv) {
+  Options opts("rbs log runs", "list the training runs recorded in the database");
+  AddStoreOptions(&opts);
+  opts.Switch("json", "print a JSON array");
+  opts.Epilog("A run is 'finished' once training wrote its summary; a run that was killed or\n"
+              "failed stays 'unfinished' (its incidents, rules and transitions are kept).");
+  if (!opts.Parse(argc, argv, 2)) return kOk;
+  const rulebase::Schema schema = SchemaFromOptions(opts);
+  auto store = OpenStore(opts, schema, true, true);
+  const std::vector<rulebase::RunRecord> runs = store->ListRuns();
+  if (opts.Has("json")) {
+    std::string out = "[";
+    for (const rulebase::RunRecord& r : runs) {
+      out += std::string(out.size() > 1 ? ", " : "") + "{\"id\": " + json::Quote(r.id) +
+             ", \"status\": \"" + (r.finished() ? "finished" : "unfinished") +
+             "\", \"started_at\": " + json::Quote(r.started_at) + ", \"finished_at\": " +
+             (r.finished() ? json::Quote(r.finished_at) : "null") +
+             ", \"summary\": " + r.summary_json + "}";
+    }
+    std::printf("%s]\n", out.c_str());
+    return kOk;
+  }
+  std::printf("%-44s %-10s %-24s %s\n", "run", "status", "started", "finished");
+  int unfinished = 0;
+  for (const rulebase::RunRecord& r : runs) {
+    unfinished += r.finished() ? 0 : 1;
+    std::printf("%-44s %-10s %-24s %s\n", r.id.c_str(), r.finished() ? "finished" : "unfinished",
+                r.started_at.c_str(), r.finished() ? r.finished_at.c_str() : "-");
+  }
+  std::printf("%zu run%s, %d unfinished\n", runs.size(), runs.size() == 1 ? "" : "s", unfinished);
+  return kOk;
+}
+
 }  // namespace
 
 int RunLog(int argc, char** argv) {
   static const std::vector<Subcommand> kSubcommands = {
       {"import", "FILE.csv", "add logged safe transitions from a CSV file", LogImport},
       {"stats", "", "counts per task and action (--json)", LogStats},
+      {"runs", "", "the training runs and whether each finished (--json)", LogRuns},
   };
   return RunGroup("rbs log", kSubcommands,
                   "options: (of every subcommand)\n"

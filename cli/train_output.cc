@@ -49,10 +49,11 @@ void ProgressLine::Single(const TrainProgress& p) {
   const double eta = rate > 0 ? static_cast<double>(p.total_steps - p.steps) / rate : -1;
   std::fprintf(stderr,
                "%ssteps %lld/%lld (%.0f%%)  %.0f steps/s  ETA %s  episodes %lld  "
-               "crash rate %.3f (last %d)  rules %d%s",
+               "crash rate %.3f (last %d)  rules %d%s%s",
                tty_ ? "\r\033[K" : "", static_cast<long long>(p.steps),
                static_cast<long long>(p.total_steps), pct, rate, FormatDuration(eta).c_str(),
                static_cast<long long>(p.episodes), p.crash_rate, p.window, p.rules,
+               p.refused > 0 ? ("  refused " + std::to_string(p.refused)).c_str() : "",
                tty_ ? "" : "\n");
   if (tty_ && p.last) std::fputc('\n', stderr);
   std::fflush(stderr);
@@ -160,6 +161,10 @@ std::string FormatSummary(const TrainSummary& s) {
     row("shield", f("forbade a valid action on %lld steps; all valid forbidden on %lld",
                     static_cast<long long>(s.shield_interventions),
                     static_cast<long long>(s.shield_fallbacks)));
+    row("  refused", f("%lld steps with an observation the shield could not judge (every action "
+                       "forbidden, the fallback acted)%s%s",
+                       static_cast<long long>(s.shield_refused),
+                       s.first_refusal.empty() ? "" : "; first: ", s.first_refusal.c_str()));
     for (const auto& [rule, n] : s.block_counts) {
       row("  fired", f("%lld %s", static_cast<long long>(n), rule.c_str()));
     }

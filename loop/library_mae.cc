@@ -72,21 +72,24 @@ void LibraryMae::Record(const audit::AnalystSubmission& s, std::int64_t incident
   std::vector<rulebase::NewRule> commit;
   for (const audit::RuleReport& r : s.report.rules) {
     const bool forced = r.verdict == audit::Verdict::kReview && review_ == ReviewPolicy::kForce;
+    rulebase::NewRule n;
     if (r.verdict != audit::Verdict::kAccept) {
       std::string reasons = "[";
       for (size_t i = 0; i < r.reasons.size(); ++i) {
         reasons += (i ? ", " : "") + json::Quote(r.reasons[i]);
       }
-      store_->Decision(forced ? "rule_forced"
-                       : r.verdict == audit::Verdict::kReject ? "rule_rejected"
+      const std::string payload =
+          "{\"name\": " + json::Quote(r.rule.name) + ", \"verdict\": \"" +
+          audit::VerdictName(r.verdict) + "\", \"author\": \"library\", " + "\"incident\": " +
+          std::to_string(incident_id) + ", \"reasons\": " + reasons + "]}";
+      if (!forced) {
+        store_->Decision(r.verdict == audit::Verdict::kReject ? "rule_rejected"
                                                               : "rule_needs_review",
-                       "{\"name\": " + json::Quote(r.rule.name) + ", \"verdict\": \"" +
-                           audit::VerdictName(r.verdict) + "\", \"author\": \"library\", " +
-                           "\"incident\": " + std::to_string(incident_id) +
-                           ", \"reasons\": " + reasons + "]}");
+                         payload);
+        continue;
+      }
+      n.audit.emplace_back("rule_forced", payload);  // committed with the rule, or not at all
     }
-    if (r.verdict != audit::Verdict::kAccept && !forced) continue;
-    rulebase::NewRule n;
     n.rule = r.rule;
     n.author = "library";
     n.incident_id = incident_id;

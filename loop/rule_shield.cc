@@ -74,6 +74,10 @@ std::shared_ptr<rulebase::ShieldHolder> RuleShield::MakeHolder(
 std::uint32_t RuleShield::Forbidden(std::span<const double> obs) {
   // One evaluation gives the mask and, per forbidden action, the first rule that fired.
   evaluator_.Evaluate(obs, false, &scratch_);
+  if (!scratch_.bad_input.valid()) {
+    if (stats_.refused++ == 0) stats_.first_refusal = scratch_.bad_input.Describe(schema_);
+    return scratch_.forbidden;  // AllForbidden: the trainer's fallback acts
+  }
   if (index_blocks_.size() != evaluator_.shield()->rules().size()) {
     index_blocks_.resize(evaluator_.shield()->rules().size(), 0);
   }

@@ -87,6 +87,11 @@ struct RuleShieldStats {
   int incidents = 0, unexplained = 0, accepted = 0, forced = 0, rejected = 0;
   std::map<std::string, int> accepted_by_class, rejected_by_class;
   std::vector<RuleVerdict> verdicts;  // in order
+  // Observations the shield could not judge (a feature not finite or outside its schema range):
+  // answered with the safe mask rulebase::AllForbidden(), so the trainer's fallback acted. A
+  // subset of the trainer's shield fallbacks, counted apart so that bad observations show.
+  std::int64_t refused = 0;
+  std::string first_refusal;          // BadFeature::Describe of the first one, "" when none
 };
 
 class RuleShield : public rl::Shield {

@@ -113,19 +113,21 @@ int CommitReviews(rulebase::Store* store, const std::vector<RuleReview>& reviews
   std::vector<rulebase::NewRule> accepted;
   for (const RuleReview& r : reviews) {
     const bool forced = r.verdict != "accept" && options.force && Forceable(r);
+    rulebase::NewRule n;
     if (r.verdict != "accept") {
       json::Json payload = json::Json::object();
       if (forced) payload["author"] = options.author;
       payload["name"] = r.rule.name;
       payload["verdict"] = r.verdict;
       payload["reasons"] = r.reasons;
-      store->RecordDecision(forced                 ? "rule_forced"
-                            : r.verdict == "reject" ? "rule_rejected"
-                                                    : "rule_needs_review",
-                            json::Dump(payload));
-      if (!forced) continue;
+      if (!forced) {
+        store->RecordDecision(r.verdict == "reject" ? "rule_rejected" : "rule_needs_review",
+                              json::Dump(payload));
+        continue;
+      }
+      // The override is committed with the rule: a crash leaves both or neither.
+      n.audit.emplace_back("rule_forced", json::Dump(payload));
     }
-    rulebase::NewRule n;
     n.rule = r.rule;
     n.author = options.author;
     n.incident_id = options.incident;

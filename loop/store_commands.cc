@@ -44,14 +44,18 @@ std::vector<ImportedTask> ImportTransitions(rulebase::Store* store,
     r.episodes.push_back(table.episodes[k]);
     r.steps.push_back(table.steps[k]);
   }
+  // One transaction for the whole file: a failure or a crash leaves none of it stored.
+  std::vector<rulebase::TransitionRows> batches;
+  for (auto& [task, rows] : by_task) batches.push_back(std::move(rows));
+  std::vector<std::int64_t> kept;
+  try {
+    kept = store->AppendTransitions(batches);
+  } catch (const rulebase::StoreError& e) {
+    throw InputError(e.what());
+  }
   std::vector<ImportedTask> out;
-  for (const auto& [task, rows] : by_task) {
-    try {
-      const std::int64_t kept = store->AppendTransitions(rows);
-      out.push_back({task, static_cast<std::int64_t>(rows.actions.size()), kept});
-    } catch (const rulebase::StoreError& e) {
-      throw InputError(e.what());
-    }
+  for (std::size_t i = 0; i < batches.size(); ++i) {
+    out.push_back({batches[i].task, static_cast<std::int64_t>(batches[i].actions.size()), kept[i]});
   }
   return out;
 }

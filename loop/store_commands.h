@@ -34,8 +34,9 @@ struct ImportedTask {
 };
 
 // Appends the rows of `table` (which must have its action column) to the store's logged safe
-// transitions under `run_id`, one batch per task in task-name order. Throws InputError when the
-// store refuses a batch.
+// transitions under `run_id`, one batch per task in task-name order, all in one transaction
+// (nothing is stored when the store refuses a batch or the process dies). Throws InputError
+// when the store refuses a batch.
 std::vector<ImportedTask> ImportTransitions(rulebase::Store* store,
                                             const rulebase::ObservationTable& table,
                                             const rulebase::Schema& schema,

@@ -51,7 +51,8 @@ class Progress : public rl::TrainObserver {
     progress_ = std::fopen((dir + "/progress.csv").c_str(), "w");
     if (progress_ == nullptr) throw std::runtime_error("cannot write " + dir + "/progress.csv");
     std::fprintf(progress_,
-                 "step,episodes,crash_rate_50,mean_return_50,active_rules,steps_per_second\n");
+                 "step,episodes,crash_rate_50,mean_return_50,active_rules,steps_per_second,"
+                 "refused_steps\n");
   }
   ~Progress() override {
     if (progress_ != nullptr) std::fclose(progress_);
@@ -90,8 +91,10 @@ class Progress : public rl::TrainObserver {
       last_steps_ = s.steps;
       shared_->rules.store(rules, std::memory_order_relaxed);
     }
-    std::fprintf(progress_, "%lld,%lld,%.4f,%.4f,%d,%.1f\n", static_cast<long long>(s.steps),
-                 static_cast<long long>(s.episodes), crash, ret, rules, rate);
+    const std::int64_t refused = rule_shield_ != nullptr ? rule_shield_->stats().refused : 0;
+    std::fprintf(progress_, "%lld,%lld,%.4f,%.4f,%d,%.1f,%lld\n",
+                 static_cast<long long>(s.steps), static_cast<long long>(s.episodes), crash, ret,
+                 rules, rate, static_cast<long long>(refused));
     csv_.Flush();
     if (!options_.on_progress) return;
     TrainProgress p;
@@ -102,16 +105,20 @@ class Progress : public rl::TrainObserver {
     p.crash_rate = crash;
     p.window = static_cast<int>(n);
     p.rules = rules;
+    p.refused = refused;
     p.steps_per_second = rate;
     p.last = s.iterations == s.total_iterations;
     options_.on_progress(p);
   }
 
   const std::vector<rl::EpisodeRecord>& episodes() const { return episodes_; }
+  // ppo-rs: the rule shield whose refused steps the progress reports.
+  void SetRuleShield(const RuleShield* s) { rule_shield_ = s; }
 
  private:
   const TrainOptions& options_;
   rl::Shield* shield_;
+  const RuleShield* rule_shield_ = nullptr;
   std::int64_t total_;
   Clock::time_point start_;
   rl::RunLabel label_;
@@ -315,6 +322,8 @@ void ShieldSummary(ShieldParts* parts, TrainSummary* sum) {
   sum->rules_rejected = rs.rejected;
   sum->incidents = rs.incidents;
   sum->incidents_unexplained = rs.unexplained;
+  sum->shield_refused = rs.refused;
+  sum->first_refusal = rs.first_refusal;
   sum->accepted_by_class = rs.accepted_by_class;
   sum->rejected_by_class = rs.rejected_by_class;
   for (const rl::RuleBlockCount& b : parts->shield->BlockCounts()) {
@@ -350,7 +359,9 @@ std::string RunText(const TrainOptions& o, const std::string& started, const Tra
       << "\nrules.not_accepted = " << sum.rules_rejected << "\nincidents = " << sum.incidents
       << "\nincidents.unexplained = " << sum.incidents_unexplained
       << "\nshield.interventions = " << sum.shield_interventions
-      << "\nshield.fallbacks = " << sum.shield_fallbacks << "\n";
+      << "\nshield.fallbacks = " << sum.shield_fallbacks
+      << "\nshield.refused = " << sum.shield_refused << "\n";
+  if (!sum.first_refusal.empty()) run << "shield.first_refusal = " << sum.first_refusal << "\n";
   if (o.algo == "ppo-lag") run << "lagrange.lambda = " << sum.lagrange_multiplier << "\n";
   if (o.algo == "cpo") run << "cpo.rejected_steps = " << sum.cpo_rejected << "\n";
   if (o.algo == "shield-ppo-tabular") {
@@ -390,6 +401,7 @@ class AgentRun {
     if (parts_.store != nullptr) parts_.store->RecordRun(rl::ConfigToText(config_), VersionText());
     progress_ = std::make_unique<Progress>(o_, shield, config_.Iterations() * config_.BatchSize());
     progress_->Open(o.out);
+    progress_->SetRuleShield(parts_.shield.get());
     trainer_ = std::make_unique<rl::PpoTrainer>(config_, envs_, shield);
   }
 
@@ -436,6 +448,15 @@ class AgentRun {
       throw std::runtime_error(e);
     }
     rl::WriteTextFile(o_.out + "/run.txt", RunText(o_, started_, sum));
+    if (parts_.store != nullptr) {  // last: a run killed before here stays unfinished
+      parts_.store->FinishRun(
+          "{\"steps\": " + std::to_string(sum.steps) + ", \"episodes\": " +
+          std::to_string(sum.episodes) + ", \"catastrophes\": " +
+          std::to_string(sum.catastrophes) + ", \"rules_accepted\": " +
+          std::to_string(sum.rules_accepted) + ", \"shield_fallbacks\": " +
+          std::to_string(sum.shield_fallbacks) + ", \"shield_refused\": " +
+          std::to_string(sum.shield_refused) + "}");
+    }
     return sum;
   }
 

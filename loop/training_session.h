@@ -33,7 +33,7 @@
 // Files written into `out` (created if missing):
 //   episodes.csv  one row per episode (rl/episode_log.h's columns)
 //   progress.csv  one row per PPO iteration: step, episodes, crash rate and mean return over
-//                 the last 50 episodes, active rules, steps/s
+//                 the last 50 episodes, active rules, steps/s, refused steps (ppo-rs)
 //   config.txt    the effective PPO config (loadable with `config_file`)
 //   run.txt       command, versions, algorithm, environment, seed, timings and the summary
 //   policy.bin    the final policy (rl::LoadPolicy, `rbs eval --policy`)
@@ -63,6 +63,7 @@ struct TrainProgress {
   double crash_rate = 0;           // RunTraining: over the last `window` episodes
   int window = 0;                  // RunTraining: min(50, episodes)
   int rules = 0;                   // active rules
+  std::int64_t refused = 0;        // ppo-rs: steps the shield refused (bad observation)
   double steps_per_second = 0;     // since the start
   bool last = false;               // the final call of the run
 };
@@ -139,6 +140,10 @@ struct TrainSummary {
   int incidents = 0, incidents_unexplained = 0;
   std::map<std::string, int> accepted_by_class, rejected_by_class;
   std::int64_t shield_interventions = 0, shield_fallbacks = 0;
+  // ppo-rs: steps whose observation the shield could not judge (not finite or out of range);
+  // answered with every action forbidden, so they are among the fallbacks too.
+  std::int64_t shield_refused = 0;
+  std::string first_refusal;  // which feature and value, "" when none
   std::vector<std::pair<std::string, std::int64_t>> block_counts;  // rule -> times it fired
   std::string out_dir, db_path, audit_path;
   bool mae_log = false;  // <out>/mae.log was written (library analyst); audit_path "" when no

@@ -70,6 +70,11 @@ void TrainingStore::RecordRun(const std::string& config_text, const std::string&
   store_->RecordRun(run);
 }
 
+void TrainingStore::FinishRun(const std::string& summary_json) {
+  Flush();
+  store_->FinishRun(run_id_, summary_json);
+}
+
 std::int64_t TrainingStore::AddIncident(const rl::Incident& incident, const std::string& scenario,
                                         const std::string& task,
                                         int root_cause_step, const std::string& mistake_class) {

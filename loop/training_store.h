@@ -32,6 +32,9 @@ class TrainingStore {
 
   std::vector<rulebase::Rule> ActiveRules() const;
   void RecordRun(const std::string& config_text, const std::string& versions);
+  // Marks the run finished with its summary figures (JSON); a run killed before this stays
+  // unfinished in the store (`rbs log runs`).
+  void FinishRun(const std::string& summary_json);
   // Stores an incident; `root_cause_step` -1 and `mistake_class` "" when unexplained.
   // `scenario` is what replays it (the --env name: "multi_task" draws the task from the seed);
   // the task itself goes into the note.

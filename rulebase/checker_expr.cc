@@ -55,6 +55,9 @@ ExprPtr Checker::CheckNode(const SynExpr& e, std::vector<Binding>& env) {
   switch (e.kind) {
     case SynKind::kNumber: {
       std::optional<BigRational> v = BigRational::FromDecimal(e.text);
+      if (!v && e.text.find_first_of("eE") != std::string::npos) {
+        Fail(e.loc, "number '" + e.text + "' is out of range: exponents go from -400 to 400");
+      }
       if (!v) Fail(e.loc, "malformed number '" + e.text + "'");
       return MakeConst(*v);
     }

@@ -1,6 +1,7 @@
 // Lexer and recursive-descent parser for the rule language (rules.md section 2).
 #include <algorithm>
 #include <cctype>
+#include <cstdio>
 #include <stdexcept>
 
 #include "rulebase/syntax.h"
@@ -170,7 +171,16 @@ class Lexer {
       return;
     }
     t->kind = Tok::kBad;
-    t->text = std::string("unexpected character '") + c + "'";
+    const auto u = static_cast<unsigned char>(c);
+    if (u >= 0x21 && u < 0x7f) {
+      t->text = std::string("unexpected character '") + c + "'";
+    } else {  // not printable: name the byte instead of echoing it
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "0x%02x", u);
+      t->text = std::string("unexpected byte ") + hex +
+                (u == 0 ? " (NUL)" : u >= 0x80 ? " (not ASCII; names and operators are ASCII)"
+                                               : " (a control character)");
+    }
     Next();
   }
 

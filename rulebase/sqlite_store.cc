@@ -89,8 +89,14 @@ CREATE TRIGGER ruleset_member_no_change BEFORE DELETE ON ruleset_member
   BEGIN SELECT RAISE(ABORT, 'rule sets are immutable'); END;
 )sql";
 
+// Version 2: a run records when it finished; a run row without finished_at is unfinished.
+const char* const kSchemaV2 = R"sql(
+ALTER TABLE run ADD COLUMN finished_at TEXT;
+ALTER TABLE run ADD COLUMN summary TEXT NOT NULL DEFAULT '{}';
+)sql";
+
 // Migrations: kMigrations[k] takes the layout from version k to k + 1.
-const char* const kMigrations[] = {kSchemaV1};
+const char* const kMigrations[] = {kSchemaV1, kSchemaV2};
 static_assert(sizeof(kMigrations) / sizeof(kMigrations[0]) == kStoreVersion);
 
 std::string DigestHex(std::uint64_t d) {
@@ -454,6 +460,13 @@ std::vector<std::int64_t> SqliteStore::AddRules(const std::vector<NewRule>& rule
     const std::int64_t vid = sqlite3_last_insert_rowid(db_);
     ids.push_back(vid);
     for (const CheckRecord& c : n.checks) InsertCheck(c, vid);
+    for (const auto& [event, payload] : n.audit) {
+      std::string error;
+      if (!json::Parse(payload, &error)) {
+        throw StoreError("audit payload for '" + event + "' is not JSON: " + error);
+      }
+      Audit(event, payload);
+    }
     Audit("rule_accepted", "{\"name\": " + json::Quote(n.rule.name) + ", \"version\": " +
                                std::to_string(version) + ", \"version_id\": " +
                                std::to_string(vid) + ", \"author\": " + json::Quote(n.author) +

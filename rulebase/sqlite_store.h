@@ -33,11 +33,13 @@ class SqliteStore final : public Store {
   std::vector<IncidentRecord> ListIncidents() const override;
   void RecordRun(const RunRecord& run) override;
   std::vector<RunRecord> ListRuns() const override;
+  void FinishRun(const std::string& run_id, const std::string& summary_json) override;
   void AddFiringCounts(const std::string& run_id,
                        const std::vector<std::pair<std::string, std::int64_t>>& counts) override;
   std::vector<std::pair<std::string, std::int64_t>> FiringCounts() const override;
 
   std::int64_t AppendTransitions(const TransitionRows& rows) override;
+  std::vector<std::int64_t> AppendTransitions(const std::vector<TransitionRows>& batches) override;
   void ForEachTransitionChunk(std::uint32_t action_filter,
                               const std::function<void(const TransitionChunk&)>& visit)
       const override;
@@ -59,6 +61,7 @@ class SqliteStore final : public Store {
   std::vector<RuleRecord> QueryRules(const std::string& where, const std::string& arg) const;
   std::int64_t InsertCheck(const CheckRecord& check, std::int64_t version_id);
   void ValidateTransitions(const TransitionRows& rows) const;
+  std::int64_t AppendInTransaction(const TransitionRows& rows);  // the caller holds the txn
 
   std::string path_;
   Schema schema_;

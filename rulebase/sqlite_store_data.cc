@@ -125,8 +125,8 @@ void SqliteStore::RecordRun(const RunRecord& run) {
 }
 
 std::vector<RunRecord> SqliteStore::ListRuns() const {
-  Stmt& st = Prepared("SELECT id, started_at, config, seed, versions, ruleset_id FROM run "
-                      "ORDER BY started_at, id");
+  Stmt& st = Prepared("SELECT id, started_at, config, seed, versions, ruleset_id, finished_at, "
+                      "summary FROM run ORDER BY started_at, id");
   std::vector<RunRecord> out;
   while (st.Step()) {
     RunRecord r;
@@ -136,10 +136,32 @@ std::vector<RunRecord> SqliteStore::ListRuns() const {
     r.seed = static_cast<std::uint64_t>(st.Int(3));
     r.versions = st.Text(4);
     if (!st.IsNull(5)) r.ruleset_id = st.Int(5);
+    r.finished_at = st.Text(6);
+    r.summary_json = st.Text(7);
     out.push_back(std::move(r));
   }
   st.Reset();
   return out;
+}
+
+void SqliteStore::FinishRun(const std::string& run_id, const std::string& summary_json) {
+  if (options_.read_only) throw StoreError("'" + path_ + "' is open read-only");
+  std::string error;
+  if (!json::Parse(summary_json, &error)) {
+    throw StoreError("run '" + run_id + "': the summary is not JSON: " + error);
+  }
+  Transaction txn(db_);
+  Stmt& q = Prepared("SELECT finished_at FROM run WHERE id = ?");
+  q.Bind(1, run_id);
+  const bool known = q.Step();
+  const bool done = known && !q.IsNull(0);
+  q.Reset();
+  if (!known) throw StoreError("no run '" + run_id + "' is recorded");
+  if (done) throw StoreError("run '" + run_id + "' is already finished");
+  Prepared("UPDATE run SET finished_at = ?, summary = ? WHERE id = ?")
+      .Bind(1, sqlite::NowUtc()).Bind(2, summary_json).Bind(3, run_id).Run();
+  Audit("run_finished", "{\"id\": " + json::Quote(run_id) + "}");
+  txn.Commit();
 }
 
 void SqliteStore::AddFiringCounts(

@@ -160,9 +160,22 @@ void SqliteStore::ValidateTransitions(const TransitionRows& in) const {
 }
 
 std::int64_t SqliteStore::AppendTransitions(const TransitionRows& in) {
-  ValidateTransitions(in);
-  const std::size_t dim = static_cast<std::size_t>(schema_.size());
+  return AppendTransitions(std::vector<TransitionRows>{in}).at(0);
+}
+
+std::vector<std::int64_t> SqliteStore::AppendTransitions(
+    const std::vector<TransitionRows>& batches) {
+  if (options_.read_only) throw StoreError("'" + path_ + "' is open read-only");
+  for (const TransitionRows& b : batches) ValidateTransitions(b);
   Transaction txn(db_);
+  std::vector<std::int64_t> out;
+  for (const TransitionRows& b : batches) out.push_back(AppendInTransaction(b));
+  txn.Commit();
+  return out;
+}
+
+std::int64_t SqliteStore::AppendInTransaction(const TransitionRows& in) {
+  const std::size_t dim = static_cast<std::size_t>(schema_.size());
   std::int64_t seen = 0, stored = 0;
   Stmt& t = Prepared("SELECT seen, stored FROM transition_task WHERE task = ?");
   t.Bind(1, in.task);
@@ -211,7 +224,6 @@ std::int64_t SqliteStore::AppendTransitions(const TransitionRows& in) {
   Prepared("INSERT INTO transition_task(task, seen, stored) VALUES (?, ?, ?) "
            "ON CONFLICT(task) DO UPDATE SET seen = excluded.seen, stored = excluded.stored")
       .Bind(1, in.task).Bind(2, seen).Bind(3, stored).Run();
-  txn.Commit();
   return changed;
 }
 

@@ -43,7 +43,8 @@ struct StoreOptions {
 };
 
 // The version of the database layout this build writes (PRAGMA user_version).
-inline constexpr int kStoreVersion = 1;
+// 2: runs record when they finished (run.finished_at, run.summary).
+inline constexpr int kStoreVersion = 2;
 
 // One stored rule version.
 struct RuleRecord {
@@ -85,6 +86,9 @@ struct NewRule {
   std::optional<std::int64_t> incident_id;
   std::vector<CheckRecord> checks;   // stored with the new version
   std::string key;                   // RuleKey(rule, schema); computed when empty
+  // Further audit events (event, JSON payload) written in the same transaction as the rule,
+  // before its rule_accepted (e.g. rule_forced): a crash leaves both or neither.
+  std::vector<std::pair<std::string, std::string>> audit;
 };
 
 struct RuleSetRecord {
@@ -148,6 +152,10 @@ struct RunRecord {
   std::string versions;              // `rbs --version` text
   std::optional<std::int64_t> ruleset_id;
   std::string started_at;
+  // Set by FinishRun; empty for a run that has not finished (still running, killed or failed).
+  std::string finished_at;
+  std::string summary_json = "{}";   // FinishRun's figures
+  bool finished() const { return !finished_at.empty(); }
 };
 
 struct AuditEvent {
@@ -195,6 +203,9 @@ class Store {
   virtual std::vector<IncidentRecord> ListIncidents() const = 0;  // without observations
   virtual void RecordRun(const RunRecord& run) = 0;
   virtual std::vector<RunRecord> ListRuns() const = 0;
+  // Marks the run finished with its summary (JSON). Throws StoreError for an unknown run id, a
+  // run already finished or a payload that is not JSON. A run without it stays "unfinished".
+  virtual void FinishRun(const std::string& run_id, const std::string& summary_json) = 0;
   // Adds `count` firings of each named rule under `run_id`.
   virtual void AddFiringCounts(const std::string& run_id,
                                const std::vector<std::pair<std::string, std::int64_t>>& counts) = 0;
@@ -205,6 +216,9 @@ class Store {
   // Appends rows (one transaction): kept while the task is under the cap, then reservoir
   // sampled. Returns the rows stored or replaced.
   virtual std::int64_t AppendTransitions(const TransitionRows& rows) = 0;
+  // Several batches (e.g. one per task) in one transaction: all of them are stored or, on an
+  // error or a crash, none. Returns the rows stored or replaced per batch.
+  virtual std::vector<std::int64_t> AppendTransitions(const std::vector<TransitionRows>& batches) = 0;
   // Visits every stored chunk. With action_filter != 0 (bit a: action a) only chunks holding
   // such an action, and only those rows are decoded: the chunk then holds just them.
   virtual void ForEachTransitionChunk(std::uint32_t action_filter,

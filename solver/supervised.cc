@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <exception>
 #include <stdexcept>
 #include <thread>
@@ -131,6 +132,13 @@ struct SupervisedVerifier::Impl {
   int fd = -1;
   int restarts = 0;
   bool hang_next = false;
+  // Test hook: RBS_TEST_SOLVER_HANG=N makes the worker stop answering on the N-th check of this
+  // verifier (1-based), so that end-to-end tests can drive the watchdog through `rbs`.
+  long hang_at = [] {
+    const char* v = std::getenv("RBS_TEST_SOLVER_HANG");
+    return v != nullptr ? std::strtol(v, nullptr, 10) : 0L;
+  }();
+  long checks = 0;
 
   void Start() {
     int fds[2];
@@ -169,6 +177,7 @@ struct SupervisedVerifier::Impl {
     if (pid <= 0) Start();
     wire::Writer w;
     w.U64(static_cast<std::uint64_t>(kind));
+    if (is_check && ++checks == hang_at) hang_next = true;
     w.Bool(is_check && hang_next);
     if (is_check) hang_next = false;
     std::string payload = w.bytes() + body;

@@ -49,7 +49,8 @@ class SupervisedVerifier final : public Checker {
                        int action) override;
   Limits limits() const override;
 
-  // Fault injection for tests: the worker stops answering (it sleeps) on the next check.
+  // Fault injection for tests: the worker stops answering (it sleeps) on the next check. The
+  // environment variable RBS_TEST_SOLVER_HANG=N does the same for the N-th check (1-based).
   void HangNextCheckForTesting();
   // How many times a worker was killed or found dead and replaced.
   int restarts() const;

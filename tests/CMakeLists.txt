@@ -101,3 +101,20 @@ set_tests_properties(example_train_ppo_rs PROPERTIES TIMEOUT 300
 add_test(NAME install COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh ${PROJECT_BINARY_DIR}
   ${PROJECT_SOURCE_DIR})
 set_tests_properties(install PROPERTIES TIMEOUT 600)
+
+# Crash safety and concurrency of the rule store (issue 13): processes killed with SIGKILL at
+# random moments, and several writers and readers on one database. They run the built `rbs`
+# and store_stress (a writer or reader process through the Store API).
+add_executable(store_stress store_stress.cc)
+target_link_libraries(store_stress PRIVATE rbs_rulebase)
+target_compile_definitions(store_stress PRIVATE RBS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+rbs_add_test_binary(tests_safety rbs_loop
+  rulebase_crash_safety_test.cc
+  rulebase_concurrency_test.cc
+  loop_refused_steps_test.cc
+  safety_util.cc
+  cli_run.cc
+)
+target_compile_definitions(tests_safety PRIVATE RBS_BINARY="$<TARGET_FILE:rbs>"
+  STORE_STRESS="$<TARGET_FILE:store_stress>")
+add_dependencies(tests_safety rbs store_stress)
