@@ -90,11 +90,11 @@ int LogRuns(int argc, char** argv) {
     std::printf("%s]\n", out.c_str());
     return kOk;
   }
-  std::printf("%-44s %-10s %-24s %s\n", "run", "status", "started", "finished");
+  std::printf("%-50s %-10s %-24s %s\n", "run", "status", "started", "finished");
   int unfinished = 0;
   for (const rulebase::RunRecord& r : runs) {
     unfinished += r.finished() ? 0 : 1;
-    std::printf("%-44s %-10s %-24s %s\n", r.id.c_str(), r.finished() ? "finished" : "unfinished",
+    std::printf("%-50s %-10s %-24s %s\n", r.id.c_str(), r.finished() ? "finished" : "unfinished",
                 r.started_at.c_str(), r.finished() ? r.finished_at.c_str() : "-");
   }
   std::printf("%zu run%s, %d unfinished\n", runs.size(), runs.size() == 1 ? "" : "s", unfinished);

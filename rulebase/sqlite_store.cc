@@ -1,8 +1,13 @@
 // The SQLite store: opening, identity and migrations, rules, rule sets, checks, audit log.
 #include "rulebase/sqlite_store.h"
 
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
+#include <cstring>
+#include <filesystem>
 #include <set>
 #include <thread>
 
@@ -152,22 +157,105 @@ Stmt& SqliteStore::Prepared(const std::string& sql) const {
   return it->second;
 }
 
+namespace {
+
+// The directory that holds `path` ("." for a bare file name).
+std::string DirectoryOf(const std::string& path) {
+  const std::string dir = std::filesystem::path(path).parent_path().string();
+  return dir.empty() ? "." : dir;
+}
+
+// A file: URI for `path` (percent-escapes what URIs reserve).
+std::string FileUri(const std::string& path) {
+  std::string out = "file:";
+  for (const char c : path) {
+    if (c == '%' || c == '?' || c == '#') {
+      char hex[4];
+      std::snprintf(hex, sizeof hex, "%%%02X", static_cast<unsigned char>(c));
+      out += hex;
+    } else {
+      out.push_back(c);
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
 void SqliteStore::OpenFile() {
+  // A writer needs the file and its directory writable (the WAL and its index live beside it):
+  // say so before SQLite's generic "unable to open database file".
+  if (!options_.read_only) {
+    const bool exists = std::filesystem::exists(path_);
+    const std::string dir = DirectoryOf(path_);
+    if (exists && ::access(path_.c_str(), W_OK) != 0) {
+      throw StoreError("cannot write '" + path_ + "': " + std::strerror(errno));
+    }
+    if ((exists || options_.create) && std::filesystem::is_directory(dir) &&
+        ::access(dir.c_str(), W_OK) != 0) {
+      throw StoreError("cannot write '" + path_ + "': its directory '" + dir + "' is not "
+                       "writable (" + std::strerror(errno) + "; the database keeps its "
+                       "write-ahead log beside it)");
+    }
+  }
   int flags = options_.read_only ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE;
   if (!options_.read_only && options_.create) flags |= SQLITE_OPEN_CREATE;
-  const int rc = sqlite3_open_v2(path_.c_str(), &db_, flags | SQLITE_OPEN_NOMUTEX, nullptr);
+  int rc = sqlite3_open_v2(path_.c_str(), &db_, flags | SQLITE_OPEN_NOMUTEX, nullptr);
   if (rc != SQLITE_OK) {
     throw StoreError("cannot open database '" + path_ + "': " +
                      (db_ != nullptr ? sqlite3_errmsg(db_) : sqlite3_errstr(rc)));
   }
   sqlite3_busy_timeout(db_, options_.busy_timeout_ms);
   std::int64_t app_id = 0, tables = 0;
-  try {
+  const auto identify = [&] {
     Stmt a(db_, "PRAGMA application_id");
     if (a.Step()) app_id = a.Int(0);
     Stmt t(db_, "SELECT count(*) FROM sqlite_master");
     if (t.Step()) tables = t.Int(0);
+  };
+  try {
+    try {
+      identify();
+    } catch (const StoreError&) {
+      // A reader of a WAL database in a directory it cannot write (a read-only mount, a
+      // backup medium) cannot create the WAL index; nobody can change the file there, so read
+      // it as immutable.
+      const std::string dir = DirectoryOf(path_);
+      if (!options_.read_only || (sqlite3_errcode(db_) & 0xff) != SQLITE_CANTOPEN ||
+          ::access(dir.c_str(), W_OK) == 0) {
+        throw;
+      }
+      std::error_code ec;
+      const auto wal = std::filesystem::file_size(path_ + "-wal", ec);
+      if (!ec && wal > 0) {  // committed changes that only the WAL holds: immutable would miss them
+        throw StoreError("cannot read '" + path_ + "' in the read-only directory '" + dir +
+                         "': its write-ahead log '" + path_ + "-wal' holds changes; copy both "
+                         "files to a writable directory");
+      }
+      cache_.clear();
+      sqlite3_close_v2(db_);
+      db_ = nullptr;
+      rc = sqlite3_open_v2((FileUri(path_) + "?immutable=1").c_str(), &db_,
+                           SQLITE_OPEN_READONLY | SQLITE_OPEN_URI | SQLITE_OPEN_NOMUTEX,
+                           nullptr);
+      if (rc != SQLITE_OK) {
+        throw StoreError("cannot open database '" + path_ + "': " +
+                         (db_ != nullptr ? sqlite3_errmsg(db_) : sqlite3_errstr(rc)));
+      }
+      identify();
+    }
   } catch (const StoreError&) {
+    const int code = sqlite3_errcode(db_) & 0xff;
+    const std::string why = sqlite3_errmsg(db_);
+    if (code == SQLITE_CORRUPT) {
+      throw StoreError("'" + path_ + "' is damaged or truncated (" + why +
+                       "); restore it from a backup");
+    }
+    if (code == SQLITE_IOERR || code == SQLITE_FULL) {
+      throw StoreError("cannot use '" + path_ + "': " + why + " (is the disk full or failing? "
+                       "nothing was changed)");
+    }
+    if (code == SQLITE_CANTOPEN) throw StoreError("cannot open '" + path_ + "': " + why);
     throw StoreError("'" + path_ + "' is not an rbs database (" +
                      std::string(sqlite3_errmsg(db_)) + ")");
   }

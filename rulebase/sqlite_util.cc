@@ -14,6 +14,9 @@ void Check(sqlite3* db, int rc, const std::string& what) {
   if (rc == SQLITE_OK || rc == SQLITE_ROW || rc == SQLITE_DONE) return;
   std::string msg = what + ": " + (db != nullptr ? sqlite3_errmsg(db) : sqlite3_errstr(rc));
   if (rc == SQLITE_BUSY || rc == SQLITE_LOCKED) msg += " (another process holds the database)";
+  if ((rc & 0xff) == SQLITE_CORRUPT) msg += " (the database file is damaged: restore it from a backup)";
+  if ((rc & 0xff) == SQLITE_FULL) msg += " (nothing was changed; free some space and retry)";
+  if ((rc & 0xff) == SQLITE_READONLY) msg += " (the file or its directory cannot be written)";
   throw StoreError(msg);
 }
 
@@ -93,6 +96,8 @@ void Exec(sqlite3* db, const std::string& sql) {
     std::string msg = err != nullptr ? err : sqlite3_errstr(rc);
     sqlite3_free(err);
     if (rc == SQLITE_BUSY) msg += " (another process holds the database)";
+    if ((rc & 0xff) == SQLITE_FULL) msg += " (nothing was changed; free some space and retry)";
+    if ((rc & 0xff) == SQLITE_READONLY) msg += " (the file or its directory cannot be written)";
     throw StoreError("running \"" + sql.substr(0, 60) + "\": " + msg);
   }
 }
@@ -102,7 +107,16 @@ Transaction::~Transaction() {
   if (!done_) sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
 }
 void Transaction::Commit() {
-  Exec(db_, "COMMIT");
+  try {
+    Exec(db_, "COMMIT");
+  } catch (const StoreError& e) {
+    const char* file = sqlite3_db_filename(db_, "main");
+    std::string msg = e.what();
+    const std::string prefix = "running \"COMMIT\": ";
+    if (msg.rfind(prefix, 0) == 0) msg = msg.substr(prefix.size());
+    throw StoreError("cannot commit to '" + std::string(file != nullptr ? file : "?") + "': " +
+                     msg);
+  }
   done_ = true;
 }
 

@@ -117,7 +117,7 @@ const char* const kFileRules =
     "abs(v.y) < 2\n"
     "rule crash.idle: forbid idle when exists v in vehicles: v.x > 0 and v.x < 5 and "
     "abs(v.y) < 2\n"
-    "rule crash.left: forbid lane_left when lane_left_exists < 0.5\n"
+    "rule crash.left: forbid lane_left when not lane_left_exists\n"
     "rule crash.inner: forbid faster when exists v in vehicles: v.x > 2 and v.x < 10 and "
     "abs(v.y) < 1\n";
 const std::vector<std::string> kFileNames = {"crash.ahead", "crash.idle", "crash.left",
@@ -224,9 +224,10 @@ TEST_CASE("rbs rule add killed at random moments leaves whole rules or none", "[
 std::string ImportCsv(int per_task) {
   std::string csv = "task,action,ego.vx,vehicles.0.present,vehicles.0.x\n";
   const char* tasks[] = {"highway", "merge", "two_way"};
+  const char* actions[] = {"lane_left", "idle", "lane_right", "faster", "slower"};
   for (const char* t : tasks) {
     for (int i = 0; i < per_task; ++i) {
-      csv += std::string(t) + "," + std::to_string(i % 5) + "," + std::to_string(10 + i % 20) +
+      csv += std::string(t) + "," + actions[i % 5] + "," + std::to_string(10 + i % 20) +
              ",1," + std::to_string(5 + i % 50) + "\n";
     }
   }
