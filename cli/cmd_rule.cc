@@ -54,6 +54,15 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
     throw UsageError(opts.Positional(0) + " holds no rules (a rule starts with 'rule NAME:'); "
                      "nothing was " + (add ? "added" : "checked"));
   }
+  // Each rule is verified by the solver against the base (seconds each at worst): a file of
+  // more would run for hours before it printed anything.
+  constexpr std::size_t kMaxRulesPerFile = 10000;
+  if (rules.size() > kMaxRulesPerFile) {
+    throw UsageError(opts.Positional(0) + " holds " + std::to_string(rules.size()) +
+                     " rules; rbs rule " + (add ? "add" : "check") + " takes at most " +
+                     std::to_string(kMaxRulesPerFile) + " per file (split it); nothing was " +
+                     (add ? "added" : "checked"));
+  }
   std::unique_ptr<rulebase::Store> store;
   std::vector<rulebase::RuleRecord> active;
   if (add || StoreExists(opts)) {

@@ -137,7 +137,13 @@ class Builder final : public nlohmann::json_sax<Json> {
   }
   bool parse_error(std::size_t position, const std::string& token,
                    const nlohmann::detail::exception& e) override {
-    error = SyntaxError(text_, position, token, e.what());
+    const std::string what = e.what();
+    if (what.find("number overflow") != std::string::npos) {  // e.g. 1e999: beyond a double
+      const std::size_t length = std::min(token.size(), position);
+      error = Located{position - length, "number " + token + " is out of range (beyond +-1.8e308)"};
+      return false;
+    }
+    error = SyntaxError(text_, position, token, what);
     return false;
   }
 

@@ -2,9 +2,11 @@
 // resolved-form printer for checked expressions.
 #include "rulebase/printer.h"
 
+#include <algorithm>
 #include <map>
 #include <set>
 #include <stdexcept>
+#include <tuple>
 
 #include "rulebase/rules.h"
 
@@ -190,13 +192,21 @@ std::string PrintRuleStandalone(const SynFile& file, const SynRule& rule,
       if (used.insert(n).second) todo.push_back(n);
     }
   }
+  // Source order by location, over the consts and defs only: walking file.order would visit
+  // every rule of the file for each rule (quadratic in a file of many rules).
+  std::vector<std::tuple<int, int, int, std::size_t>> picks;  // line, col, kind, index
+  for (std::size_t i = 0; i < file.consts.size(); ++i) {
+    const SynConst& c = file.consts[i];
+    if (used.count(c.name)) picks.emplace_back(c.loc.line, c.loc.col, 0, i);
+  }
+  for (std::size_t i = 0; i < file.defs.size(); ++i) {
+    const SynDef& d = file.defs[i];
+    if (used.count(d.name)) picks.emplace_back(d.loc.line, d.loc.col, 1, i);
+  }
+  std::sort(picks.begin(), picks.end());
   std::string out;
-  for (const auto& [kind, index] : file.order) {
-    if (kind == 0 && used.count(file.consts[static_cast<std::size_t>(index)].name)) {
-      out += PrintConst(file.consts[static_cast<std::size_t>(index)]) + "\n";
-    } else if (kind == 1 && used.count(file.defs[static_cast<std::size_t>(index)].name)) {
-      out += PrintDef(file.defs[static_cast<std::size_t>(index)]) + "\n";
-    }
+  for (const auto& [line, col, kind, index] : picks) {
+    out += (kind == 0 ? PrintConst(file.consts[index]) : PrintDef(file.defs[index])) + "\n";
   }
   if (!out.empty()) out += "\n";
   return out + PrintRule(rule, actions);

@@ -2,6 +2,7 @@
 
 #include <cerrno>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -109,6 +110,11 @@ bool ReadInvariant(const Json& j, std::size_t i, const std::string& source, Sche
 }  // namespace
 
 std::optional<std::string> ReadTextFile(const std::string& path, std::string* error) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) {
+    if (error != nullptr) *error = path + ": is a directory, not a file";
+    return std::nullopt;
+  }
   std::ifstream in(path, std::ios::binary);
   if (!in) {
     if (error != nullptr) *error = path + ": cannot read file (" + std::strerror(errno) + ")";

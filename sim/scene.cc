@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <sstream>
 
 #include "json/json.h"
 #include "sim/config_json.h"
@@ -26,7 +27,16 @@ const std::string& Str(const Json& v) { return v.get_ref<const std::string&>(); 
 
 double Number(const Json& v, const std::string& path) {
   if (!v.is_number()) Fail(path, "must be a number, " + Got(v));
-  return v.get<double>();
+  const double d = v.get<double>();
+  // Positions, speeds and timers of a road scene; far beyond this the dynamics lose all
+  // precision (and infinity is not a number of a scene).
+  constexpr double kLimit = 1e6;
+  if (!(std::abs(d) <= kLimit)) {
+    std::ostringstream got;
+    got << d;
+    Fail(path, "must be between -1e6 and 1e6, got " + got.str());
+  }
+  return d;
 }
 
 void CheckKeys(const Json& obj, const std::string& path,
