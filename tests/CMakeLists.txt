@@ -112,6 +112,7 @@ rbs_add_test_binary(tests_safety rbs_loop
   rulebase_crash_safety_test.cc
   rulebase_concurrency_test.cc
   loop_refused_steps_test.cc
+  cli_bad_inputs_test.cc
   safety_util.cc
   cli_run.cc
 )
