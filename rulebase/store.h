@@ -35,7 +35,9 @@ class StoreError : public std::runtime_error {
 struct StoreOptions {
   bool read_only = false;         // open without writing (agents); the file must exist
   bool create = true;             // create the file when missing (ignored when read_only)
-  int busy_timeout_ms = 5000;     // wait this long for another writer before failing
+  // Wait this long for another writer before failing. Long: a whole `rbs log import` is one
+  // transaction, and a rule add that arrives meanwhile must wait for it, not fail.
+  int busy_timeout_ms = 60000;
   std::string actor = "rbs";      // recorded in the audit log and as rule-set creator
   // Logged safe transitions kept per task; beyond it, reservoir sampling keeps a uniform sample.
   std::int64_t transition_cap = 1000000;
