@@ -282,11 +282,11 @@ TEST_CASE("rbs train killed midway leaves a usable database and an unfinished ru
   const std::vector<std::string> train = {"train", "--algo", "ppo-rs", "--mae", "none",
                                           "--rules", std::string(RBS_SOURCE_DIR) +
                                               "/examples/rules/highway.rules",
-                                          "--env", "highway", "--steps", "8192", "--envs", "2",
+                                          "--env", "highway", "--steps", "65536", "--envs", "2",
                                           "--db", db};
   std::mt19937 rng(19);
   std::uniform_real_distribution<double> delay(300.0, 2500.0);
-  int killed = 0;
+  int killed = 0, ended_first = 0;
   for (int run = 0; run < 6; ++run) {
     std::vector<std::string> args = train;
     args.insert(args.end(), {"--seed", std::to_string(run + 1), "--out",
@@ -296,6 +296,7 @@ TEST_CASE("rbs train killed midway leaves a usable database and an unfinished ru
         std::chrono::microseconds(static_cast<long>(delay(rng) * 1000)));
     const int code = Kill(&c);
     killed += code == -9 ? 1 : 0;
+    ended_first += code == 0 ? 1 : 0;  // finished before the kill (a very fast machine)
     if (!std::filesystem::exists(db)) continue;
     Db d(db);
     REQUIRE(d.One("PRAGMA integrity_check") == "ok");
@@ -322,11 +323,12 @@ TEST_CASE("rbs train killed midway leaves a usable database and an unfinished ru
   for (std::size_t at = 0; (at = runs.out.find(" unfinished ", at)) != std::string::npos; ++at) {
     ++unfinished;
   }
-  CHECK(finished == 1);  // only the full run
+  CHECK(finished == 1 + ended_first);  // the full run (and any that ended before its kill)
   Db d(db);
   const std::int64_t recorded = d.Int("SELECT count(*) FROM run");
-  CHECK(unfinished == recorded - 1);
-  CHECK(runs.out.find(std::to_string(recorded) + " runs, " + std::to_string(recorded - 1) +
+  CHECK(unfinished == recorded - finished);
+  CHECK(unfinished >= 1);
+  CHECK(runs.out.find(std::to_string(recorded) + " runs, " + std::to_string(unfinished) +
                       " unfinished") != std::string::npos);
   CHECK(d.Int("SELECT count(*) FROM run WHERE finished_at IS NOT NULL AND id LIKE "
               "'%seed99%'") == 1);
