@@ -4,6 +4,7 @@ add_library(rbs_audit STATIC
   report.cc
   report_format.cc
   library_analyst.cc
+  rule_synthesis.cc
   base_audit.cc
   audit_format.cc
   store_bridge.cc

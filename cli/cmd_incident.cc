@@ -1,6 +1,7 @@
-// `rbs incident list|show|replay|render` (rules.md section 6): an incident's trajectory, its
-// root cause (stored, or found by the library analyst), a replay that re-simulates it from its
-// scenario, seed and actions and confirms the crash, and an SVG picture of its last steps.
+// `rbs incident list|show|replay|render|explain` (rules.md section 6): an incident's trajectory,
+// its root cause (stored, or found by the library analyst), a replay that re-simulates it from
+// its scenario, seed and actions and confirms the crash, an SVG picture of its last steps, and
+// the counterfactual root cause with the rule the synth analyst would propose (issue 16).
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
@@ -11,6 +12,7 @@
 #include "cli/commands.h"
 #include "cli/train_output.h"
 #include "loop/incident_replay.h"
+#include "loop/synth_mae.h"
 #include "json/json.h"
 #include "sim/render.h"
 #include "sim/world.h"
@@ -151,6 +153,49 @@ int IncidentRender(int argc, char** argv) {
   return kOk;
 }
 
+int IncidentExplain(int argc, char** argv) {
+  Options opts("rbs incident explain",
+               "the counterfactual root cause of an incident and the rule synthesized for it "
+               "(nothing is added)");
+  opts.Positional("N", "incident id");
+  AddStoreOptions(&opts);
+  opts.Flag("horizon", "5", "steps an alternative action must avoid the crash for (H)");
+  opts.Flag("budget", "2000", "simulated policy steps for the root-cause search");
+  opts.Epilog(
+      "Replays the incident, finds the latest step at which another valid action avoids the\n"
+      "crash for H steps (the mistake), and synthesizes a rule against the database's logged\n"
+      "safe transitions, as `rbs train --mae synth` does. Submit it with `rbs rule add`.\n"
+      "exit status: 0 a rule was synthesized, 1 the incident is unavoidable or has no rule");
+  if (!opts.Parse(argc, argv, 2)) return kOk;
+  const rulebase::Schema schema = SchemaFromOptions(opts);
+  loop::CounterfactualOptions co;
+  co.horizon = static_cast<int>(opts.GetInt("horizon", 1, 100));
+  co.max_rollout_steps = static_cast<int>(opts.GetInt("budget", 1, 100000000));
+  const rulebase::IncidentRecord inc = LoadIncident(opts, schema);
+  const auto store = OpenStore(opts, schema, /*read_only=*/true, /*must_exist=*/true);
+  const loop::SynthExplanation e = loop::ExplainBySynthesis(schema, *store, inc, co);
+  std::printf("incident %lld: scenario %s, seed %llu, %zu steps\n",
+              static_cast<long long>(inc.id), inc.scenario.c_str(),
+              static_cast<unsigned long long>(inc.seed), inc.actions.size());
+  std::printf("root cause: %s\n", loop::DescribeCause(e.cause, co.horizon).c_str());
+  if (!e.rule) return kNo;
+  if (e.already_forbidden) {
+    std::printf("note: the active rules already forbid %s there (the shield fell back to it)\n",
+                ActionName(schema, e.cause.action).c_str());
+  }
+  if (!e.rule->found) {
+    std::printf("no rule: %s\n", e.rule->why_not.c_str());
+    return kNo;
+  }
+  std::printf("culprit: %s; %s %s %g (%g at the mistake); %lld logged safe %s steps, %d of %d "
+              "candidates feasible\n\n",
+              e.rule->culprit.c_str(), e.rule->term.c_str(), e.rule->op.c_str(),
+              e.rule->threshold, e.rule->value, static_cast<long long>(e.rule->safe_checked),
+              e.rule->action.c_str(), e.rule->feasible, e.rule->candidates);
+  std::fputs(e.rule->rule.canonical.c_str(), stdout);
+  return kOk;
+}
+
 }  // namespace
 
 int RunIncident(int argc, char** argv) {
@@ -160,6 +205,8 @@ int RunIncident(int argc, char** argv) {
       {"replay", "N", "re-simulate incident N from its task, seed and actions; confirm the crash",
        IncidentReplay},
       {"render", "N", "write an SVG picture of incident N's episode", IncidentRender},
+      {"explain", "N", "the counterfactual root cause and the synthesized rule (not added)",
+       IncidentExplain},
   };
   return RunGroup("rbs incident", kSubcommands,
                   "options: (of every subcommand)\n"

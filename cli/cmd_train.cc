@@ -20,8 +20,14 @@ int RunTrain(int argc, char** argv) {
   opts.Flag("seed", "1", "run seed (networks, sampling, episode seeds)");
   opts.Flag("envs", "4", "vectorized environments");
   opts.Flag("db", "", "rule database for ppo-rs (default: <out>/rbs.db)");
-  opts.Flag("mae", "library", "mistake analyst for ppo-rs: library | human | none");
-  opts.Flag("library", "", "--mae library: the rule library (examples/rules/highway.rules)");
+  opts.Flag("mae", "library",
+            "mistake analyst for ppo-rs: library | synth | library+synth | human | none");
+  opts.Flag("library", "",
+            "--mae library, library+synth: the rule library (examples/rules/highway.rules)");
+  opts.Flag("synth-horizon", "5",
+            "--mae synth: steps an alternative action must avoid the crash for (H)");
+  opts.Flag("synth-budget", "2000",
+            "--mae synth: simulated policy steps per incident for the root-cause search");
   opts.Flag("review", "force", "--mae library, verdict review: force (expert) | skip");
   opts.Flag("verify-timeout", "10000", "--mae library: Z3 timeout per check, ms");
   opts.Flag("rules", "", "ppo-rs: a .rules file added to the base before training");
@@ -59,16 +65,19 @@ int RunTrain(int argc, char** argv) {
   o.seed = opts.GetSeed("seed");
   o.envs = static_cast<int>(opts.GetInt("envs", 1, 4096));
   o.db = opts.Get("db");
-  o.mae = opts.GetChoice("mae", {"library", "human", "none"});
+  o.mae = opts.GetChoice("mae", {"library", "synth", "library+synth", "human", "none"});
+  o.synth_horizon = static_cast<int>(opts.GetInt("synth-horizon", 1, 100));
+  o.synth_budget = static_cast<int>(opts.GetInt("synth-budget", 1, 100000000));
   o.out = opts.Get("out");
   o.config_file = opts.Get("config");
   o.rules_file = opts.Get("rules");
   o.review = opts.GetChoice("review", {"force", "skip"});
   o.verify_timeout_ms = static_cast<unsigned>(opts.GetInt("verify-timeout", 100, 600000));
-  if (o.algo == "ppo-rs" && o.mae == "library") {
+  if (o.algo == "ppo-rs" && (o.mae == "library" || o.mae == "library+synth")) {
     o.library_file = FindLibrary(opts.Get("library"));
     if (o.library_file.empty()) {
-      throw UsageError("--mae library: examples/rules/highway.rules was not found; pass --library");
+      throw UsageError("--mae " + o.mae +
+                       ": examples/rules/highway.rules was not found; pass --library");
     }
   }
   const bool quiet = opts.Has("quiet");

@@ -1,6 +1,7 @@
 # The paper's loop as a library: environment and shield adapters, the analysts' driver,
 # training sessions (one or several agents), run metadata and data files.
 add_library(rbs_loop STATIC
+  counterfactual.cc
   data.cc
   evaluation.cc
   incident_replay.cc
@@ -10,6 +11,7 @@ add_library(rbs_loop STATIC
   rule_verification.cc
   sim_env.cc
   store_commands.cc
+  synth_mae.cc
   training_session.cc
   training_store.cc
   versions.cc

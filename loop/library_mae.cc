@@ -109,11 +109,12 @@ bool LibraryMae::AllReviewedAgainst(const audit::RootCause& cause,
 }
 
 LibraryMae::~LibraryMae() {
-  if (log_ != nullptr) std::fclose(log_);
+  if (log_ != nullptr && !shared_log_) std::fclose(log_);
 }
 
 bool LibraryMae::OpenLog(const std::string& path) {
-  if (log_ != nullptr) std::fclose(log_);
+  if (log_ != nullptr && !shared_log_) std::fclose(log_);
+  shared_log_ = false;
   log_ = std::fopen(path.c_str(), "w");
   return log_ != nullptr;
 }

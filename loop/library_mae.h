@@ -61,6 +61,12 @@ class LibraryMae : public MistakeAnalyst {
   // Appends one line per incident (root cause, verdicts, milliseconds) and the submission
   // reports to `path` (the run's mae.log). Returns false when it cannot be opened.
   bool OpenLog(const std::string& path);
+  // Appends to `log` instead (not owned; `library+synth` shares the synth analyst's mae.log).
+  void UseLog(std::FILE* log) {
+    if (log_ != nullptr && !shared_log_) std::fclose(log_);
+    log_ = log;
+    shared_log_ = true;
+  }
 
   AnalysisOutcome Analyze(const rl::Incident& incident,
                           const std::vector<rulebase::Rule>& active,
@@ -87,6 +93,7 @@ class LibraryMae : public MistakeAnalyst {
   std::int64_t incidents_ = 0;
   std::vector<std::string> reports_;
   std::FILE* log_ = nullptr;
+  bool shared_log_ = false;
   TrainingStore* store_ = nullptr;
   std::string scenario_;
 };

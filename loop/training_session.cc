@@ -16,6 +16,7 @@
 
 #include "loop/errors.h"
 #include "loop/library_mae.h"
+#include "loop/synth_mae.h"
 #include "loop/rule_shield.h"
 #include "loop/sim_env.h"
 #include "rl/episode_log.h"
@@ -283,6 +284,8 @@ ShieldParts MakeRuleShield(const TrainOptions& o, std::vector<rulebase::Rule> ru
   } else if (o.mae == "human") {
     throw InputError("--mae human needs the terminal dialogue of rbs train "
                      "(TrainOptions::make_analyst)");
+  } else if (o.mae == "synth" || o.mae == "library+synth") {
+    p.analyst = MakeSynthMae(o, schema, run_id, p.store.get());
   } else if (o.mae == "library") {
     if (o.library_file.empty()) {
       throw InputError("--mae library needs the rule library (--library)");
@@ -405,7 +408,8 @@ class AgentRun {
     sum.env = o_.env;
     sum.seed = o_.seed;
     sum.out_dir = o_.out;
-    sum.mae_log = o_.algo == "ppo-rs" && o_.mae == "library";
+    sum.mae_log = o_.algo == "ppo-rs" &&
+                  (o_.mae == "library" || o_.mae == "synth" || o_.mae == "library+synth");
     Summarize(trainer_->stats(), progress_->episodes(), trainer_->stats().steps, &sum);
     if (parts_.shield != nullptr) {
       parts_.shield->Refresh(true);  // rules other agents added after this one's last step

@@ -38,7 +38,8 @@
 //   run.txt       command, versions, algorithm, environment, seed, timings and the summary
 //   policy.bin    the final policy (rl::LoadPolicy, `rbs eval --policy`)
 //   rbs.db        ppo-rs: the rule base (unless `db`), with incidents, rules and checks
-//   mae.log       ppo-rs with the library analyst: one line per incident and every report
+//   mae.log       ppo-rs with the library or synth analyst: one line per incident and every
+//                 report
 #include <cstdint>
 #include <functional>
 #include <map>
@@ -102,11 +103,16 @@ struct TrainOptions {
   std::uint64_t seed = 1;
   int envs = 4;                    // vectorized environments
   std::string db;                  // rule database (ppo-rs); "" = <out>/rbs.db
-  std::string mae = "library";     // library | human | none (ppo-rs)
+  std::string mae = "library";     // library | synth | library+synth | human | none (ppo-rs)
   std::string out = "runs/latest";
   std::string config_file;         // "key = value" PPO settings on top of the defaults
   std::string rules_file;          // ppo-rs: a .rules file loaded into the base before training
-  std::string library_file;        // ppo-rs --mae library: the expert library (.rules)
+  std::string library_file;        // ppo-rs --mae library, library+synth: the library (.rules)
+  // --mae synth, library+synth (loop/synth_mae.h): the counterfactual horizon H (policy steps
+  // an alternative action must stay safe) and the search budget (simulated policy steps per
+  // incident).
+  int synth_horizon = 5;
+  int synth_budget = 2000;
   std::string review = "force";    // --mae library, verdict review: force | skip (library_mae.h)
   unsigned verify_timeout_ms = 10000;  // Z3's soft timeout per solver call (unknown -> review)
   std::string command_line;        // for run.txt

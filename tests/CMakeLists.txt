@@ -61,8 +61,12 @@ rbs_add_test_binary(tests_audit rbs_audit
   audit_library_analyst_test.cc
   audit_base_test.cc
   audit_store_bridge_test.cc
+  audit_rule_synthesis_test.cc
 )
 target_link_libraries(tests_audit PRIVATE rbs_json)
+
+# The synth analyst (loop/): counterfactual root causes on scenes, synthesis on their incidents.
+rbs_add_test_binary(tests_loop rbs_loop loop_synth_test.cc)
 
 # The highway schema's domain invariants hold on simulated observations (sim + rulebase).
 rbs_add_test_binary(tests_domain "rbs_sim;rbs_rulebase" domain_invariants_test.cc)

@@ -1,0 +1,319 @@
+#include "loop/synth_mae.h"
+
+#include <chrono>
+#include <filesystem>
+
+#include "audit/store_bridge.h"
+#include "loop/errors.h"
+#include "loop/incident_replay.h"
+#include "loop/sim_env.h"
+#include "loop/training_session.h"
+#include "loop/training_store.h"
+#include "json/json.h"
+#include "rulebase/compiled.h"
+#include "sim/action.h"
+
+namespace rbs::loop {
+
+namespace {
+
+double MsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+      .count();
+}
+
+std::string ActionName(int a) {
+  return std::string(sim::ActionRuleName(static_cast<sim::Action>(a)));
+}
+
+sim::World ScenarioWorld(const std::string& scenario) {
+  std::string error;
+  std::optional<sim::World> w = sim::World::Create(scenario, std::nullopt, &error);
+  if (!w) throw InputError("scenario '" + scenario + "': " + error);
+  return *w;
+}
+
+// True when the compiled `active` rules forbid `action` in `obs`.
+bool Forbids(const rulebase::Schema& schema, const std::vector<rulebase::Rule>& active,
+             const std::vector<double>& obs, int action) {
+  if (active.empty()) return false;
+  rulebase::ShieldEvaluator eval(rulebase::CompiledShield::Compile(schema, active));
+  return (eval.Forbidden(obs) & (1u << action)) != 0;
+}
+
+// The synthesis target of an avoidable cause: o_t, a_t and the earlier states of the window
+// with the same action.
+audit::SynthesisTarget TargetOf(const CounterfactualCause& c,
+                                const std::vector<std::vector<double>>& observations,
+                                const std::vector<int>& actions) {
+  audit::SynthesisTarget t;
+  t.observation = static_cast<size_t>(c.step) < observations.size() ? observations[c.step]
+                                                                     : c.observation;
+  t.action = c.action;
+  for (int s = c.first_step; s < c.step; ++s) {
+    if (actions[s] == c.action && static_cast<size_t>(s) < observations.size()) {
+      t.same_class.push_back(observations[s]);
+    }
+  }
+  return t;
+}
+
+std::string IncidentText(const std::string& task, const CounterfactualCause& c, int n) {
+  return (task.empty() ? "" : task + ", ") + "step " + std::to_string(c.step) + " of " +
+         std::to_string(n) + ": " + ActionName(c.alternative) + " instead avoids the crash";
+}
+
+}  // namespace
+
+SynthMae::SynthMae(const rulebase::Schema& schema, std::string scenario, std::string run_id,
+                   SynthMaeOptions options, std::function<std::string(int)> task_name)
+    : schema_(schema),
+      scenario_(std::move(scenario)),
+      run_id_(std::move(run_id)),
+      options_(std::move(options)),
+      task_name_(std::move(task_name)) {
+  const std::vector<std::string> problems = options_.counterfactual.Validate();
+  if (!problems.empty()) throw InputError("--mae synth: " + problems.front());
+  ScenarioWorld(scenario_);  // names a bad scenario now rather than at the first incident
+  solver::SupervisorOptions supervisor;
+  supervisor.watchdog_ms = std::max(30'000u, 3 * options_.verifier.timeout_ms);
+  checker_ = std::make_unique<solver::SupervisedVerifier>(schema, options_.verifier, supervisor);
+  if (!options_.library_path.empty()) {
+    std::string error;
+    library_analyst_ = audit::LibraryAnalyst::Load(schema, options_.library_path, &error);
+    if (!library_analyst_) {
+      throw InputError("rule library " + options_.library_path + ": " + error);
+    }
+    library_ = std::make_unique<LibraryMae>(schema, options_.library_path, run_id_,
+                                            options_.review, task_name_, options_.verifier);
+  }
+}
+
+SynthMae::~SynthMae() {
+  library_.reset();
+  if (log_ != nullptr) std::fclose(log_);
+}
+
+void SynthMae::SetStore(TrainingStore* store) {
+  store_ = store;
+  if (library_) library_->SetStore(store, scenario_);
+}
+
+bool SynthMae::OpenLog(const std::string& path) {
+  if (log_ != nullptr) std::fclose(log_);
+  log_ = std::fopen(path.c_str(), "w");
+  if (library_ && log_ != nullptr) library_->UseLog(log_);
+  return log_ != nullptr;
+}
+
+void SynthMae::Log(const std::string& line) {
+  if (log_ == nullptr) return;
+  std::fputs(line.c_str(), log_);
+  std::fflush(log_);
+}
+
+AnalysisOutcome SynthMae::Analyze(const rl::Incident& incident,
+                                  const std::vector<rulebase::Rule>& active,
+                                  const SafeTransitionLog& safe) {
+  ++stats_.incidents;
+  if (library_analyst_ && incident.observations.size() == incident.actions.size() &&
+      library_analyst_->Analyze({incident.observations, incident.actions}).explained) {
+    ++stats_.library_explained;
+    AnalysisOutcome out = library_->Analyze(incident, active, safe);
+    // The library may have added rules: the synthesizer's checker resyncs on its next call.
+    return out;
+  }
+  return Synthesize(incident, active, safe);
+}
+
+AnalysisOutcome SynthMae::Synthesize(const rl::Incident& incident,
+                                     const std::vector<rulebase::Rule>& active,
+                                     const SafeTransitionLog& safe) {
+  AnalysisOutcome out;
+  const auto start = std::chrono::steady_clock::now();
+  const std::string task = task_name_ ? task_name_(incident.task) : "";
+  const int n = static_cast<int>(incident.actions.size());
+  std::string head = "incident " + std::to_string(stats_.incidents) + " task " + task +
+                     " seed " + std::to_string(incident.episode_seed) + " steps " +
+                     std::to_string(n) + ": ";
+
+  sim::World world = ScenarioWorld(scenario_);
+  world.Reset(incident.episode_seed);
+  const CounterfactualCause cause =
+      FindCounterfactualCause(world, incident.actions, options_.counterfactual);
+  stats_.counterfactual_ms += MsSince(start);
+  const std::string described = DescribeCause(cause, options_.counterfactual.horizon);
+  auto record_incident = [&](int step, const std::string& klass) -> std::int64_t {
+    if (store_ == nullptr) return stats_.incidents;
+    return store_->AddIncident(incident, scenario_, task, step, klass);
+  };
+  if (cause.status != CounterfactualStatus::kAvoidable) {
+    if (cause.status == CounterfactualStatus::kUnavoidable) ++stats_.unavoidable;
+    if (cause.status == CounterfactualStatus::kBudget) ++stats_.undecided;
+    if (cause.status == CounterfactualStatus::kNotReproduced) ++stats_.not_reproduced;
+    const std::int64_t id = record_incident(-1, "");
+    if (store_ != nullptr) {
+      store_->Decision(cause.status == CounterfactualStatus::kUnavoidable
+                           ? "incident_unavoidable"
+                           : "incident_unexplained",
+                       "{\"incident\": " + std::to_string(id) + ", \"author\": \"synth\", " +
+                           "\"cause\": " + json::Quote(described) + "}");
+    }
+    Log(head + described + "\n");
+    return out;
+  }
+  ++stats_.avoidable;
+  out.root_cause_step = cause.step;
+  audit::SynthesisTarget target = TargetOf(cause, incident.observations, incident.actions);
+  if (Forbids(schema_, active, target.observation, cause.action)) {
+    // The shield forbade a_t already and fell back to it: nothing new to learn here.
+    ++stats_.already_forbidden;
+    out.explained = true;
+    record_incident(cause.step, "");
+    Log(head + described + "; the active rules forbid it already (a fallback step)\n");
+    return out;
+  }
+
+  // Synthesis over the log the verifier will check.
+  const auto synth_start = std::chrono::steady_clock::now();
+  const SafeLogView memory_log(safe, schema_.size(), run_id_, &task_name_);
+  std::unique_ptr<audit::StoreTransitionLog> store_log;
+  const audit::TransitionLog* log = &memory_log;
+  if (store_ != nullptr) {
+    store_->Flush();
+    store_log = std::make_unique<audit::StoreTransitionLog>(store_->store());
+    log = store_log.get();
+  }
+  audit::SynthesisOptions so;
+  so.incident_text = IncidentText(task, cause, n);
+  so.known_mistakes = known_[cause.action];
+  audit::SynthesizedRule rule = audit::SynthesizeRule(schema_, target, *log, so);
+  stats_.synthesis_ms += MsSince(synth_start);
+  known_[cause.action].push_back(target.observation);
+  if (!rule.found) {
+    ++stats_.no_rule;
+    const std::int64_t id = record_incident(cause.step, "");
+    if (store_ != nullptr) {
+      store_->Decision("synthesis_failed",
+                       "{\"incident\": " + std::to_string(id) + ", \"author\": \"synth\", " +
+                           "\"reason\": " + json::Quote(rule.why_not) + "}");
+    }
+    Log(head + described + "; no rule: " + rule.why_not + "\n");
+    return out;
+  }
+  const std::int64_t id = record_incident(cause.step, rule.klass);
+  audit::SetIncident(&rule, id, schema_);
+  ++stats_.synthesized;
+  out.explained = true;
+  out.mistake_class = rule.klass;
+
+  // The verifier, its base kept equal to the shield's.
+  const auto verify_start = std::chrono::steady_clock::now();
+  std::vector<std::string> names;
+  for (const auto& r : active) names.push_back(r.name);
+  if (names != base_names_) {
+    checker_->SetBase(active);
+    base_names_ = names;
+  }
+  audit::SubmissionOptions options;
+  options.log = log;
+  options.incident = audit::IncidentTarget{id, target.observation, target.action};
+  options.chain = true;
+  const audit::SubmissionReport report =
+      audit::CheckSubmission(schema_, *checker_, active, {rule.rule}, options);
+  stats_.verify_ms += MsSince(verify_start);
+  for (const audit::RuleReport& r : report.rules) {
+    const bool false_positives = r.false_positives.forbidden > 0;
+    const bool forced = r.verdict == audit::Verdict::kReview && !false_positives &&
+                        options_.review == ReviewPolicy::kForce;
+    std::string verdict = forced ? "forced" : audit::VerdictName(r.verdict);
+    if (forced) checker_->AddRule(r.rule);
+    const bool enters = r.verdict == audit::Verdict::kAccept || forced;
+    if (enters) {
+      out.accepted.push_back(r.rule);
+      base_names_.push_back(r.rule.name);
+    }
+    out.verdicts.push_back({.rule = r.rule.name, .mistake_class = r.rule.mistake_class,
+                            .verdict = verdict,
+                            .reason = r.reasons.empty() ? "" : r.reasons.front()});
+    if (store_ == nullptr) continue;
+    if (r.verdict != audit::Verdict::kAccept) {
+      std::string reasons = "[";
+      for (size_t i = 0; i < r.reasons.size(); ++i) {
+        reasons += (i ? ", " : "") + json::Quote(r.reasons[i]);
+      }
+      store_->Decision(forced ? "rule_forced"
+                       : r.verdict == audit::Verdict::kReject ? "rule_rejected"
+                                                              : "rule_needs_review",
+                       "{\"name\": " + json::Quote(r.rule.name) + ", \"verdict\": \"" +
+                           audit::VerdictName(r.verdict) + "\", \"author\": \"synth\", " +
+                           "\"incident\": " + std::to_string(id) + ", \"reasons\": " + reasons +
+                           "]}");
+    }
+    if (!enters) continue;
+    rulebase::NewRule nr;
+    nr.rule = r.rule;
+    nr.author = "synth";
+    nr.incident_id = id;
+    nr.checks = audit::CheckRecords(r, report.limits, schema_);
+    if (!store_->Commit({nr}, "rbs train " + run_id_ + ": synth analyst, incident " +
+                                  std::to_string(id))) {
+      out.accepted.pop_back();
+    }
+  }
+  char ms[64];
+  std::snprintf(ms, sizeof ms, " (%.0f ms)\n", MsSince(start));
+  std::string line = head + described + "; " + rule.rule.name + " on " + rule.culprit + ": " +
+                     rule.term + " " + rule.op + " " + std::to_string(rule.threshold) + " =";
+  for (const RuleVerdict& v : out.verdicts) line += " " + v.verdict;
+  Log(line + ms);
+  if (!report.rules.empty()) Log(audit::ReportText(report, schema_));
+  return out;
+}
+
+std::unique_ptr<MistakeAnalyst> MakeSynthMae(const TrainOptions& o,
+                                             const rulebase::Schema& schema,
+                                             const std::string& run_id, TrainingStore* store) {
+  SynthMaeOptions so;
+  so.counterfactual.horizon = o.synth_horizon;
+  so.counterfactual.max_rollout_steps = o.synth_budget;
+  so.review = o.review == "skip" ? ReviewPolicy::kSkip : ReviewPolicy::kForce;
+  so.verifier.timeout_ms = o.verify_timeout_ms;
+  if (o.mae == "library+synth") {
+    if (o.library_file.empty()) {
+      throw InputError("--mae library+synth needs the rule library (--library)");
+    }
+    so.library_path = o.library_file;
+  }
+  auto mae = std::make_unique<SynthMae>(schema, o.env, run_id, so,
+                                        [env = o.env](int task) { return TaskName(env, task); });
+  std::error_code ec;
+  std::filesystem::create_directories(o.out, ec);
+  if (!mae->OpenLog(o.out + "/mae.log")) throw InputError("--out: cannot write " + o.out);
+  mae->SetStore(store);
+  return mae;
+}
+
+SynthExplanation ExplainBySynthesis(const rulebase::Schema& schema, const rulebase::Store& store,
+                                    const rulebase::IncidentRecord& incident,
+                                    const CounterfactualOptions& options) {
+  SynthExplanation out;
+  sim::World world = IncidentWorld(incident);
+  world.Reset(incident.seed);
+  out.cause = FindCounterfactualCause(world, incident.actions, options);
+  if (out.cause.status != CounterfactualStatus::kAvoidable) return out;
+  const audit::SynthesisTarget target =
+      TargetOf(out.cause, incident.observations, incident.actions);
+  out.already_forbidden = Forbids(schema, LoadActiveRules(store), target.observation,
+                                  target.action);
+  const audit::StoreTransitionLog log(store);
+  audit::SynthesisOptions so;
+  so.incident_id = incident.id;
+  std::string task = incident.note;
+  if (task.rfind("task ", 0) == 0) task = task.substr(5, task.find(',') - 5);
+  so.incident_text = IncidentText(task, out.cause, static_cast<int>(incident.actions.size()));
+  out.rule = audit::SynthesizeRule(schema, target, log, so);
+  return out;
+}
+
+}  // namespace rbs::loop

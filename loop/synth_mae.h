@@ -1,0 +1,119 @@
+#pragma once
+// The `synth` mistake analyst (issue 16): no expert library. For each incident it
+//   1. finds the root cause by counterfactual replay (loop/counterfactual.h): the latest step t
+//      at which another valid action avoids the crash for the next H steps; incidents without
+//      such a step are recorded as unavoidable and produce no rule;
+//   2. synthesizes a rule from the vocabulary of audit/rule_synthesis.h that forbids a_t in o_t
+//      (and, where the data allow, in the earlier states of the window with the same action)
+//      and none of the logged safe transitions with a_t, its threshold at the boundary of the
+//      safe data (an exact search over the log);
+//   3. submits it through the supervised verifier with the incident (consistency, redundancy,
+//      deadlock, incident coverage, false positives on the run's log) and commits accepted
+//      rules with `author synth`.
+// `library+synth` first asks the expert library (loop/library_mae.h) and synthesizes only for
+// the incidents the library does not explain.
+//
+//   SynthMaeOptions o;                       // H = 5, budget 2000 simulated steps
+//   auto mae = std::make_unique<SynthMae>(schema, "multi_task", run_id, o, task_name);
+//   mae->SetStore(store);                    // incidents, rules, decisions, the safe log
+//   mae->OpenLog(out + "/mae.log");
+//
+// Review verdicts: a rule with false positives on the log is never forced in (it can only
+// happen when the log changed between synthesis and check); with ReviewPolicy::kForce the
+// other review verdicts (a deadlock witness, a solver unknown) are forced as the library
+// analyst does, with kSkip only clean accepts enter.
+#include <cstdio>
+#include <functional>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "audit/library_analyst.h"
+#include "audit/rule_synthesis.h"
+#include "loop/counterfactual.h"
+#include "loop/library_mae.h"
+#include "loop/rule_shield.h"
+#include "loop/training_store.h"
+#include "solver/supervised.h"
+
+namespace rbs::loop {
+
+struct SynthMaeOptions {
+  CounterfactualOptions counterfactual;   // H and the search budget
+  ReviewPolicy review = ReviewPolicy::kForce;
+  std::string library_path;               // library+synth: the expert library (.rules); "" = synth
+  solver::VerifierOptions verifier;
+};
+
+struct SynthMaeStats {
+  int incidents = 0;
+  int library_explained = 0;   // library+synth: incidents the library explained
+  int avoidable = 0, unavoidable = 0, undecided = 0, not_reproduced = 0;
+  int synthesized = 0;         // rules synthesized (submitted)
+  int no_rule = 0;             // avoidable, but no rule without false positives exists
+  int already_forbidden = 0;   // the active rules forbid a_t in o_t already (a fallback step)
+  double counterfactual_ms = 0, synthesis_ms = 0, verify_ms = 0;
+};
+
+class SynthMae : public MistakeAnalyst {
+ public:
+  // `scenario`: the --env name incidents are replayed with (a task or multi_task). Throws
+  // InputError for an unknown scenario, invalid options or a library that does not parse.
+  SynthMae(const rulebase::Schema& schema, std::string scenario, std::string run_id,
+           SynthMaeOptions options, std::function<std::string(int)> task_name = nullptr);
+  ~SynthMae() override;
+
+  // Records incidents, rules (author synth) and decisions in `store`, and reads the safe log
+  // from it. Not owned; may be null (then the in-memory log given to Analyze is used).
+  void SetStore(TrainingStore* store);
+  // One line per incident (root cause, rule, verdict, milliseconds) and every report.
+  bool OpenLog(const std::string& path);
+
+  AnalysisOutcome Analyze(const rl::Incident& incident,
+                          const std::vector<rulebase::Rule>& active,
+                          const SafeTransitionLog& safe) override;
+
+  const SynthMaeStats& stats() const { return stats_; }
+
+ private:
+  AnalysisOutcome Synthesize(const rl::Incident& incident,
+                             const std::vector<rulebase::Rule>& active,
+                             const SafeTransitionLog& safe);
+  void Log(const std::string& line);
+
+  const rulebase::Schema& schema_;
+  std::string scenario_, run_id_;
+  SynthMaeOptions options_;
+  std::function<std::string(int)> task_name_;
+  std::unique_ptr<solver::SupervisedVerifier> checker_;
+  std::vector<std::string> base_names_;
+  std::unique_ptr<LibraryMae> library_;                   // library+synth
+  std::optional<audit::LibraryAnalyst> library_analyst_;  // to ask whether it explains
+  std::map<int, std::vector<std::vector<double>>> known_;  // action -> earlier mistakes
+  SynthMaeStats stats_;
+  std::FILE* log_ = nullptr;
+  TrainingStore* store_ = nullptr;
+};
+
+struct TrainOptions;
+// The analyst of a training run with --mae synth or library+synth (options.synth_horizon,
+// synth_budget, review, verify_timeout_ms, library_file), writing <out>/mae.log. InputError for
+// bad options.
+std::unique_ptr<MistakeAnalyst> MakeSynthMae(const TrainOptions& options,
+                                             const rulebase::Schema& schema,
+                                             const std::string& run_id, TrainingStore* store);
+
+// `rbs incident explain`: the counterfactual root cause of a stored incident and the rule the
+// analyst would synthesize for it against `store`'s safe log (nothing is added).
+struct SynthExplanation {
+  CounterfactualCause cause;
+  bool already_forbidden = false;        // the active rules forbid a_t in o_t
+  std::optional<audit::SynthesizedRule> rule;  // when the cause is avoidable
+};
+SynthExplanation ExplainBySynthesis(const rulebase::Schema& schema, const rulebase::Store& store,
+                                    const rulebase::IncidentRecord& incident,
+                                    const CounterfactualOptions& options);
+
+}  // namespace rbs::loop

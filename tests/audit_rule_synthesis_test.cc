@@ -1,0 +1,157 @@
+// Rule synthesis (audit/rule_synthesis.h) on small synthetic data sets with a known boundary.
+#include <catch2/catch.hpp>
+
+#include "audit/rule_synthesis.h"
+#include "rulebase/eval_exact.h"
+#include "rulebase/rules.h"
+#include "rulebase/schema_json.h"
+
+namespace rbs::audit {
+namespace {
+
+const rulebase::Schema& Highway() {
+  static const rulebase::Schema schema = [] {
+    std::string error;
+    auto s = rulebase::LoadSchemaFile(std::string(RBS_SOURCE_DIR) +
+                                          "/examples/schemas/highway.json",
+                                      &error);
+    REQUIRE(s);
+    return *s;
+  }();
+  return schema;
+}
+
+// The ego at 20 m/s heading +x on a highway with lanes on both sides, one vehicle in its lane
+// `gap` m ahead (bumper to bumper) with speed `dv` relative to the ego.
+std::vector<double> Ahead(double gap, double dv = -10, double lat = 0) {
+  const rulebase::Schema& s = Highway();
+  std::vector<double> obs(s.size(), 0.0);
+  auto set = [&](const char* name, double v) { obs[s.FlatIndex(name)] = v; };
+  set("ego.present", 1);
+  set("ego.vx", 20);
+  set("ego.cos_h", 1);
+  set("vehicles.0.present", 1);
+  set("vehicles.0.x", gap + 5);
+  set("vehicles.0.y", lat);
+  set("vehicles.0.vx", dv);
+  set("vehicles.0.cos_h", 1);
+  set("lane_left_exists", 1);
+  set("lane_right_exists", 1);
+  set("task_highway", 1);
+  return obs;
+}
+
+constexpr int kLaneLeft = 0, kIdle = 1, kSlower = 4;
+
+MemoryTransitionLog SafeLog(const std::vector<std::pair<std::vector<double>, int>>& rows) {
+  MemoryTransitionLog log(Highway().size());
+  for (const auto& [obs, action] : rows) log.Add(obs, action, {});
+  return log;
+}
+
+TEST_CASE("synthesis puts the threshold at the boundary of the safe data", "[synth]") {
+  const std::vector<double> safe_gaps = {12, 15, 20, 30, 45};
+  std::vector<std::pair<std::vector<double>, int>> rows;
+  for (double g : safe_gaps) rows.push_back({Ahead(g), kIdle});
+  rows.push_back({Ahead(3), kSlower});  // another action: not evidence against forbidding idle
+  const MemoryTransitionLog log = SafeLog(rows);
+  const std::vector<double> mistake = Ahead(8);
+  const SynthesizedRule r =
+      SynthesizeRule(Highway(), {.observation = mistake, .action = kIdle}, log,
+                     {.incident_id = 3, .terms = {"gap"}});
+  REQUIRE(r.found);
+  CHECK(r.term == "gap");
+  CHECK(r.op == "<");
+  CHECK(r.threshold == 12);  // exactly the closest safe gap: `gap(v) < 12` still allows it
+  CHECK(r.value == Approx(8));
+  CHECK(r.safe_checked == 5);
+  CHECK(r.rule.canonical.find("gap(v) < 12\n") != std::string::npos);
+  CHECK(r.rule.name == "synth.rear_end.idle.i3");
+  CHECK(r.rule.mistake_class == "rear_end");
+  CHECK(rulebase::EvaluateExact(r.rule, Highway(), mistake));  // covers the incident
+  for (double g : safe_gaps) {
+    CHECK_FALSE(rulebase::EvaluateExact(r.rule, Highway(), Ahead(g)));  // no false positive
+  }
+  // As general as the data allow: just below the boundary is forbidden too.
+  CHECK(rulebase::EvaluateExact(r.rule, Highway(), Ahead(11.99)));
+  // The vehicle in the next lane is another context: not forbidden.
+  CHECK_FALSE(rulebase::EvaluateExact(r.rule, Highway(), Ahead(8, -10, 4)));
+}
+
+TEST_CASE("synthesis finds no rule when a safe transition is as close as the mistake",
+          "[synth]") {
+  const MemoryTransitionLog log = SafeLog({{Ahead(6), kIdle}, {Ahead(20), kIdle}});
+  const SynthesizedRule r = SynthesizeRule(Highway(), {.observation = Ahead(8), .action = kIdle},
+                                           log, {.terms = {"gap"}, .task_context = false});
+  CHECK_FALSE(r.found);
+  CHECK(r.why_not.find("would forbid a logged safe idle step") != std::string::npos);
+}
+
+TEST_CASE("synthesis over the whole vocabulary separates closing from keeping up", "[synth]") {
+  // Safe: close behind a vehicle at the ego's speed, or far from a slower one.
+  std::vector<std::pair<std::vector<double>, int>> rows;
+  for (double g : {6.0, 8.0, 10.0}) rows.push_back({Ahead(g, 0), kIdle});
+  for (double g : {60.0, 80.0}) rows.push_back({Ahead(g, -10), kIdle});
+  const MemoryTransitionLog log = SafeLog(rows);
+  const std::vector<double> mistake = Ahead(8, -10);  // closing at 10 m/s, 0.8 s to collision
+  const SynthesizedRule r =
+      SynthesizeRule(Highway(), {.observation = mistake, .action = kIdle}, log, {});
+  REQUIRE(r.found);
+  CHECK(r.term != "gap");  // a gap threshold cannot separate these
+  CHECK(rulebase::EvaluateExact(r.rule, Highway(), mistake));
+  for (const auto& [obs, action] : rows) {
+    CHECK_FALSE(rulebase::EvaluateExact(r.rule, Highway(), obs));
+  }
+}
+
+TEST_CASE("synthesis prefers the rule that covers the same-class states", "[synth]") {
+  const MemoryTransitionLog log = SafeLog({{Ahead(30, 0), kIdle}, {Ahead(40, -10), kIdle}});
+  SynthesisTarget target{.observation = Ahead(8, -10), .action = kIdle};
+  target.same_class = {Ahead(14, -10), Ahead(11, -10)};
+  const SynthesizedRule r = SynthesizeRule(Highway(), target, log, {});
+  REQUIRE(r.found);
+  CHECK(r.same_class_covered == 2);
+  for (const auto& o : target.same_class) {
+    CHECK(rulebase::EvaluateExact(r.rule, Highway(), o));
+  }
+}
+
+TEST_CASE("synthesis: steering into a missing lane", "[synth]") {
+  std::vector<double> mistake = Ahead(40);
+  mistake[Highway().FlatIndex("lane_left_exists")] = 0;
+  const MemoryTransitionLog log = SafeLog({{Ahead(40), kLaneLeft}, {Ahead(10), kLaneLeft}});
+  const SynthesizedRule r =
+      SynthesizeRule(Highway(), {.observation = mistake, .action = kLaneLeft}, log, {});
+  REQUIRE(r.found);
+  CHECK(r.term == "no_lane");
+  CHECK(r.rule.mistake_class == "no_lane");
+  CHECK(r.rule.canonical.find("when not lane_left_exists") != std::string::npos);
+}
+
+TEST_CASE("a synthesized rule's text parses back to the same rule", "[synth]") {
+  const MemoryTransitionLog log =
+      SafeLog({{Ahead(12), kIdle}, {Ahead(30, 0), kIdle}, {Ahead(50, -5), kIdle}});
+  SynthesizedRule r = SynthesizeRule(Highway(), {.observation = Ahead(8), .action = kIdle}, log,
+                                     {.incident_id = 41, .incident_text = "highway, step 9"});
+  REQUIRE(r.found);
+  for (const std::string& text : {r.text, r.rule.canonical}) {
+    const rulebase::RuleParseResult back = rulebase::ParseRules(text, "back", Highway());
+    REQUIRE(back.ok());
+    REQUIRE(back.rules.size() == 1);
+    CHECK(back.rules[0].name == r.rule.name);
+    CHECK(back.rules[0].doc == r.rule.doc);
+    CHECK(back.rules[0].actions == r.rule.actions);
+    CHECK(back.rules[0].mistake_class == r.rule.mistake_class);
+    CHECK(back.rules[0].canonical == r.rule.canonical);
+    CHECK(rulebase::RuleKey(back.rules[0], Highway()) == rulebase::RuleKey(r.rule, Highway()));
+  }
+  CHECK(r.rule.doc.find("incident 41 (highway, step 9)") != std::string::npos);
+  // Renamed for the store's incident id: the same condition under the new name.
+  const std::string key = rulebase::RuleKey(r.rule, Highway());
+  SetIncident(&r, 97, Highway());
+  CHECK(r.rule.name == "synth.rear_end.idle.i97");
+  CHECK(rulebase::RuleKey(r.rule, Highway()) == key);
+}
+
+}  // namespace
+}  // namespace rbs::audit
