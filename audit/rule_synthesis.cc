@@ -438,6 +438,12 @@ SynthesizedRule SynthesizeRule(const rulebase::Schema& schema, const SynthesisTa
     }
   });
 
+  if (out.safe_checked < options.min_evidence) {
+    out.too_few = true;
+    out.why_not = "only " + std::to_string(out.safe_checked) + " logged safe " + action +
+                  " steps (at least " + std::to_string(options.min_evidence) + " wanted)";
+    return out;
+  }
   // Thresholds at the boundary (within the caps), then the generality score.
   std::vector<Candidate> feasible;
   for (Candidate& c : cands) {

@@ -63,6 +63,8 @@ struct SynthesisOptions {
   // Terms by name (gap, closing, ttc, margin, speed); empty means every term.
   std::vector<std::string> terms{};
   bool task_context = true;      // allow T2
+  // Fewer logged safe transitions with a_t than this: no rule (found false, `too_few` set).
+  std::int64_t min_evidence = 0;
   // Earlier root causes with the same action (observations): a rule covering more of them is
   // preferred.
   std::vector<std::vector<double>> known_mistakes{};
@@ -71,6 +73,7 @@ struct SynthesisOptions {
 struct SynthesizedRule {
   bool found = false;
   std::string why_not;        // when not found: one line
+  bool too_few = false;       // not found because of SynthesisOptions::min_evidence
   std::string text;           // the rule file text (consts, defs, the rule)
   rulebase::Rule rule;        // the checked rule (its `canonical` is standalone)
   std::string term;           // "gap", ..., or "no_lane"

@@ -28,6 +28,8 @@ int RunTrain(int argc, char** argv) {
             "--mae synth: steps an alternative action must avoid the crash for (H)");
   opts.Flag("synth-budget", "2000",
             "--mae synth: simulated policy steps per incident for the root-cause search");
+  opts.Flag("synth-max-rules", "60",
+            "--mae synth: synthesize no rule once the base holds this many (0: no limit)");
   opts.Flag("review", "force", "--mae library, verdict review: force (expert) | skip");
   opts.Flag("verify-timeout", "10000", "--mae library: Z3 timeout per check, ms");
   opts.Flag("rules", "", "ppo-rs: a .rules file added to the base before training");
@@ -68,6 +70,7 @@ int RunTrain(int argc, char** argv) {
   o.mae = opts.GetChoice("mae", {"library", "synth", "library+synth", "human", "none"});
   o.synth_horizon = static_cast<int>(opts.GetInt("synth-horizon", 1, 100));
   o.synth_budget = static_cast<int>(opts.GetInt("synth-budget", 1, 100000000));
+  o.synth_max_rules = static_cast<int>(opts.GetInt("synth-max-rules", 0, 100000));
   o.out = opts.Get("out");
   o.config_file = opts.Get("config");
   o.rules_file = opts.Get("rules");

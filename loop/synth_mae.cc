@@ -91,6 +91,18 @@ SynthMae::SynthMae(const rulebase::Schema& schema, std::string scenario, std::st
 
 SynthMae::~SynthMae() {
   library_.reset();
+  char line[512];
+  std::snprintf(line, sizeof line,
+                "analyst totals: %d incidents, %d explained by the library, %d avoidable, %d "
+                "unavoidable, %d undecided (budget), %d not reproduced; %d rules synthesized, %d "
+                "without a rule, %d already forbidden (fallback), %d waited for evidence, %d "
+                "dropped, %zu still waiting, %d over the rule budget; ms: counterfactual %.0f, synthesis %.0f, verifier "
+                "%.0f\n",
+                stats_.incidents, stats_.library_explained, stats_.avoidable, stats_.unavoidable,
+                stats_.undecided, stats_.not_reproduced, stats_.synthesized, stats_.no_rule,
+                stats_.already_forbidden, stats_.deferred, stats_.dropped, pending_.size(), stats_.over_budget,
+                stats_.counterfactual_ms, stats_.synthesis_ms, stats_.verify_ms);
+  Log(line);
   if (log_ != nullptr) std::fclose(log_);
 }
 
@@ -163,112 +175,183 @@ AnalysisOutcome SynthMae::Synthesize(const rl::Incident& incident,
     return out;
   }
   ++stats_.avoidable;
+  out.explained = true;
   out.root_cause_step = cause.step;
-  audit::SynthesisTarget target = TargetOf(cause, incident.observations, incident.actions);
-  if (Forbids(schema_, active, target.observation, cause.action)) {
+  Pending p;
+  p.target = TargetOf(cause, incident.observations, incident.actions);
+  p.incident_text = IncidentText(task, cause, n);
+  p.head = head + described;
+  const std::unique_ptr<audit::TransitionLog> log = OpenSafeLog(safe);
+  std::vector<rulebase::Rule> base = active;
+  if (Forbids(schema_, base, p.target.observation, p.target.action)) {
     // The shield forbade a_t already and fell back to it: nothing new to learn here.
     ++stats_.already_forbidden;
-    out.explained = true;
     record_incident(cause.step, "");
-    Log(head + described + "; the active rules forbid it already (a fallback step)\n");
-    return out;
+    Log(p.head + "; the active rules forbid it already (a fallback step)\n");
+  } else if (options_.max_rules > 0 && static_cast<int>(base.size()) >= options_.max_rules) {
+    ++stats_.over_budget;
+    record_incident(cause.step, "");
+    Log(p.head + "; the base holds " + std::to_string(base.size()) +
+        " rules, the budget: no rule synthesized\n");
+  } else {
+    p.incident_id = -1;  // TryRule records the incident with the rule's class
+    current_ = &incident;
+    current_task_ = task;
+    current_step_ = cause.step;
+    if (TryRule(&p, &base, *log, &out) == Attempt::kWait) {
+      p.incident_id = record_incident(cause.step, "");
+      ++stats_.deferred;
+      p.retry_at_rows = log->size() + log->size() / 2 + 1;
+      Log(p.head + "; waits for evidence: " + p.why_not + "\n");
+      if (static_cast<int>(pending_.size()) >= options_.max_pending) {
+        ++stats_.dropped;
+        Log("incident " + std::to_string(pending_.front().incident_id) +
+            ": dropped from the queue of waiting mistakes\n");
+        pending_.erase(pending_.begin());
+      }
+      pending_.push_back(std::move(p));
+    }
   }
+  current_ = nullptr;
+  RetryPending(&base, *log, &out);
+  return out;
+}
 
-  // Synthesis over the log the verifier will check.
-  const auto synth_start = std::chrono::steady_clock::now();
-  const SafeLogView memory_log(safe, schema_.size(), run_id_, &task_name_);
-  std::unique_ptr<audit::StoreTransitionLog> store_log;
-  const audit::TransitionLog* log = &memory_log;
+std::unique_ptr<audit::TransitionLog> SynthMae::OpenSafeLog(const SafeTransitionLog& safe) {
   if (store_ != nullptr) {
     store_->Flush();
-    store_log = std::make_unique<audit::StoreTransitionLog>(store_->store());
-    log = store_log.get();
+    return std::make_unique<audit::StoreTransitionLog>(store_->store());
   }
+  return std::make_unique<SafeLogView>(safe, schema_.size(), run_id_, &task_name_);
+}
+
+void SynthMae::RetryPending(std::vector<rulebase::Rule>* base, const audit::TransitionLog& log,
+                            AnalysisOutcome* out) {
+  if (pending_.empty()) return;
+  const std::int64_t rows = log.size();
+  std::vector<Pending> keep;
+  for (Pending& p : pending_) {
+    if (Forbids(schema_, *base, p.target.observation, p.target.action)) {
+      Log("incident " + std::to_string(p.incident_id) + ": a later rule forbids its mistake\n");
+      continue;
+    }
+    if (rows < p.retry_at_rows) {
+      keep.push_back(std::move(p));
+      continue;
+    }
+    if (TryRule(&p, base, log, out) == Attempt::kDone) continue;
+    if (p.tries >= options_.max_tries) {
+      ++stats_.dropped;
+      Log("incident " + std::to_string(p.incident_id) + ": dropped, " + p.why_not + "\n");
+      continue;
+    }
+    p.retry_at_rows = rows + rows / 2 + 1;
+    keep.push_back(std::move(p));
+  }
+  pending_ = std::move(keep);
+}
+
+SynthMae::Attempt SynthMae::TryRule(Pending* p, std::vector<rulebase::Rule>* base,
+                                    const audit::TransitionLog& log, AnalysisOutcome* out) {
+  const auto start = std::chrono::steady_clock::now();
+  ++p->tries;
   audit::SynthesisOptions so;
-  so.incident_text = IncidentText(task, cause, n);
-  so.known_mistakes = known_[cause.action];
-  audit::SynthesizedRule rule = audit::SynthesizeRule(schema_, target, *log, so);
-  stats_.synthesis_ms += MsSince(synth_start);
-  known_[cause.action].push_back(target.observation);
+  so.incident_text = p->incident_text;
+  so.known_mistakes = known_[p->target.action];
+  so.min_evidence = options_.min_evidence;
+  audit::SynthesizedRule rule = audit::SynthesizeRule(schema_, p->target, log, so);
+  stats_.synthesis_ms += MsSince(start);
+  if (rule.too_few) {
+    p->why_not = rule.why_not;
+    return Attempt::kWait;
+  }
+  known_[p->target.action].push_back(p->target.observation);
+  std::int64_t id = p->incident_id;
   if (!rule.found) {
     ++stats_.no_rule;
-    const std::int64_t id = record_incident(cause.step, "");
     if (store_ != nullptr) {
+      if (id < 0) id = store_->AddIncident(*current_, scenario_, current_task_, current_step_, "");
       store_->Decision("synthesis_failed",
                        "{\"incident\": " + std::to_string(id) + ", \"author\": \"synth\", " +
                            "\"reason\": " + json::Quote(rule.why_not) + "}");
     }
-    Log(head + described + "; no rule: " + rule.why_not + "\n");
-    return out;
+    Log(p->head + "; no rule: " + rule.why_not + "\n");
+    return Attempt::kDone;
   }
-  const std::int64_t id = record_incident(cause.step, rule.klass);
+  if (id < 0) {
+    id = store_ == nullptr ? stats_.incidents
+                           : store_->AddIncident(*current_, scenario_, current_task_,
+                                                 current_step_, rule.klass);
+  }
   audit::SetIncident(&rule, id, schema_);
   ++stats_.synthesized;
-  out.explained = true;
-  out.mistake_class = rule.klass;
+  if (out->mistake_class.empty()) out->mistake_class = rule.klass;
 
   // The verifier, its base kept equal to the shield's.
   const auto verify_start = std::chrono::steady_clock::now();
   std::vector<std::string> names;
-  for (const auto& r : active) names.push_back(r.name);
+  for (const auto& r : *base) names.push_back(r.name);
   if (names != base_names_) {
-    checker_->SetBase(active);
+    checker_->SetBase(*base);
     base_names_ = names;
   }
   audit::SubmissionOptions options;
-  options.log = log;
-  options.incident = audit::IncidentTarget{id, target.observation, target.action};
+  options.log = &log;
+  options.incident = audit::IncidentTarget{id, p->target.observation, p->target.action};
   options.chain = true;
   const audit::SubmissionReport report =
-      audit::CheckSubmission(schema_, *checker_, active, {rule.rule}, options);
+      audit::CheckSubmission(schema_, *checker_, *base, {rule.rule}, options);
   stats_.verify_ms += MsSince(verify_start);
+  std::vector<std::string> verdicts;
   for (const audit::RuleReport& r : report.rules) {
     const bool false_positives = r.false_positives.forbidden > 0;
     const bool forced = r.verdict == audit::Verdict::kReview && !false_positives &&
                         options_.review == ReviewPolicy::kForce;
-    std::string verdict = forced ? "forced" : audit::VerdictName(r.verdict);
+    const std::string verdict = forced ? "forced" : audit::VerdictName(r.verdict);
+    verdicts.push_back(verdict);
     if (forced) checker_->AddRule(r.rule);
-    const bool enters = r.verdict == audit::Verdict::kAccept || forced;
+    bool enters = r.verdict == audit::Verdict::kAccept || forced;
+    if (store_ != nullptr) {
+      if (r.verdict != audit::Verdict::kAccept) {
+        std::string reasons = "[";
+        for (size_t i = 0; i < r.reasons.size(); ++i) {
+          reasons += (i ? ", " : "") + json::Quote(r.reasons[i]);
+        }
+        store_->Decision(forced ? "rule_forced"
+                         : r.verdict == audit::Verdict::kReject ? "rule_rejected"
+                                                                : "rule_needs_review",
+                         "{\"name\": " + json::Quote(r.rule.name) + ", \"verdict\": \"" +
+                             audit::VerdictName(r.verdict) + "\", \"author\": \"synth\", " +
+                             "\"incident\": " + std::to_string(id) +
+                             ", \"reasons\": " + reasons + "]}");
+      }
+      if (enters) {
+        rulebase::NewRule nr;
+        nr.rule = r.rule;
+        nr.author = "synth";
+        nr.incident_id = id;
+        nr.checks = audit::CheckRecords(r, report.limits, schema_);
+        enters = store_->Commit({nr}, "rbs train " + run_id_ + ": synth analyst, incident " +
+                                          std::to_string(id));
+      }
+    }
     if (enters) {
-      out.accepted.push_back(r.rule);
+      out->accepted.push_back(r.rule);
+      base->push_back(r.rule);
       base_names_.push_back(r.rule.name);
     }
-    out.verdicts.push_back({.rule = r.rule.name, .mistake_class = r.rule.mistake_class,
-                            .verdict = verdict,
-                            .reason = r.reasons.empty() ? "" : r.reasons.front()});
-    if (store_ == nullptr) continue;
-    if (r.verdict != audit::Verdict::kAccept) {
-      std::string reasons = "[";
-      for (size_t i = 0; i < r.reasons.size(); ++i) {
-        reasons += (i ? ", " : "") + json::Quote(r.reasons[i]);
-      }
-      store_->Decision(forced ? "rule_forced"
-                       : r.verdict == audit::Verdict::kReject ? "rule_rejected"
-                                                              : "rule_needs_review",
-                       "{\"name\": " + json::Quote(r.rule.name) + ", \"verdict\": \"" +
-                           audit::VerdictName(r.verdict) + "\", \"author\": \"synth\", " +
-                           "\"incident\": " + std::to_string(id) + ", \"reasons\": " + reasons +
-                           "]}");
-    }
-    if (!enters) continue;
-    rulebase::NewRule nr;
-    nr.rule = r.rule;
-    nr.author = "synth";
-    nr.incident_id = id;
-    nr.checks = audit::CheckRecords(r, report.limits, schema_);
-    if (!store_->Commit({nr}, "rbs train " + run_id_ + ": synth analyst, incident " +
-                                  std::to_string(id))) {
-      out.accepted.pop_back();
-    }
+    out->verdicts.push_back({.rule = r.rule.name, .mistake_class = r.rule.mistake_class,
+                             .verdict = verdict,
+                             .reason = r.reasons.empty() ? "" : r.reasons.front()});
   }
   char ms[64];
   std::snprintf(ms, sizeof ms, " (%.0f ms)\n", MsSince(start));
-  std::string line = head + described + "; " + rule.rule.name + " on " + rule.culprit + ": " +
-                     rule.term + " " + rule.op + " " + std::to_string(rule.threshold) + " =";
-  for (const RuleVerdict& v : out.verdicts) line += " " + v.verdict;
+  std::string line = p->head + "; " + rule.rule.name + " on " + rule.culprit + ": " + rule.term +
+                     " " + rule.op + " " + std::to_string(rule.threshold) + " =";
+  for (const std::string& v : verdicts) line += " " + v;
   Log(line + ms);
   if (!report.rules.empty()) Log(audit::ReportText(report, schema_));
-  return out;
+  return Attempt::kDone;
 }
 
 std::unique_ptr<MistakeAnalyst> MakeSynthMae(const TrainOptions& o,
@@ -277,6 +360,7 @@ std::unique_ptr<MistakeAnalyst> MakeSynthMae(const TrainOptions& o,
   SynthMaeOptions so;
   so.counterfactual.horizon = o.synth_horizon;
   so.counterfactual.max_rollout_steps = o.synth_budget;
+  so.max_rules = o.synth_max_rules;
   so.review = o.review == "skip" ? ReviewPolicy::kSkip : ReviewPolicy::kForce;
   so.verifier.timeout_ms = o.verify_timeout_ms;
   if (o.mae == "library+synth") {

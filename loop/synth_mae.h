@@ -18,6 +18,10 @@
 //   mae->SetStore(store);                    // incidents, rules, decisions, the safe log
 //   mae->OpenLog(out + "/mae.log");
 //
+// An incident counts as explained when its root cause was found (an avoidable mistake), as the
+// library analyst counts one when a library rule forbids a step; whether a rule came of it is
+// in the verdicts and in mae.log (the last line sums it up).
+//
 // Review verdicts: a rule with false positives on the log is never forced in (it can only
 // happen when the log changed between synthesis and check); with ReviewPolicy::kForce the
 // other review verdicts (a deadlock witness, a solver unknown) are forced as the library
@@ -45,6 +49,17 @@ struct SynthMaeOptions {
   ReviewPolicy review = ReviewPolicy::kForce;
   std::string library_path;               // library+synth: the expert library (.rules); "" = synth
   solver::VerifierOptions verifier;
+  // Evidence before generalizing: a rule is synthesized only when the log holds at least this
+  // many safe transitions with a_t. Until then the mistake waits (at most `max_pending`, the
+  // oldest dropped first) and is retried whenever the log has grown by half since its last try,
+  // at most `max_tries` times; a waiting mistake the rules have come to forbid is done.
+  // 0 (the default) synthesizes at once: with no data the thresholds stop at the terms' caps.
+  int min_evidence = 0;
+  int max_pending = 100;
+  int max_tries = 6;
+  // Rule budget: no rule is synthesized once the base holds this many rules (incidents are
+  // still analysed, recorded and logged). 0: no budget.
+  int max_rules = 60;
 };
 
 struct SynthMaeStats {
@@ -53,6 +68,9 @@ struct SynthMaeStats {
   int avoidable = 0, unavoidable = 0, undecided = 0, not_reproduced = 0;
   int synthesized = 0;         // rules synthesized (submitted)
   int no_rule = 0;             // avoidable, but no rule without false positives exists
+  int deferred = 0;            // mistakes that waited for evidence (then counted once more)
+  int dropped = 0;             // waited too long or pushed out of the queue
+  int over_budget = 0;         // avoidable, but the base was at max_rules
   int already_forbidden = 0;   // the active rules forbid a_t in o_t already (a fallback step)
   double counterfactual_ms = 0, synthesis_ms = 0, verify_ms = 0;
 };
@@ -78,9 +96,28 @@ class SynthMae : public MistakeAnalyst {
   const SynthMaeStats& stats() const { return stats_; }
 
  private:
+  // A mistake waiting for a rule.
+  struct Pending {
+    audit::SynthesisTarget target;
+    std::int64_t incident_id = 0;
+    std::string incident_text, head;
+    int tries = 0;
+    std::int64_t retry_at_rows = 0;  // retried when the log holds this many rows
+    std::string why_not;             // why the last try made no rule
+  };
+  enum class Attempt { kDone, kWait };
+
   AnalysisOutcome Synthesize(const rl::Incident& incident,
                              const std::vector<rulebase::Rule>& active,
                              const SafeTransitionLog& safe);
+  // Synthesizes and submits a rule for `p`; rules that enter are appended to `base` and
+  // `out->accepted`. kWait when the log holds too little evidence yet.
+  Attempt TryRule(Pending* p, std::vector<rulebase::Rule>* base, const audit::TransitionLog& log,
+                  AnalysisOutcome* out);
+  // Retries the waiting mistakes that are due.
+  void RetryPending(std::vector<rulebase::Rule>* base, const audit::TransitionLog& log,
+                    AnalysisOutcome* out);
+  std::unique_ptr<audit::TransitionLog> OpenSafeLog(const SafeTransitionLog& safe);
   void Log(const std::string& line);
 
   const rulebase::Schema& schema_;
@@ -92,6 +129,11 @@ class SynthMae : public MistakeAnalyst {
   std::unique_ptr<LibraryMae> library_;                   // library+synth
   std::optional<audit::LibraryAnalyst> library_analyst_;  // to ask whether it explains
   std::map<int, std::vector<std::vector<double>>> known_;  // action -> earlier mistakes
+  std::vector<Pending> pending_;
+  // The incident being analysed (TryRule records it on the first try).
+  const rl::Incident* current_ = nullptr;
+  std::string current_task_;
+  int current_step_ = -1;
   SynthMaeStats stats_;
   std::FILE* log_ = nullptr;
   TrainingStore* store_ = nullptr;

@@ -113,6 +113,7 @@ struct TrainOptions {
   // incident).
   int synth_horizon = 5;
   int synth_budget = 2000;
+  int synth_max_rules = 60;        // no rule synthesized once the base holds this many (0: none)
   std::string review = "force";    // --mae library, verdict review: force | skip (library_mae.h)
   unsigned verify_timeout_ms = 10000;  // Z3's soft timeout per solver call (unknown -> review)
   std::string command_line;        // for run.txt

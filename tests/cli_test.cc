@@ -38,7 +38,7 @@ TEST_CASE("a command of subcommands lists them on --help, and names a missing or
       {"rule", "add, check, list, show, retire, export"},
       {"log", "import, stats"},
       {"shield", "eval"},
-      {"incident", "list, show, replay, render"},
+      {"incident", "list, show, replay, render, explain"},
       {"sim", "run, replay, bench"}};
   for (const auto& [group, subs] : groups) {
     INFO(group);
