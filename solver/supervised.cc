@@ -144,7 +144,10 @@ struct SupervisedVerifier::Impl {
       throw std::runtime_error("solver worker: fork failed");
     }
     if (child == 0) {
-      ::close(fds[0]);
+      // Keep only the standard streams and this worker's socket: a copy of another worker's
+      // socket (a second verifier in the same process) would keep that worker from seeing EOF.
+      ::close_range(3, static_cast<unsigned>(fds[1]) - 1, 0);
+      ::close_range(static_cast<unsigned>(fds[1]) + 1, ~0u, 0);
       WorkerMain(fds[1], schema, options, base);
     }
     ::close(fds[1]);
