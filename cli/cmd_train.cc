@@ -30,8 +30,10 @@ int RunTrain(int argc, char** argv) {
             "--mae synth: simulated policy steps per incident for the root-cause search");
   opts.Flag("synth-max-rules", "60",
             "--mae synth: synthesize no rule once the base holds this many (0: no limit)");
-  opts.Flag("review", "force", "--mae library, verdict review: force (expert) | skip");
-  opts.Flag("verify-timeout", "10000", "--mae library: Z3 timeout per check, ms");
+  opts.Flag("review", "force",
+            "--mae library/synth, verdict review: force (expert) | skip; synth never forces "
+            "false positives");
+  opts.Flag("verify-timeout", "10000", "--mae library/synth: Z3 timeout per check, ms");
   opts.Flag("rules", "", "ppo-rs: a .rules file added to the base before training");
   opts.Flag("out", "runs/latest", "output directory");
   opts.Flag("config", "", "file of \"key = value\" PPO settings (see <out>/config.txt)");
@@ -40,7 +42,8 @@ int RunTrain(int argc, char** argv) {
   opts.Switch("quiet", "no progress line and no summary (log files only)");
   opts.Epilog(
       "Writes <out>/episodes.csv, progress.csv, config.txt, run.txt and policy.bin; ppo-rs also\n"
-      "the rule database (<out>/rbs.db unless --db) and, with --mae library, mae.log.\n"
+      "the rule database (<out>/rbs.db unless --db) and, with --mae library, synth or\n"
+      "library+synth, mae.log (loop/synth_mae.h and docs/rl.md describe the synth analyst).\n"
       "When the shield forbids every valid action, the config key `fallback` decides:\n"
       "fixed_action (default on the highway tasks, with fallback_action = 4: brake),\n"
       "uniform_valid (the paper: random among valid actions) or policy_valid (the authors'\n"
