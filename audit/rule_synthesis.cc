@@ -20,7 +20,7 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // The vocabulary as rule text; the C++ geometry below computes exactly these expressions.
-constexpr const char* kPrelude = R"(# Vocabulary of the synthesizing analyst (audit/rule_synthesis.h): ego-frame geometry.
+constexpr const char* kPrelude = R"(# The synth analyst's vocabulary (audit/rule_synthesis.h).
 const CAR_LEN = 5         # m, bumper-to-bumper correction of two vehicles
 const OBSTACLE_REACH = 3.5  # m, half a car length plus half the 2 m obstacle
 const LANE_W = 4          # m

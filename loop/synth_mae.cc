@@ -96,11 +96,12 @@ SynthMae::~SynthMae() {
                 "analyst totals: %d incidents, %d explained by the library, %d avoidable, %d "
                 "unavoidable, %d undecided (budget), %d not reproduced; %d rules synthesized, %d "
                 "without a rule, %d already forbidden (fallback), %d waited for evidence, %d "
-                "dropped, %zu still waiting, %d over the rule budget; ms: counterfactual %.0f, synthesis %.0f, verifier "
-                "%.0f\n",
+                "dropped, %zu still waiting, %d over the rule budget; ms: counterfactual %.0f, "
+                "synthesis %.0f, verifier %.0f\n",
                 stats_.incidents, stats_.library_explained, stats_.avoidable, stats_.unavoidable,
                 stats_.undecided, stats_.not_reproduced, stats_.synthesized, stats_.no_rule,
-                stats_.already_forbidden, stats_.deferred, stats_.dropped, pending_.size(), stats_.over_budget,
+                stats_.already_forbidden, stats_.deferred, stats_.dropped, pending_.size(),
+                stats_.over_budget,
                 stats_.counterfactual_ms, stats_.synthesis_ms, stats_.verify_ms);
   Log(line);
   if (log_ != nullptr) std::fclose(log_);
