@@ -467,6 +467,12 @@ void CheckAlgo(const TrainOptions& o) {
   if (!o.preset.empty() && o.preset != "authors") {
     throw InputError("--preset must be none or authors; got \"" + o.preset + "\"");
   }
+  // An analyst name that is not one of these would leave a ppo-rs run without any analyst.
+  if (o.algo == "ppo-rs" && !o.make_analyst && o.mae != "library" && o.mae != "synth" &&
+      o.mae != "library+synth" && o.mae != "human" && o.mae != "none") {
+    throw InputError("--mae must be one of library, synth, library+synth, human, none; got \"" +
+                     o.mae + "\"");
+  }
 }
 
 }  // namespace

@@ -2,13 +2,16 @@
 // analyst end to end on a scene's incident (synthesis, verifier, store).
 #include <catch2/catch.hpp>
 
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
 #include "audit/transitions.h"
 #include "loop/counterfactual.h"
+#include "loop/errors.h"
 #include "loop/sim_env.h"
 #include "loop/synth_mae.h"
+#include "loop/training_session.h"
 #include "rulebase/eval_exact.h"
 #include "sim/scene.h"
 
@@ -151,3 +154,22 @@ TEST_CASE("synthesis on a scene's mistake forbids it and no logged safe transiti
 
 }  // namespace
 }  // namespace rbs::loop
+
+TEST_CASE("an unknown analyst name is refused through the C++ API, before anything is written",
+          "[synth]") {
+  rbs::loop::TrainOptions o;
+  o.algo = "ppo-rs";
+  o.env = "multi_task";
+  o.steps = 2048;
+  o.mae = "synthh";
+  o.out = std::string(RBS_TEST_TMP) + "/unknown-mae";
+  std::filesystem::remove_all(o.out);
+  try {
+    rbs::loop::RunTraining(o);
+    FAIL("RunTraining accepted --mae synthh");
+  } catch (const rbs::loop::InputError& e) {
+    CHECK(std::string(e.what()) ==
+          "--mae must be one of library, synth, library+synth, human, none; got \"synthh\"");
+  }
+  CHECK_FALSE(std::filesystem::exists(o.out + "/rbs.db"));
+}
