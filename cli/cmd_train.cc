@@ -20,10 +20,20 @@ int RunTrain(int argc, char** argv) {
   opts.Flag("seed", "1", "run seed (networks, sampling, episode seeds)");
   opts.Flag("envs", "4", "vectorized environments");
   opts.Flag("db", "", "rule database for ppo-rs (default: <out>/rbs.db)");
-  opts.Flag("mae", "library", "mistake analyst for ppo-rs: library | human | none");
-  opts.Flag("library", "", "--mae library: the rule library (examples/rules/highway.rules)");
-  opts.Flag("review", "force", "--mae library, verdict review: force (expert) | skip");
-  opts.Flag("verify-timeout", "10000", "--mae library: Z3 timeout per check, ms");
+  opts.Flag("mae", "library",
+            "mistake analyst for ppo-rs: library | synth | library+synth | human | none");
+  opts.Flag("library", "",
+            "--mae library, library+synth: the rule library (examples/rules/highway.rules)");
+  opts.Flag("synth-horizon", "5",
+            "--mae synth: steps an alternative action must avoid the crash for (H)");
+  opts.Flag("synth-budget", "2000",
+            "--mae synth: simulated policy steps per incident for the root-cause search");
+  opts.Flag("synth-max-rules", "60",
+            "--mae synth: synthesize no rule once the base holds this many (0: no limit)");
+  opts.Flag("review", "force",
+            "--mae library/synth, verdict review: force (expert) | skip; synth never forces "
+            "false positives");
+  opts.Flag("verify-timeout", "10000", "--mae library/synth: Z3 timeout per check, ms");
   opts.Flag("rules", "", "ppo-rs: a .rules file added to the base before training");
   opts.Flag("out", "runs/latest", "output directory");
   opts.Flag("config", "", "file of \"key = value\" PPO settings (see <out>/config.txt)");
@@ -32,7 +42,8 @@ int RunTrain(int argc, char** argv) {
   opts.Switch("quiet", "no progress line and no summary (log files only)");
   opts.Epilog(
       "Writes <out>/episodes.csv, progress.csv, config.txt, run.txt and policy.bin; ppo-rs also\n"
-      "the rule database (<out>/rbs.db unless --db) and, with --mae library, mae.log.\n"
+      "the rule database (<out>/rbs.db unless --db) and, with --mae library, synth or\n"
+      "library+synth, mae.log (loop/synth_mae.h and docs/rl.md describe the synth analyst).\n"
       "When the shield forbids every valid action, the config key `fallback` decides:\n"
       "fixed_action (default on the highway tasks, with fallback_action = 4: brake),\n"
       "uniform_valid (the paper: random among valid actions) or policy_valid (the authors'\n"
@@ -59,16 +70,20 @@ int RunTrain(int argc, char** argv) {
   o.seed = opts.GetSeed("seed");
   o.envs = static_cast<int>(opts.GetInt("envs", 1, 4096));
   o.db = opts.Get("db");
-  o.mae = opts.GetChoice("mae", {"library", "human", "none"});
+  o.mae = opts.GetChoice("mae", {"library", "synth", "library+synth", "human", "none"});
+  o.synth_horizon = static_cast<int>(opts.GetInt("synth-horizon", 1, 100));
+  o.synth_budget = static_cast<int>(opts.GetInt("synth-budget", 1, 100000000));
+  o.synth_max_rules = static_cast<int>(opts.GetInt("synth-max-rules", 0, 100000));
   o.out = opts.Get("out");
   o.config_file = opts.Get("config");
   o.rules_file = opts.Get("rules");
   o.review = opts.GetChoice("review", {"force", "skip"});
   o.verify_timeout_ms = static_cast<unsigned>(opts.GetInt("verify-timeout", 100, 600000));
-  if (o.algo == "ppo-rs" && o.mae == "library") {
+  if (o.algo == "ppo-rs" && (o.mae == "library" || o.mae == "library+synth")) {
     o.library_file = FindLibrary(opts.Get("library"));
     if (o.library_file.empty()) {
-      throw UsageError("--mae library: examples/rules/highway.rules was not found; pass --library");
+      throw UsageError("--mae " + o.mae +
+                       ": examples/rules/highway.rules was not found; pass --library");
     }
   }
   const bool quiet = opts.Has("quiet");
