@@ -17,6 +17,8 @@ add_executable(rbs
   cmd_audit.cc
   observation_picture.cc
   cmd_incident.cc
+  cmd_experiment.cc
+  cmd_plot.cc
 )
 target_include_directories(rbs PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(rbs PRIVATE rbs_loop rbs_json Threads::Threads)
+target_link_libraries(rbs PRIVATE rbs_loop rbs_json rbs_experiment Threads::Threads)

@@ -31,5 +31,7 @@ int RunLog(int argc, char** argv);     // cli/cmd_log.cc
 int RunShield(int argc, char** argv);  // cli/cmd_shield.cc
 int RunAudit(int argc, char** argv);   // cli/cmd_audit.cc
 int RunIncident(int argc, char** argv);  // cli/cmd_incident.cc
+int RunExperiment(int argc, char** argv);  // cli/cmd_experiment.cc
+int RunPlot(int argc, char** argv);        // cli/cmd_plot.cc
 
 }  // namespace rbs::cli

@@ -351,6 +351,10 @@ std::string RunText(const TrainOptions& o, const std::string& started, const Tra
       << "\nincidents.unexplained = " << sum.incidents_unexplained
       << "\nshield.interventions = " << sum.shield_interventions
       << "\nshield.fallbacks = " << sum.shield_fallbacks << "\n";
+  // Times each rule forbade an action (rbs plot's figure 3).
+  for (const auto& [rule, count] : sum.block_counts) {
+    run << "rule_blocks." << rule << " = " << count << "\n";
+  }
   if (o.algo == "ppo-lag") run << "lagrange.lambda = " << sum.lagrange_multiplier << "\n";
   if (o.algo == "cpo") run << "cpo.rejected_steps = " << sum.cpo_rejected << "\n";
   if (o.algo == "shield-ppo-tabular") {

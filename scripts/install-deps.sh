@@ -4,10 +4,11 @@
 set -euo pipefail
 
 packages=(g++ cmake make pkg-config libz3-dev libsqlite3-dev libeigen3-dev nlohmann-json3-dev catch2
-          python3-dev pybind11-dev python3-pybind11 python3-numpy python3-pytest)
+          python3-dev pybind11-dev python3-pybind11 python3-numpy python3-pytest
+          gnuplot-nox)  # gnuplot-nox: `rbs plot` and its test
 # Optional, not installed here: python3-torch (examples/python/ mention it; nothing needs it).
 if [[ "${1:-}" == "--with-demo" ]]; then
-  packages+=(gnuplot-nox)
+  :  # the demo needs nothing beyond the list above (gnuplot-nox is in it)
 fi
 
 missing=()

@@ -64,6 +64,9 @@ rbs_add_test_binary(tests_audit rbs_audit
 )
 target_link_libraries(tests_audit PRIVATE rbs_json)
 
+# Experiment grids and their statistics (rbs experiment, rbs plot).
+rbs_add_test_binary(tests_experiment rbs_experiment experiment_test.cc)
+
 # The highway schema's domain invariants hold on simulated observations (sim + rulebase).
 rbs_add_test_binary(tests_domain "rbs_sim;rbs_rulebase" domain_invariants_test.cc)
 set_tests_properties(tests_domain PROPERTIES LABELS domain)
@@ -81,6 +84,11 @@ rbs_add_test_binary(tests_cli rbs_sim
 target_link_libraries(tests_cli PRIVATE rbs_json)
 target_compile_definitions(tests_cli PRIVATE RBS_BINARY="$<TARGET_FILE:rbs>")
 add_dependencies(tests_cli rbs)
+
+# A tiny grid killed midway, resumed and plotted (needs gnuplot: scripts/install-deps.sh).
+add_test(NAME experiment_resume COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/experiment_resume_test.sh
+  $<TARGET_FILE:rbs> ${CMAKE_CURRENT_BINARY_DIR}/tmp/experiment_resume)
+set_tests_properties(experiment_resume PROPERTIES TIMEOUT 600 LABELS experiment)
 
 add_test(NAME layering COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_layering.sh ${PROJECT_SOURCE_DIR})
 add_test(NAME layering_self_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_layering.sh --self-test)

@@ -7,7 +7,7 @@ set -uo pipefail
 check_tree() {
   local root="$1" bad=0
   local src_dirs=() d
-  for d in json sim rulebase solver rl audit loop cli python examples bench tests; do
+  for d in json sim rulebase solver rl audit loop experiment cli python examples bench tests; do
     [[ -d "$root/$d" ]] && src_dirs+=("$root/$d")
   done
   [[ ${#src_dirs[@]} -eq 0 ]] && return 0
@@ -46,6 +46,7 @@ check_tree() {
       rl) forbidden="json|sim|rulebase|solver|audit|loop|cli|python" ;;
       audit) forbidden="sim|rl|loop|cli|python" ;;
       loop) forbidden="cli|python" ;;
+      experiment) forbidden="sim|rulebase|solver|rl|audit|loop|cli|python" ;;
       python) forbidden="cli" ;;
     esac
     if [[ -n "$forbidden" && "$inc" =~ \"($forbidden)/([^\"]*)\" ]]; then
