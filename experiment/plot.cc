@@ -74,11 +74,11 @@ std::string PlotCurves(const std::string& file, const std::vector<std::string>& 
   std::string cmd = "plot ";
   for (size_t i = 0; i < labels.size(); ++i) {
     cmd += Q(file) + " index " + std::to_string(i) +
-           " using 1:3:4 with filledcurves lc rgb \"" + kColours[styles[i] % 8] +
+           " using ($1/1000):3:4 with filledcurves lc rgb \"" + kColours[styles[i] % 8] +
            "\" fs transparent solid 0.18 noborder notitle, ";
   }
   for (size_t i = 0; i < labels.size(); ++i) {
-    cmd += Q(file) + " index " + std::to_string(i) + " using 1:2 with linespoints " +
+    cmd += Q(file) + " index " + std::to_string(i) + " using ($1/1000):2 with linespoints " +
            LineStyle(styles[i], point_interval) + " " +
            (titles ? "title " + Q(labels[i]) : std::string("notitle")) +
            (i + 1 < labels.size() ? ", " : "\n");
@@ -96,14 +96,40 @@ std::string Script(const std::string& base, int width, int height, const std::st
          body + "unset multiplot\nset output\n";
 }
 
-std::string Legend() {
-  return "set key at screen 0.5,0.01 center bottom horizontal maxrows 1 samplen 4 width 1 "
-         "box opaque\n";
+// Panels placed by hand (screen coordinates), so that the legend can take a strip of its own
+// across the whole figure below them.
+struct Panels {
+  int rows = 1, cols = 1;
+  double left = 0.06, right = 0.99, bottom = 0.2, top = 0.86, hgap = 0.07, vgap = 0.1;
+
+  std::string At(int row, int col) const {
+    const double w = (right - left - hgap * (cols - 1)) / cols;
+    const double h = (top - bottom - vgap * (rows - 1)) / rows;
+    const double l = left + col * (w + hgap), t = top - row * (h + vgap);
+    return "set lmargin at screen " + Num(l) + "\nset rmargin at screen " + Num(l + w) +
+           "\nset tmargin at screen " + Num(t) + "\nset bmargin at screen " + Num(t - h) + "\n";
+  }
+};
+
+// A plot of nothing but the legend, in the strip [0, height] at the bottom.
+std::string LegendStrip(const std::vector<std::string>& labels, const std::vector<int>& styles,
+                        double height) {
+  std::string s = "set lmargin at screen 0.01\nset rmargin at screen 0.99\n"
+                  "set bmargin at screen 0\nset tmargin at screen " + Num(height) +
+                  "\nunset border\nunset xtics\nunset ytics\nunset xlabel\nunset ylabel\n"
+                  "unset title\nunset grid\nset xrange [0:1]\nset yrange [0:1]\n"
+                  "set key center center horizontal maxrows 1 samplen 5 width 2\nplot ";
+  for (size_t i = 0; i < labels.size(); ++i) {
+    s += "NaN with linespoints " + LineStyle(styles[i], 1) + " title " + Q(labels[i]) +
+         (i + 1 < labels.size() ? ", " : "\n");
+  }
+  return s;
 }
 
 std::string Axes(std::int64_t max_step, const std::string& xlabel, const std::string& ylabel) {
-  return "set xrange [0:" + std::to_string(max_step) + "]\nset format x '%.0s%c'\nset xlabel " +
-         Q(xlabel) + "\nset ylabel " + Q(ylabel) + "\nset grid lc rgb '#dddddd'\n";
+  return "set xrange [0:" + Num(static_cast<double>(max_step) / 1000) + "]\nset xlabel " +
+         Q(xlabel + " (thousands)") + "\nset ylabel " + Q(ylabel) +
+         "\nset grid lc rgb '#dddddd'\n";
 }
 
 struct Figure {
@@ -131,8 +157,9 @@ Figure Figure5(const std::vector<Group>& groups, const PlotOptions& o, const std
   const std::vector<int> styles = Styles(groups.size());
   const int pi = std::max(1, o.points / 8);
   std::ostringstream body;
-  body << "reset\nset multiplot layout 2," << tasks.size()
-       << " margins 0.045,0.995,0.13,0.93 spacing 0.03,0.1 title "
+  const Panels grid{.rows = 2, .cols = static_cast<int>(tasks.size()), .left = 0.045,
+                    .right = 0.995, .bottom = 0.15, .top = 0.9, .hgap = 0.03, .vgap = 0.12};
+  body << "reset\nset multiplot title "
        << Q("Single agent (figure 5): mean over seeds +- 1 standard error, moving average over " +
             std::to_string(o.window) + " episodes of the task")
        << "\nunset key\n";
@@ -146,16 +173,15 @@ Figure Figure5(const std::vector<Group>& groups, const PlotOptions& o, const std
       const std::string file =
           data + "/figure5_" + tasks[t] + (row == 0 ? "_return" : "_mistakes") + ".dat";
       WriteFile(file, CurveBlocks(curves));
-      body << "set title " << Q(tasks[t]) << "\n"
+      body << grid.At(row, static_cast<int>(t)) << "set title " << Q(tasks[t]) << "\n"
            << Axes(max_step, "training steps",
                    t > 0 ? "" : row == 0 ? "episodic return (reward per episode)"
                                          : "mistake rate (collisions per episode)");
       body << (row == 1 ? "set yrange [0:1]\n" : "set yrange [*:*]\n");
-      const bool last = row == 1 && t + 1 == tasks.size();
-      if (last) body << Legend();
-      body << PlotCurves(file, labels, styles, last, pi);
+      body << PlotCurves(file, labels, styles, false, pi);
     }
   }
+  body << LegendStrip(labels, styles, 0.06);
   return {"figure5", body.str(), std::max(900, 330 * static_cast<int>(tasks.size())), 820};
 }
 
@@ -173,8 +199,9 @@ Figure Cumulative(const std::vector<Group>& groups, const PlotOptions& o,
     }
   }
   std::ostringstream body;
-  body << "reset\nset multiplot layout 1," << (rule_groups.empty() ? 1 : 2)
-       << " margins 0.07,0.99,0.2,0.9 spacing 0.08,0.1 title "
+  const Panels grid{.rows = 1, .cols = rule_groups.empty() ? 1 : 2, .left = 0.07, .right = 0.99,
+                    .bottom = 0.22, .top = 0.86, .hgap = 0.08};
+  body << "reset\nset multiplot title "
        << Q("Single agent: cumulative mistakes and rules, mean over seeds +- 1 standard error")
        << "\nunset key\n";
   std::vector<std::pair<std::string, Curve>> curves;
@@ -182,21 +209,21 @@ Figure Cumulative(const std::vector<Group>& groups, const PlotOptions& o,
     curves.push_back({g.label, GroupCurve(g, "", Quantity::kCumulativeMistakes, x, o.window)});
   }
   WriteFile(data + "/cumulative_mistakes.dat", CurveBlocks(curves));
-  body << "set title 'cumulative mistakes (all tasks)'\n"
+  body << grid.At(0, 0) << "set title 'cumulative mistakes (all tasks)'\n"
        << Axes(max_step, "training steps", "collisions so far");
-  body << Legend()  // every line is in this panel; the rules panel repeats some of them
-       << PlotCurves(data + "/cumulative_mistakes.dat", Labels(groups), Styles(groups.size()),
-                     true, pi);
+  body << PlotCurves(data + "/cumulative_mistakes.dat", Labels(groups), Styles(groups.size()),
+                     false, pi);
   if (!rule_groups.empty()) {
     curves.clear();
     for (const Group& g : rule_groups) {
       curves.push_back({g.label, GroupCurve(g, "", Quantity::kRules, x, o.window)});
     }
     WriteFile(data + "/rules.dat", CurveBlocks(curves));
-    body << "unset key\nset title 'active rules (rule-based shield)'\n"
+    body << grid.At(0, 1) << "set title 'active rules (rule-based shield)'\n"
          << Axes(max_step, "training steps", "rules in the rule base")
          << PlotCurves(data + "/rules.dat", Labels(rule_groups), rule_styles, false, pi);
   }
+  body << LegendStrip(Labels(groups), Styles(groups.size()), 0.08);
   return {"cumulative", body.str(), 1400, 560};
 }
 
@@ -206,7 +233,9 @@ Figure Figure6(const std::vector<Group>& groups, const PlotOptions& o, const std
   const int pi = std::max(1, o.points / 8);
   int agents = groups.front().runs.front()->agents;
   std::ostringstream body;
-  body << "reset\nset multiplot layout 1,3 margins 0.06,0.99,0.2,0.88 spacing 0.07,0.1 title "
+  const Panels grid{.rows = 1, .cols = 3, .left = 0.06, .right = 0.99, .bottom = 0.22, .top = 0.85,
+                    .hgap = 0.07};
+  body << "reset\nset multiplot title "
        << Q("Multi agent (figure 6): " + std::to_string(agents) +
             " agents, mean over seeds +- 1 standard error, moving average over " +
             std::to_string(o.window) + " episodes per agent")
@@ -222,17 +251,17 @@ Figure Figure6(const std::vector<Group>& groups, const PlotOptions& o, const std
       {Quantity::kCumulativeMistakes, "figure6_cumulative.dat", "cumulative mistakes (all agents)",
        "collisions so far"},
   };
+  int col = 0;
   for (const auto& p : panels) {
     std::vector<std::pair<std::string, Curve>> curves;
     for (const Group& g : groups) curves.push_back({g.label, GroupCurve(g, "", p.q, x, o.window)});
     WriteFile(data + "/" + p.file, CurveBlocks(curves));
-    body << "set title " << Q(p.title) << "\n"
+    body << grid.At(0, col++) << "set title " << Q(p.title) << "\n"
          << Axes(max_step, "training steps per agent", p.ylabel);
     body << (p.q == Quantity::kMistakeRate ? "set yrange [0:1]\n" : "set yrange [*:*]\n");
-    const bool last = p.q == Quantity::kCumulativeMistakes;
-    if (last) body << Legend();
-    body << PlotCurves(data + "/" + p.file, Labels(groups), Styles(groups.size()), last, pi);
+    body << PlotCurves(data + "/" + p.file, Labels(groups), Styles(groups.size()), false, pi);
   }
+  body << LegendStrip(Labels(groups), Styles(groups.size()), 0.08);
   return {"figure6", body.str(), 1500, 520};
 }
 
@@ -246,7 +275,7 @@ std::string Bars(const std::string& file, std::vector<std::pair<std::string, dou
   WriteFile(file, d.str());
   return "set title " + Q(title) + "\nset ylabel " + Q(ylabel) +
          "\nset xlabel ''\nset style data histograms\nset style histogram clustered gap 1\n"
-         "set style fill solid 0.75 border rgb 'black'\nset boxwidth 0.8\nset yrange [0:*]\n"
+         "set style fill solid 0.75 border rgb 'black'\nset boxwidth 0.8\nset yrange [0:*]\nset offsets 0,0,graph 0.05,0\n"
          "set xtics rotate by 45 right font ',9' nomirror\nset grid ytics lc rgb '#dddddd'\n"
          "unset key\nplot " + Q(file) + " using 2:xtic(1) lc rgb '" + colour + "' notitle\n";
 }
@@ -259,12 +288,14 @@ Figure Figure3(const std::vector<const RunData*>& runs, const std::string& data)
   }
   const std::string n = std::to_string(runs.size()) + " PPO-RS run" + (runs.size() == 1 ? "" : "s");
   std::ostringstream body;
-  body << "reset\nset multiplot layout 1,2 margins 0.07,0.99,0.3,0.9 spacing 0.08,0.1 title "
+  const Panels grid{.rows = 1, .cols = 2, .left = 0.07, .right = 0.99, .bottom = 0.3, .top = 0.86,
+                    .hgap = 0.08};
+  body << "reset\nset multiplot title "
        << Q("Mistake classes and rule activations (figure 3), summed over " + n) << "\n";
-  body << Bars(data + "/figure3_classes.dat", {classes.begin(), classes.end()},
+  body << grid.At(0, 0) << Bars(data + "/figure3_classes.dat", {classes.begin(), classes.end()},
                "mistakes per class (the analyst's incidents)", "collisions (incidents)",
                "#0072B2");
-  body << Bars(data + "/figure3_rules.dat", {blocks.begin(), blocks.end()},
+  body << grid.At(0, 1) << Bars(data + "/figure3_rules.dat", {blocks.begin(), blocks.end()},
                "rule activations per rule", "actions forbidden (times)", "#E69F00");
   return {"figure3", body.str(), 1500, 620};
 }

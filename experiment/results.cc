@@ -54,6 +54,7 @@ bool ReadMarker(const std::string& path, RunData* run) {
   run->steps = static_cast<std::int64_t>(num("steps"));
   run->agents = std::max(1, static_cast<int>(num("agents")));
   run->seconds = num("seconds");
+  run->cpu_seconds = num("cpu_seconds");
   return !run->id.empty() && !run->algo.empty();
 }
 

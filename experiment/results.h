@@ -32,6 +32,7 @@ struct RunData {
   std::int64_t steps = 0;  // per agent
   int agents = 1;
   double seconds = 0;      // wall time of the process (done.json)
+  double cpu_seconds = 0;  // its CPU time (done.json; 0 when not recorded)
   std::vector<std::vector<Episode>> agent_episodes;  // one list per agent, in step order
   // From mae.log (ppo-rs with the library analyst), over the run's agents:
   std::map<std::string, int> incidents_by_class;     // "unexplained" for the unexplained

@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <signal.h>
 #include <sys/prctl.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -56,6 +57,7 @@ std::string MarkerJson(const RunResult& r) {
     << ", \"algo\": " << json::Quote(s.algo) << ", \"env\": " << json::Quote(s.env)
     << ", \"seed\": " << s.seed << ", \"steps\": " << s.steps << ", \"agents\": " << s.agents
     << ", \"exit_code\": " << r.exit_code << ", \"seconds\": " << json::Number(r.seconds)
+    << ", \"cpu_seconds\": " << json::Number(r.cpu_seconds)
     << ", \"finished\": " << json::Quote(Timestamp())
     << ", \"command\": " << json::Quote(r.command) << "}\n";
   return o.str();
@@ -178,12 +180,17 @@ GridReport RunGrid(const std::vector<RunSpec>& runs, const RunnerOptions& option
       running.emplace(pid, std::move(r));
     }
     int status = 0;
-    const pid_t pid = waitpid(-1, &status, WNOHANG);
+    rusage usage{};
+    const pid_t pid = wait4(-1, &status, WNOHANG, &usage);
     if (pid > 0 && running.count(pid) > 0) {
       Running r = std::move(running.at(pid));
       running.erase(pid);
       RunResult& res = r.result;
       res.seconds = std::chrono::duration<double>(Clock::now() - r.start).count();
+      const timeval& u = usage.ru_utime;
+      const timeval& k = usage.ru_stime;
+      res.cpu_seconds = static_cast<double>(u.tv_sec + k.tv_sec) +
+                        1e-6 * static_cast<double>(u.tv_usec + k.tv_usec);
       res.exit_code = WIFEXITED(status) ? WEXITSTATUS(status)
                                         : WIFSIGNALED(status) ? 128 + WTERMSIG(status) : 255;
       res.ok = WIFEXITED(status) && WEXITSTATUS(status) == 0;

@@ -31,7 +31,8 @@ struct RunResult {
   RunSpec spec;
   bool ok = false;
   int exit_code = 0;          // the process's exit status; 128 + n for signal n
-  double seconds = 0;
+  double seconds = 0;         // wall time
+  double cpu_seconds = 0;     // user + system CPU time of the process and its threads
   std::string command;        // the shell command (command.txt)
   std::string log_path;       // <out>/<id>/log.txt
 };

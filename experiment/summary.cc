@@ -32,6 +32,14 @@ std::vector<double> Field(const Group& g, double (*get)(const RunData&)) {
   return out;
 }
 
+// Mean CPU time per run ("-" when the markers do not record it).
+std::string CpuTime(const Group& g) {
+  for (const RunData* r : g.runs) {
+    if (r->cpu_seconds <= 0) return "-";
+  }
+  return MeanPlusMinus(Field(g, [](const RunData& r) { return r.cpu_seconds; }), 0);
+}
+
 std::string RulesPerRun(const Group& g) {
   if (g.runs.front()->algo != "ppo-rs") return "-";
   std::vector<double> n;
@@ -71,8 +79,8 @@ void SingleAgent(const std::vector<Group>& groups, int window, int points, std::
   o << "\nOver all tasks (rules per run: the rules the analyst added in a PPO-RS run, mean ± "
        "standard error (min-max); distinct: over all runs of the algorithm):\n\n"
        "| algorithm | seeds | final return | final mistake rate | cumulative mistakes | "
-       "rules per run | distinct rules | wall time per run (s) |\n"
-       "|---|---|---|---|---|---|---|---|\n";
+       "rules per run | distinct rules | wall time per run (s) | CPU time per run (s) |\n"
+       "|---|---|---|---|---|---|---|---|---|\n";
   std::set<std::string> all_rules;
   for (const Group& g : groups) {
     if (g.runs.front()->algo == "ppo-rs") {
@@ -83,7 +91,8 @@ void SingleAgent(const std::vector<Group>& groups, int window, int points, std::
       << MeanPlusMinus(Finals(g, "", Quantity::kMistakeRate, x, window), 3) << " | "
       << MeanPlusMinus(Finals(g, "", Quantity::kCumulativeMistakes, x, window), 1) << " | "
       << RulesPerRun(g) << " | " << DistinctRules(g) << " | "
-      << MeanPlusMinus(Field(g, [](const RunData& r) { return r.seconds; }), 0) << " |\n";
+      << MeanPlusMinus(Field(g, [](const RunData& r) { return r.seconds; }), 0) << " | "
+      << CpuTime(g) << " |\n";
   }
   if (!all_rules.empty()) {
     o << "\nDistinct rules over all single-agent PPO-RS runs: " << all_rules.size() << ".\n";
@@ -96,11 +105,13 @@ void TimeShares(const std::vector<Group>& groups, std::ostream& o) {
        "(env), the policy network's forward pass (policy), the shield's checks (shield), the "
        "mistake analyst with its Z3 verification (mae) and the PPO update (update); mean over "
        "the runs.\n\n"
-       "| line | runs | steps/s | env | policy | shield | mae | update | other |\n"
-       "|---|---|---|---|---|---|---|---|---|\n";
+       "| line | runs | steps/s | steps per CPU second (all agents) | env | policy | shield | mae | update | "
+       "other |\n|---|---|---|---|---|---|---|---|---|---|\n";
   for (const Group& g : groups) {
-    double sps = 0, env = 0, pol = 0, sh = 0, mae = 0, up = 0;
+    double sps = 0, env = 0, pol = 0, sh = 0, mae = 0, up = 0, steps = 0, cpu = 0;
     for (const RunData* r : g.runs) {
+      steps += static_cast<double>(r->steps) * r->agents;
+      cpu += r->cpu_seconds;
       sps += r->steps_per_second / r->agents;  // run.txt per agent; per agent thread here
       env += r->share_env;
       pol += r->share_policy;
@@ -112,7 +123,9 @@ void TimeShares(const std::vector<Group>& groups, std::ostream& o) {
     auto pct = [&](double v) { return Fixed(100 * v / n, 1) + "%"; };
     const double other = 1 - (env + pol + sh + mae + up) / n;
     o << "| " << g.label << (g.runs.front()->agents > 1 ? " (per agent thread)" : "") << " | "
-      << g.runs.size() << " | " << Fixed(sps / n, 0) << " | " << pct(env) << " | " << pct(pol)
+      << g.runs.size() << " | " << Fixed(sps / n, 0) << " | "
+      << (cpu > 0 && CpuTime(g) != "-" ? Fixed(steps / cpu, 0) : std::string("-")) << " | "
+      << pct(env) << " | " << pct(pol)
       << " | " << pct(sh) << " | " << pct(mae) << " | " << pct(up) << " | "
       << Fixed(100 * other, 1) << "% |\n";
   }
@@ -129,8 +142,9 @@ void MultiAgent(const std::vector<Group>& groups, int window, int points, std::o
        "the class were already active or in review), per run.\n\n"
        "| setting | algorithm | seeds | final sum of returns | final joint mistake rate | "
        "cumulative mistakes | incidents | adding a rule | no new rule | unexplained | "
-       "rule acceptances | distinct rules per run | wall time per run (s) |\n"
-       "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+       "rule acceptances | distinct rules per run | wall time per run (s) | "
+       "CPU time per run (s) |\n"
+       "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   std::map<std::string, double> cumulative;
   for (const Group& g : groups) {
     const std::vector<double> cum = Finals(g, "", Quantity::kCumulativeMistakes, x, window);
@@ -158,7 +172,7 @@ void MultiAgent(const std::vector<Group>& groups, int window, int points, std::o
       << field([](const RunData& r) { return static_cast<double>(r.rule_acceptances); })
       << " | " << field([](const RunData& r) { return static_cast<double>(r.rules.size()); })
       << " | " << MeanPlusMinus(Field(g, [](const RunData& r) { return r.seconds; }), 0)
-      << " |\n";
+      << " | " << CpuTime(g) << " |\n";
   }
   if (cumulative.count("individual") > 0 && cumulative.count("shared") > 0 &&
       cumulative["shared"] > 0) {
