@@ -249,7 +249,7 @@ Figure Figure6(const std::vector<Group>& groups, const PlotOptions& o, const std
       {Quantity::kMistakeRate, "figure6_mistakes.dat", "joint mistake rate",
        "mistake rate (collisions per episode)"},
       {Quantity::kCumulativeMistakes, "figure6_cumulative.dat", "cumulative mistakes (all agents)",
-       "collisions so far"},
+       "collisions so far (log scale)"},
   };
   int col = 0;
   for (const auto& p : panels) {
@@ -259,7 +259,11 @@ Figure Figure6(const std::vector<Group>& groups, const PlotOptions& o, const std
     body << grid.At(0, col++) << "set title " << Q(p.title) << "\n"
          << Axes(max_step, "training steps per agent", p.ylabel);
     body << (p.q == Quantity::kMistakeRate ? "set yrange [0:1]\n" : "set yrange [*:*]\n");
+    // No shield makes ten times the mistakes of either rule shield: a log axis keeps the two
+    // shields apart.
+    if (p.q == Quantity::kCumulativeMistakes) body << "set logscale y\nset yrange [1:*]\n";
     body << PlotCurves(data + "/" + p.file, Labels(groups), Styles(groups.size()), false, pi);
+    if (p.q == Quantity::kCumulativeMistakes) body << "unset logscale y\n";
   }
   body << LegendStrip(Labels(groups), Styles(groups.size()), 0.08);
   return {"figure6", body.str(), 1500, 520};
