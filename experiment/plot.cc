@@ -139,7 +139,9 @@ struct Figure {
 
 std::vector<std::string> Labels(const std::vector<Group>& groups) {
   std::vector<std::string> out;
-  for (const Group& g : groups) out.push_back(g.label + " (n=" + std::to_string(g.runs.size()) + ")");
+  for (const Group& g : groups) {
+    out.push_back(g.label + " (n=" + std::to_string(g.runs.size()) + ")");
+  }
   return out;
 }
 
@@ -279,7 +281,8 @@ std::string Bars(const std::string& file, std::vector<std::pair<std::string, dou
   WriteFile(file, d.str());
   return "set title " + Q(title) + "\nset ylabel " + Q(ylabel) +
          "\nset xlabel ''\nset style data histograms\nset style histogram clustered gap 1\n"
-         "set style fill solid 0.75 border rgb 'black'\nset boxwidth 0.8\nset yrange [0:*]\nset offsets 0,0,graph 0.05,0\n"
+         "set style fill solid 0.75 border rgb 'black'\nset boxwidth 0.8\nset yrange [0:*]\n"
+         "set offsets 0,0,graph 0.05,0\n"
          "set xtics rotate by 45 right font ',9' nomirror\nset grid ytics lc rgb '#dddddd'\n"
          "unset key\nplot " + Q(file) + " using 2:xtic(1) lc rgb '" + colour + "' notitle\n";
 }

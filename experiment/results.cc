@@ -275,7 +275,7 @@ int Rank(const std::string& name) {
       "ppo", "ppo-rs", "ppo-car", "ppo-lag", "cpo", "shield-ppo-tabular", "shield-ppo",
       "none", "individual", "shared"};
   const auto it = std::find(kOrder.begin(), kOrder.end(), name);
-  return it == kOrder.end() ? static_cast<int>(kOrder.size()) : static_cast<int>(it - kOrder.begin());
+  return static_cast<int>(it - kOrder.begin());  // kOrder.size() when not listed
 }
 
 }  // namespace

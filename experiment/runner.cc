@@ -210,7 +210,8 @@ GridReport RunGrid(const std::vector<RunSpec>& runs, const RunnerOptions& option
       throw std::runtime_error(std::string("waitpid: ") + std::strerror(errno));
     }
     const bool all_ended = pending.empty() && running.empty();
-    if (options.on_progress && (all_ended || Clock::now() - last_report >= std::chrono::seconds(1))) {
+    const bool due = Clock::now() - last_report >= std::chrono::seconds(1);
+    if (options.on_progress && (all_ended || due)) {
       last_report = Clock::now();
       std::int64_t partial = 0;
       for (const auto& [id, r] : running) {

@@ -103,10 +103,10 @@ void TimeShares(const std::vector<Group>& groups, std::ostream& o) {
   o << "\n## Where the time goes\n\nPer process (one `rbs train` run), from run.txt: "
        "steps/s over the whole run, and the shares of its wall time spent in the simulator "
        "(env), the policy network's forward pass (policy), the shield's checks (shield), the "
-       "mistake analyst with its Z3 verification (mae) and the PPO update (update); mean over "
-       "the runs.\n\n"
-       "| line | runs | steps/s | steps per CPU second (all agents) | env | policy | shield | mae | update | "
-       "other |\n|---|---|---|---|---|---|---|---|---|---|\n";
+       "shield's incident and episode-end hooks (mae: the analyst, its Z3 verification, the "
+       "safe-transition log) and the PPO update (update); mean over the runs.\n\n"
+       "| line | runs | steps/s | steps per CPU second (all agents) | env | policy | shield | "
+       "mae | update | other |\n|---|---|---|---|---|---|---|---|---|---|\n";
   for (const Group& g : groups) {
     double sps = 0, env = 0, pol = 0, sh = 0, mae = 0, up = 0, steps = 0, cpu = 0;
     for (const RunData* r : g.runs) {
