@@ -21,15 +21,20 @@ grid="$tmp/grid"
 [[ $(wc -l < "$tmp/commands.txt") -eq 4 ]] || fail "--print-commands: want 4 lines, got $(cat "$tmp/commands.txt")"
 grep -q -- "--run default/ppo-rs/seed-2" "$tmp/commands.txt" || fail "--print-commands: no --run line"
 
-# Start, wait for the first finished run, kill the runner (its children die with it).
+unfinished_runs() {
+  find "$grid" -name command.txt -printf '%h\n' 2>/dev/null | while read -r d; do
+    [[ -f "$d/done.json" ]] || echo "$d"; done
+}
+# Start; once a run has finished and the next one is under way, kill the runner (its children
+# die with it).
 "$rbs" experiment "$tmp/tiny.json" --out "$grid" --jobs 1 > "$tmp/first.log" 2>&1 &
 pid=$!
-for _ in $(seq 1 1200); do
-  [[ -n "$(find "$grid" -name done.json 2>/dev/null)" ]] && break
+for _ in $(seq 1 6000); do
+  [[ -n "$(find "$grid" -name done.json 2>/dev/null)" && -n "$(unfinished_runs)" ]] && break
   kill -0 "$pid" 2>/dev/null || break
-  sleep 0.1
+  sleep 0.05
 done
-sleep 0.5  # into the second run
+sleep 0.2  # let the run write part of its files
 kill -9 "$pid" 2>/dev/null
 wait "$pid" 2>/dev/null
 done_before=$(find "$grid" -name done.json | wc -l)
@@ -37,15 +42,17 @@ done_before=$(find "$grid" -name done.json | wc -l)
   fail "the kill should leave 1-3 finished runs, found $done_before ($(cat "$tmp/first.log"))"
 first=$(dirname "$(find "$grid" -name done.json | sort | head -1)")
 sum_before=$(md5sum "$first/episodes.csv" "$first/done.json")
-unfinished=$(find "$grid" -name command.txt -printf '%h\n' | while read -r d; do
-  [[ -f "$d/done.json" ]] || echo "$d"; done | head -1)
+unfinished=$(unfinished_runs | head -1)
 [[ -n "$unfinished" ]] || fail "no half-written run after the kill"
 
 # Without --resume the folder is refused; with it, the grid completes.
 "$rbs" experiment "$tmp/tiny.json" --out "$grid" > "$tmp/refused.log" 2>&1
 [[ $? -eq 2 ]] || fail "a second start without --resume should exit 2"
 grep -q "pass --resume" "$tmp/refused.log" || fail "no hint to --resume: $(cat "$tmp/refused.log")"
-sleep 1
+sed 's/"seeds": \[1, 2\]/"seeds": [1, 3]/' "$tmp/tiny.json" > "$tmp/other.json"
+"$rbs" experiment "$tmp/other.json" --out "$grid" --resume > "$tmp/other.log" 2>&1
+[[ $? -eq 2 ]] || fail "resuming with another grid should exit 2"
+grep -q "holds another grid" "$tmp/other.log" || fail "no 'another grid' error: $(cat "$tmp/other.log")"
 "$rbs" experiment "$tmp/tiny.json" --out "$grid" --jobs 2 --resume > "$tmp/resume.log" 2>&1 ||
   fail "--resume exited $?: $(cat "$tmp/resume.log")"
 grep -q "4 runs: $done_before kept from before, $((4 - done_before)) run now (0 failed)" "$tmp/resume.log" ||
