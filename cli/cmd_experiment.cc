@@ -140,7 +140,8 @@ int RunExperiment(int argc, char** argv) {
   Options opts("rbs experiment",
                "run a grid of training runs (algorithms x seeds x settings) over K cores");
   opts.Positional("CONFIG", "the grid (JSON; examples/experiments/*.json)");
-  opts.Required("out", "the grid's folder (one sub-folder per run)");
+  opts.Flag("out", "", "the grid's folder, one sub-folder per run (default: runs/<CONFIG's "
+                      "file name without .json>)");
   opts.Flag("jobs", "1", "runs at a time (separate processes; at most the cores)");
   opts.Switch("resume", "continue an interrupted grid in --out: finished runs are kept, "
                         "unfinished ones deleted and run again");
@@ -164,7 +165,10 @@ int RunExperiment(int argc, char** argv) {
   const int jobs = static_cast<int>(opts.GetInt("jobs", 1, 256));
   const bool resume = opts.Has("resume");
   const std::string only = opts.Get("run");
-  const std::string out = fs::absolute(opts.Get("out")).lexically_normal().string();
+  const std::string out_flag =
+      opts.Get("out").empty() ? "runs/" + fs::path(opts.Positional(0)).stem().string()
+                              : opts.Get("out");
+  const std::string out = fs::absolute(out_flag).lexically_normal().string();
   if (out.empty() || out == "/") throw UsageError("--out must name a folder, got \"" + out + "\"");
   ex::GridConfig config;
   std::vector<ex::RunSpec> runs;
