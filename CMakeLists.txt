@@ -20,17 +20,19 @@ add_compile_options(-ffp-contract=off -fno-fast-math -Wall -Wextra)
 if(RBS_WERROR)
   add_compile_options(-Werror)
 endif()
-if(RBS_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
-  add_link_options(-fsanitize=address,undefined)
-endif()
+# Sanitizers (README, "Sanitizers and fuzzing"): ASan + UBSan on every target, any UB aborts.
+# The fuzz targets need the same instrumentation, so RBS_BUILD_FUZZERS implies it and one build
+# serves both the sanitized test suite and the fuzzers (`make sanitize`, `make fuzz`).
 if(RBS_BUILD_FUZZERS)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
     message(FATAL_ERROR "RBS_BUILD_FUZZERS needs clang: -DCMAKE_CXX_COMPILER=clang++")
   endif()
-  # Coverage for libFuzzer and the sanitizers on all code; fuzz/ links libFuzzer's main.
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
-                      -fno-omit-frame-pointer -g)
+  # Coverage for libFuzzer on all code; only fuzz/ links libFuzzer's main (-fsanitize=fuzzer).
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+if(RBS_SANITIZE OR RBS_BUILD_FUZZERS)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer -gline-tables-only)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

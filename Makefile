@@ -5,7 +5,7 @@ BUILD ?= build
 JOBS  ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
-.PHONY: all deps deps-demo configure build test demo bench clean
+.PHONY: all deps deps-demo configure build test demo bench clean deps-sanitize configure-sanitize sanitize fuzz
 
 all: build
 
@@ -32,5 +32,32 @@ bench: deps
 	@cmake -S . -B $(BUILD)-bench -DCMAKE_BUILD_TYPE=Release -DRBS_BUILD_BENCHMARKS=ON --log-level=WARNING
 	@cmake --build $(BUILD)-bench -j $(JOBS)
 
+# ASan + UBSan (clang, -O1) build of everything, the fuzz targets included (docs/fuzzing.md):
+# `make sanitize` runs the whole test suite in it, `make fuzz` each fuzz target for FUZZ_SECONDS
+# on the committed corpus (fuzz/corpus/), FUZZ_JOBS targets at a time. The Python module is left
+# out of this build (an ASan runtime cannot be loaded into an uninstrumented python3).
+SAN_BUILD    ?= build-sanitize
+FUZZ_SECONDS ?= 60
+FUZZ_JOBS    ?= 2
+SAN_ENV = ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:detect_stack_use_after_return=0 \
+          UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+          LSAN_OPTIONS=suppressions=$(CURDIR)/scripts/lsan.supp:print_suppressions=0
+
+deps-sanitize:
+	@scripts/install-deps.sh --with-sanitize
+
+configure-sanitize:
+	@cmake -S . -B $(SAN_BUILD) -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE=-O1 \
+	  -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_C_COMPILER=clang -DRBS_BUILD_FUZZERS=ON \
+	  -DRBS_BUILD_PYTHON=OFF --log-level=WARNING $(CMAKE_FLAGS)
+
+sanitize: deps deps-sanitize configure-sanitize
+	@cmake --build $(SAN_BUILD) -j $(JOBS)
+	@cd $(SAN_BUILD) && $(SAN_ENV) ctest --output-on-failure -j $(JOBS)
+
+fuzz: deps deps-sanitize configure-sanitize
+	@cmake --build $(SAN_BUILD) -j $(JOBS) --target rbs_fuzzers
+	@$(SAN_ENV) scripts/fuzz.sh --build $(SAN_BUILD) --seconds $(FUZZ_SECONDS) --jobs $(FUZZ_JOBS)
+
 clean:
-	@rm -rf $(BUILD) $(BUILD)-bench
+	@rm -rf $(BUILD) $(BUILD)-bench $(SAN_BUILD)

@@ -10,9 +10,29 @@
 # New inputs go to build-fuzz/corpus (examples/rules seeds it); a crash is written to
 # build-fuzz/crash-* and becomes a regression test in tests/ once fixed.
 
-# rulebase: the rule language (parse, check, canonical print round trip, compile, evaluate).
-add_executable(rule_parser_fuzz rule_parser_fuzz.cc)
-target_include_directories(rule_parser_fuzz PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(rule_parser_fuzz PRIVATE rbs_rulebase)
-target_link_options(rule_parser_fuzz PRIVATE -fsanitize=fuzzer)
-target_compile_definitions(rule_parser_fuzz PRIVATE RBS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# rbs_add_fuzzer(NAME SOURCE LIBRARIES...)
+function(rbs_add_fuzzer name source)
+  add_executable(${name} ${source})
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
+  target_link_libraries(${name} PRIVATE ${ARGN})
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+  target_compile_definitions(${name} PRIVATE RBS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endfunction()
+
+# The rule language: parse, type-check against the highway schema, canonical print round trip,
+# compile, evaluate.
+rbs_add_fuzzer(rule_parser_fuzz rule_parser_fuzz.cc rbs_rulebase)
+# The JSON reader every JSON input goes through (json/).
+rbs_add_fuzzer(json_fuzz json_fuzz.cc rbs_json)
+# Schema files (rulebase/schema_json.cc), and rules checked against the fuzzed schema.
+rbs_add_fuzzer(schema_fuzz schema_fuzz.cc rbs_rulebase)
+# Observation CSV files: `rbs log import`, `rbs shield eval` (rulebase/obs_csv.cc).
+rbs_add_fuzzer(obs_csv_fuzz obs_csv_fuzz.cc rbs_rulebase)
+# Scene files (sim/scene.cc) and a short replay.
+rbs_add_fuzzer(scene_fuzz scene_fuzz.cc rbs_sim rbs_json)
+# The config readers: `rbs train --config` (rl/ppo_config.cc) and sim key=value settings.
+rbs_add_fuzzer(config_fuzz config_fuzz.cc rbs_rl rbs_sim rbs_json rbs_rulebase)
+
+# Every fuzz target, for `cmake --build --target rbs_fuzzers` (scripts/fuzz.sh).
+add_custom_target(rbs_fuzzers DEPENDS rule_parser_fuzz json_fuzz schema_fuzz obs_csv_fuzz
+                                      scene_fuzz config_fuzz)

@@ -43,6 +43,16 @@ class CountingIterator {
 
 bool Contains(const std::string& s, const char* part) { return s.find(part) != std::string::npos; }
 
+// A byte for a one-line message: "character 'x'" when printable ASCII, else "byte 0x0a", so a
+// newline, a NUL or a stray UTF-8 byte in the input never breaks the message's line.
+std::string ByteText(char c) {
+  const unsigned char u = static_cast<unsigned char>(c);
+  if (u >= 0x20 && u < 0x7f) return std::string("character '") + c + "'";
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "byte 0x%02x", u);
+  return buf;
+}
+
 // The offset of the first byte of the offending token and our wording, from the library's
 // report: `position` counts the bytes it read, `token` is the token's text, `what` names the
 // grammar rule ("while parsing array") and, for a token the lexer refused, "; last read:".
@@ -64,14 +74,18 @@ Located InContext(std::string_view text, std::size_t offset, const std::string& 
   if (Contains(w, "while parsing object -")) return {offset, "expected ',' or '}' in an object"};
   if (Contains(w, "while parsing array -")) return {offset, "expected ',' or ']' in an array"};
   if (offset >= text.size()) return {text.size(), "unexpected end of input"};
-  return {offset, std::string("unexpected character '") + text[offset] + "'"};
+  return {offset, "unexpected " + ByteText(text[offset])};
 }
 
 // A token the lexer refused; `offset` is the byte it stopped at.
 Located LexerError(std::string_view text, std::size_t offset, const std::string& w) {
   if (Contains(w, "control character")) return {offset, "control character in a string"};
   if (Contains(w, "after backslash")) {
-    return {offset, std::string("bad escape \\") + (offset < text.size() ? text[offset] : ' ')};
+    if (offset < text.size() && text[offset] >= 0x21 && text[offset] < 0x7f) {
+      return {offset, std::string("bad escape \\") + text[offset]};
+    }
+    return {offset, "bad escape: a backslash followed by " +
+                        (offset < text.size() ? ByteText(text[offset]) : "the end of input")};
   }
   if (Contains(w, "missing closing quote")) return {offset, "unterminated string"};
   if (Contains(w, "4 hex digits")) return {offset, "bad \\u escape"};
@@ -224,11 +238,19 @@ void Append(const Json& v, std::string* out) {
 std::optional<Json> Parse(std::string_view text, std::string* error, const ParseOptions& options) {
   static constexpr char kEmpty[] = "";
   const char* begin = text.data() != nullptr ? text.data() : kEmpty;
+  // The library takes a NUL byte for the end of the input, so "[1]\0x" would be read as "[1]".
+  // No JSON text holds one (not between tokens, not raw inside a string): the text up to the
+  // first NUL is parsed, and the NUL is the error unless that prefix has an earlier one.
+  const std::size_t nul = text.find('\0');
+  const std::size_t size = nul == std::string_view::npos ? text.size() : nul;
   const char* furthest = begin;
-  Builder builder(options, std::string_view(begin, text.size()), &furthest);
-  CountingIterator first(begin, &furthest), last(begin + text.size(), &furthest);
-  if (Json::sax_parse(first, last, &builder)) return std::move(builder.root);
-  Located at = builder.error.value_or(Located{text.size(), "unexpected end of input"});
+  Builder builder(options, std::string_view(begin, size), &furthest);
+  CountingIterator first(begin, &furthest), last(begin + size, &furthest);
+  const bool ok = Json::sax_parse(first, last, &builder);
+  if (ok && nul == std::string_view::npos) return std::move(builder.root);
+  Located at = ok ? Located{nul, "unexpected byte 0x00"}
+                  : builder.error.value_or(Located{size, "unexpected end of input"});
+  if (nul != std::string_view::npos && at.offset >= nul) at = {nul, "unexpected byte 0x00"};
   if (error != nullptr) {
     int line = 1;
     std::size_t line_start = 0;

@@ -1,14 +1,18 @@
 #!/usr/bin/env bash
 # Installs the Debian packages rbs needs, and only the missing ones.
-# Quiet and fast when everything is present. Usage: scripts/install-deps.sh [--with-demo]
+# Quiet and fast when everything is present. Usage: scripts/install-deps.sh [--with-demo] [--with-sanitize]
 set -euo pipefail
 
 packages=(g++ cmake make pkg-config libz3-dev libsqlite3-dev libeigen3-dev nlohmann-json3-dev catch2
           python3-dev pybind11-dev python3-pybind11 python3-numpy python3-pytest)
 # Optional, not installed here: python3-torch (examples/python/ mention it; nothing needs it).
-if [[ "${1:-}" == "--with-demo" ]]; then
-  packages+=(gnuplot-nox)
-fi
+for arg in "$@"; do
+  case "$arg" in
+    --with-demo) packages+=(gnuplot-nox) ;;
+    # `make sanitize` / `make fuzz`: clang, its sanitizer and libFuzzer runtimes, llvm-symbolizer.
+    --with-sanitize) packages+=(clang libclang-rt-14-dev llvm-14) ;;
+  esac
+done
 
 missing=()
 for p in "${packages[@]}"; do

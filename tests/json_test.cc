@@ -54,6 +54,22 @@ TEST_CASE("JSON errors name the line and column of the offending token") {
         "line 3, column 5: expected ',' or ']' in an array");
 }
 
+// Found by fuzz/json_fuzz: a NUL byte ended the input for the library ("[1]\0x" was read as
+// "[1]"), and a newline or other control byte was quoted raw, breaking the one-line message.
+TEST_CASE("JSON errors: NUL bytes and control bytes are named, never echoed") {
+  CHECK(ErrorOf(std::string("[1]\0x", 5)) == "line 1, column 4: unexpected byte 0x00");
+  CHECK(ErrorOf(std::string("\0", 1)) == "line 1, column 1: unexpected byte 0x00");
+  CHECK(ErrorOf(std::string("{\"a\": \0\n}", 9)) == "line 1, column 7: unexpected byte 0x00");
+  CHECK(ErrorOf(std::string("[\"a\0\"]", 6)) == "line 1, column 4: unexpected byte 0x00");
+  // An error before the NUL is reported first.
+  CHECK(ErrorOf(std::string("[1 2\0]", 6)) == "line 1, column 4: expected ',' or ']' in an array");
+  CHECK(ErrorOf("[\n\x01]") == "line 2, column 1: unexpected byte 0x01");
+  CHECK(ErrorOf("[\xff]") == "line 1, column 2: unexpected byte 0xff");
+  CHECK(ErrorOf("[\"a\\\n\"]") == "line 1, column 5: bad escape: a backslash followed by byte 0x0a");
+  CHECK(ErrorOf("[\"\\\xc3\xa9\"]") ==
+        "line 1, column 4: bad escape: a backslash followed by byte 0xc3");
+}
+
 TEST_CASE("JSON nesting limit and repeated keys") {
   CHECK(ErrorOf("[[[[1]]]]", {.max_depth = 3}) == "line 1, column 4: nesting deeper than 3 levels");
   CHECK(Parse("[[[1]]]", nullptr, {.max_depth = 3}));
