@@ -24,13 +24,13 @@ while [[ $# -gt 0 ]]; do
     *) targets+=("$1"); shift ;;
   esac
 done
-all=(rule_parser_fuzz json_fuzz schema_fuzz obs_csv_fuzz scene_fuzz config_fuzz)
+all=(rule_parser_fuzz rule_encode_fuzz json_fuzz schema_fuzz obs_csv_fuzz scene_fuzz config_fuzz)
 [[ ${#targets[@]} -gt 0 ]] || targets=("${all[@]}")
 
 # Seeds besides the committed corpus, and the dictionary, per target.
 seeds_of() {
   case "$1" in
-    rule_parser_fuzz) echo "examples/rules" ;;
+    rule_parser_fuzz|rule_encode_fuzz) echo "examples/rules" ;;
     json_fuzz) echo "examples/schemas examples/scenes" ;;
     schema_fuzz) echo "examples/schemas" ;;
     obs_csv_fuzz) echo "fuzz/seeds/obs_csv" ;;
@@ -40,7 +40,7 @@ seeds_of() {
 }
 dict_of() {
   case "$1" in
-    rule_parser_fuzz) echo "fuzz/rules.dict" ;;
+    rule_parser_fuzz|rule_encode_fuzz) echo "fuzz/rules.dict" ;;
     json_fuzz|schema_fuzz|scene_fuzz) echo "fuzz/json.dict" ;;
     obs_csv_fuzz) echo "fuzz/csv.dict" ;;
     config_fuzz) echo "fuzz/config.dict" ;;

@@ -16,8 +16,18 @@ for f in bin/rbs lib/librbs_loop.a include/loop/training_session.h lib/cmake/rbs
   [[ -e "$prefix/$f" ]] || { echo "install_test: $prefix/$f was not installed"; exit 1; }
 done
 
+# A sanitized build (make sanitize) installs instrumented libraries: the consumer is built by
+# the same compiler and links the same sanitizer runtimes.
+cache() { sed -n "s/^$1:[A-Z]*=//p" "$build/CMakeCache.txt"; }
+consumer_flags=()
+if [[ "$(cache RBS_SANITIZE)" == ON || "$(cache RBS_BUILD_FUZZERS)" == ON ]]; then
+  consumer_flags=(-DCMAKE_CXX_COMPILER="$(cache CMAKE_CXX_COMPILER)"
+                  -DCMAKE_CXX_FLAGS="-fsanitize=address,undefined"
+                  -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined")
+fi
 cmake -S "$src/tests/install_consumer" -B "$tmp/consumer" -DCMAKE_BUILD_TYPE=Release \
-  -DCMAKE_PREFIX_PATH="$prefix" -DRBS_EXAMPLES="$src/examples/embed" --log-level=WARNING >/dev/null
+  -DCMAKE_PREFIX_PATH="$prefix" -DRBS_EXAMPLES="$src/examples/embed" --log-level=WARNING \
+  "${consumer_flags[@]}" >/dev/null
 cmake --build "$tmp/consumer" -j 2 >/dev/null
 
 mkdir "$tmp/empty"

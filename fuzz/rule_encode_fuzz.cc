@@ -1,0 +1,79 @@
+// libFuzzer target for the Z3 encoding of checked rules (solver/encoder.h), the step after the
+// rule checker on the way to every verification: any bytes as a rule file against the highway
+// schema; every accepted rule is encoded over the full world and over the slots its query needs.
+//
+// Properties checked on every input:
+//  * the encoder returns on any checked rule (no crash, no stack overflow, no Z3 exception);
+//  * the encoding agrees with the exact evaluator (rulebase/eval_exact.h) on two fixed
+//    observations: Encoder::EvaluateGround gives the same truth value as
+//    EvaluateConditionExact for every rule.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <z3++.h>
+
+#include "fuzz/fuzz_util.h"
+#include "rulebase/eval_exact.h"
+#include "rulebase/rules.h"
+#include "solver/encoder.h"
+#include "solver/slot_needs.h"
+
+namespace {
+
+using rbs::fuzz::Violated;
+using namespace rbs::rulebase;
+
+std::vector<std::vector<double>> Observations(const Schema& schema) {
+  std::vector<double> zero(static_cast<std::size_t>(schema.size()), 0.0);
+  std::vector<double> scene = zero;
+  auto set = [&](const char* name, double v) {
+    const int i = schema.FlatIndex(name);
+    if (i >= 0) scene[static_cast<std::size_t>(i)] = v;
+  };
+  set("ego.present", 1);
+  set("ego.vx", 25);
+  set("ego.cos_h", 1);
+  set("vehicles.0.present", 1);
+  set("vehicles.0.x", 12.5);
+  set("vehicles.0.vx", -3);
+  set("vehicles.0.cos_h", 1);
+  set("vehicles.1.present", 1);
+  set("vehicles.1.x", -30);
+  set("vehicles.1.y", 4);
+  set("vehicles.1.vx", 2.5);
+  set("vehicles.1.cos_h", 1);
+  set("lane_left_exists", 1);
+  set("task_highway", 1);
+  return {zero, scene};
+}
+
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  if (size > 16 * 1024) return 0;
+  const Schema& schema = rbs::fuzz::HighwaySchema();
+  const std::string text(reinterpret_cast<const char*>(data), size);
+  const RuleParseResult r = ParseRules(text, "fuzz.rules", schema);
+  if (!r.ok() || r.rules.empty()) return 0;
+  static const std::vector<std::vector<double>> observations = Observations(schema);
+  z3::context ctx;
+  rbs::solver::Encoder enc(ctx, schema);
+  const std::vector<int> full = rbs::solver::FullWorld(schema);
+  for (const Rule& rule : r.rules) {
+    (void)enc.Condition(*rule.when, full);
+    for (const bool positive : {true, false}) {
+      const std::vector<int> world =
+          rbs::solver::NeedsOf(schema, *rule.when, positive).World(schema);
+      (void)enc.Condition(*rule.when, world);
+    }
+    for (const std::vector<double>& obs : observations) {
+      const bool exact = EvaluateConditionExact(*rule.when, rule.var_count, schema, obs);
+      if (enc.EvaluateGround(*rule.when, obs) != exact) {
+        Violated("rule_encode_fuzz", "the Z3 encoding disagrees with the exact evaluator",
+                 rule.canonical);
+      }
+    }
+  }
+  return 0;
+}
