@@ -53,7 +53,7 @@ std::vector<std::string> Config::Validate() const {
   need(spawn_probability >= 0 && spawn_probability <= 1,
        "spawn_probability must be in [0, 1], got " + Num(spawn_probability));
   need(destination == "o1" || destination == "o2" || destination == "o3",
-       "destination must be \"o1\", \"o2\" or \"o3\", got \"" + destination + "\"");
+       "destination must be \"o1\", \"o2\" or \"o3\", got " + json::Quote(destination));
   need(simulation_frequency >= 1 && simulation_frequency <= 1000,
        "simulation_frequency must be in [1, 1000], got " + std::to_string(simulation_frequency));
   need(policy_frequency >= 1 && policy_frequency <= simulation_frequency &&
@@ -220,7 +220,7 @@ std::string SetConfigKey(Config* config, std::string_view key, const json::Json&
   else {
     std::string all;
     for (const std::string& name : ConfigKeys()) all += (all.empty() ? "" : ", ") + name;
-    return "unknown config key \"" + k + "\" (known: " + all + ")";
+    return "unknown config key " + json::Quote(k) + " (known: " + all + ")";
   }
   if (!err.empty()) return err;
   *config = c;

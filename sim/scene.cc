@@ -1,6 +1,7 @@
 // Scene files, traces and episode re-simulation (scene-format.md).
 #include "sim/scene.h"
 
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -21,6 +22,14 @@ struct SceneError {
   throw SceneError{path + ": " + what};
 }
 
+// The JSON path of member `key` of the value at `path`: `$.a.speed`, or `$.a["s\n"]` (the key
+// as a JSON string) when the key is not a plain name, so that a message stays one line.
+std::string Member(const std::string& path, const std::string& key) {
+  bool plain = !key.empty() && !std::isdigit(static_cast<unsigned char>(key[0]));
+  for (const char c : key) plain &= std::isalnum(static_cast<unsigned char>(c)) || c == '_';
+  return plain ? path + "." + key : path + "[" + json::Quote(key) + "]";
+}
+
 std::string Got(const Json& v) { return std::string("got ") + std::string(json::TypeName(v)); }
 const std::string& Str(const Json& v) { return v.get_ref<const std::string&>(); }
 
@@ -37,7 +46,7 @@ void CheckKeys(const Json& obj, const std::string& path,
     if (!ok) {
       std::string all;
       for (const std::string& k : known) all += (all.empty() ? "" : ", ") + k;
-      Fail(path + "." + key, "unknown key (known: " + all + ")");
+      Fail(Member(path, key), "unknown key (known: " + all + ")");
     }
   }
 }
@@ -67,7 +76,8 @@ LaneIndex ParseLane(const Json& v, const std::string& path, const RoadNetwork& n
   if (id != std::floor(id) || net.Flat(li) < 0 || li.from < 0 || li.to < 0) {
     char buf[64];
     std::snprintf(buf, sizeof buf, "%g", id);
-    Fail(path, "unknown lane [\"" + from + "\", \"" + to + "\", " + buf + "] on scenario " +
+    Fail(path, "unknown lane [" + json::Quote(from) + ", " + json::Quote(to) + ", " + buf +
+                   "] on scenario " +
                    scenario);
   }
   return li;
@@ -125,7 +135,7 @@ Vehicle ParseVehicle(const Json& v, const std::string& path, const Road& road,
       const Json& n = (*route)[k];
       const std::string p = path + ".route[" + std::to_string(k) + "]";
       if (!n.is_string()) Fail(p, "must be a node name, " + Got(n));
-      if (net.Node(Str(n)) < 0) Fail(p, "unknown node \"" + Str(n) + "\"");
+      if (net.Node(Str(n)) < 0) Fail(p, "unknown node " + json::Quote(Str(n)));
       nodes.push_back(net.Node(Str(n)));
     }
     // ControlledVehicle.plan_route_to: the first hop is the vehicle's own lane index (with its
@@ -185,7 +195,7 @@ void Parse(const Json& doc, Scene* scene) {
     if (!cfg->is_object()) Fail("$.config", "must be an object, " + Got(*cfg));
     for (const auto& [key, value] : cfg->items()) {
       const std::string err = SetConfigKey(&config, key, value);
-      if (!err.empty()) Fail("$.config." + key, err);
+      if (!err.empty()) Fail(Member("$.config", key), err);
     }
     const std::vector<std::string> problems = config.Validate();
     if (!problems.empty()) Fail("$.config", problems.front());

@@ -144,6 +144,22 @@ TEST_CASE("scene errors name the JSON path, the problem and what is allowed") {
             .rfind("$.extra: unknown key", 0) == 0);
   CHECK(Error(R"({"scenario": "straight", "config": {"duration": -1}, "vehicles": []})") ==
         "$.config: duration must be > 0, got -1");
+  // Found by fuzz/scene_fuzz: names from the file (keys, lane and node names) were echoed raw,
+  // so a key with a newline broke the one-line message. A key that is not a plain name is
+  // shown as a JSON string in the path; names are quoted as JSON strings.
+  CHECK(Error(scene(R"({"role": "ego", "lane": ["0", "1", 0], "s\n": 0, "speed": 20})"))
+            .rfind("$.vehicles[0][\"s\\n\"]: unknown key (known: role, lane,", 0) == 0);
+  CHECK(Error(R"({"scenario": "straight", "config": {"a b": 2}, "vehicles": []})")
+            .rfind("$.config[\"a b\"]: unknown config key \"a b\" (known: ", 0) == 0);
+  CHECK(Error(scene(R"({"role": "ego", "lane": ["a\tb", "1", 0], "speed": 20})")) ==
+        "$.vehicles[0].lane: unknown lane [\"a\\tb\", \"1\", 0] on scenario straight");
+  CHECK(Error(R"({"scenario": "intersection", "config": {"destination": "o\n9"}, "vehicles": []})") ==
+        "$.config: destination must be \"o1\", \"o2\" or \"o3\", got \"o\\n9\"");
+  for (const std::string& text :
+       {scene(R"({"role": "ego", "lane": ["0", "1", 0], "s\n": 0, "speed": 20})"),
+        std::string(R"({"scenario": "straight", "config": {"x\ny": 1}, "vehicles": []})")}) {
+    CHECK(Error(text).find('\n') == std::string::npos);
+  }
 }
 
 TEST_CASE("episode re-simulation from (task, seed, actions) confirms a crash") {
