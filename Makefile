@@ -47,7 +47,7 @@ deps-sanitize:
 	@scripts/install-deps.sh --with-sanitize
 
 configure-sanitize:
-	@cmake -S . -B $(SAN_BUILD) -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE=-O1 \
+	@cmake -S . -B $(SAN_BUILD) -DCMAKE_BUILD_TYPE=Release "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -DNDEBUG" \
 	  -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_C_COMPILER=clang -DRBS_BUILD_FUZZERS=ON \
 	  -DRBS_BUILD_PYTHON=OFF --log-level=WARNING $(CMAKE_FLAGS)
 

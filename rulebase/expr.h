@@ -59,6 +59,16 @@ struct Expr;
 using ExprPtr = std::shared_ptr<const Expr>;
 
 struct Expr {
+  Expr() = default;
+  Expr(const Expr&) = default;
+  Expr(Expr&&) = default;
+  Expr& operator=(const Expr&) = default;
+  Expr& operator=(Expr&&) = default;
+  // Iterative (expr_size.cc): a tree of any depth is freed without deep recursion. The checker
+  // bounds the trees it builds, but code may build deeper ones (tests do), and under
+  // AddressSanitizer a recursive destructor overflowed the stack at a depth of 100,000.
+  ~Expr();
+
   Op op = Op::kConst;
   ExprType type = ExprType::kNumber;
   std::vector<ExprPtr> args;

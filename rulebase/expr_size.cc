@@ -1,4 +1,5 @@
-// MeasureExpr (expr.h): depth and tree size of a condition without recursion.
+// MeasureExpr (expr.h): depth and tree size of a condition without recursion; and Expr's
+// destructor, which frees a tree of any depth without recursion.
 #include <algorithm>
 #include <unordered_map>
 #include <utility>
@@ -7,6 +8,26 @@
 #include "rulebase/expr.h"
 
 namespace rbs::rulebase {
+
+Expr::~Expr() {
+  // The children this node owns alone are moved to a work list before they die, and their own
+  // children in turn, so each destructor frees at most the shared children (only a count
+  // decrement) itself: the recursion is two levels deep whatever the tree's depth. A node with
+  // a use count of 1 is owned by this thread alone, so moving its children out is safe; the
+  // nodes were created non-const (make_shared<Expr>), so casting away const is allowed.
+  std::vector<ExprPtr> pending;
+  auto adopt = [&pending](std::vector<ExprPtr>& children) {
+    for (ExprPtr& c : children) {
+      if (c != nullptr && c.use_count() == 1) pending.push_back(std::move(c));
+    }
+  };
+  adopt(args);
+  while (!pending.empty()) {
+    ExprPtr node = std::move(pending.back());
+    pending.pop_back();
+    adopt(const_cast<Expr&>(*node).args);
+  }  // `node` is freed here with no child it owns alone
+}
 
 ExprSize MeasureExpr(const Expr& root) {
   // Post-order over distinct nodes with an explicit stack; a node's size is computed once and

@@ -166,6 +166,8 @@ std::string SetConfigKey(Config* config, std::string_view key, const json::Json&
   };
   auto want_num = [&](double* field) -> std::string {
     if (!value.is_number()) return k + " must be a number, got " + Show(value);
+    // A JSON number such as 1e400 reads as infinity, which no setting allows.
+    if (!std::isfinite(value.get<double>())) return k + " must be a finite number, got " + Show(value);
     *field = value.get<double>();
     return "";
   };
@@ -178,7 +180,9 @@ std::string SetConfigKey(Config* config, std::string_view key, const json::Json&
     if (!value.is_array()) return k + " must be an array of numbers, got " + Show(value);
     std::vector<double> out;
     for (const json::Json& e : value) {
-      if (!e.is_number()) return k + " must be an array of numbers, got an element " + Show(e);
+      if (!e.is_number() || !std::isfinite(e.get<double>())) {
+        return k + " must be an array of finite numbers, got an element " + Show(e);
+      }
       out.push_back(e.get<double>());
     }
     *field = out;

@@ -33,9 +33,18 @@ std::string Member(const std::string& path, const std::string& key) {
 std::string Got(const Json& v) { return std::string("got ") + std::string(json::TypeName(v)); }
 const std::string& Str(const Json& v) { return v.get_ref<const std::string&>(); }
 
+// Positions, speeds, headings and the other numbers of a scene: finite and at most 1e9 in
+// magnitude (a JSON number such as 1e400 reads as infinity).
+constexpr double kMaxSceneNumber = 1e9;
+
 double Number(const Json& v, const std::string& path) {
   if (!v.is_number()) Fail(path, "must be a number, " + Got(v));
-  return v.get<double>();
+  const double x = v.get<double>();
+  if (!std::isfinite(x) || std::fabs(x) > kMaxSceneNumber) {
+    Fail(path, "must be a finite number in [-1e9, 1e9], got " +
+                   (std::isfinite(x) ? json::Number(x) : std::string("a number beyond a double")));
+  }
+  return x;
 }
 
 void CheckKeys(const Json& obj, const std::string& path,
@@ -72,8 +81,10 @@ LaneIndex ParseLane(const Json& v, const std::string& path, const RoadNetwork& n
   const std::string& from = Str(v[0]);
   const std::string& to = Str(v[1]);
   const double id = v[2].get<double>();
-  const LaneIndex li{net.Node(from), net.Node(to), static_cast<int>(id)};
-  if (id != std::floor(id) || net.Flat(li) < 0 || li.from < 0 || li.to < 0) {
+  // No lane id is large: one outside [-1000, 1000] is unknown (and is never cast to int).
+  const bool small = std::fabs(id) <= 1000;
+  const LaneIndex li{net.Node(from), net.Node(to), small ? static_cast<int>(id) : -1};
+  if (!small || id != std::floor(id) || net.Flat(li) < 0 || li.from < 0 || li.to < 0) {
     char buf[64];
     std::snprintf(buf, sizeof buf, "%g", id);
     Fail(path, "unknown lane [" + json::Quote(from) + ", " + json::Quote(to) + ", " + buf +
@@ -286,11 +297,23 @@ std::string TraceRows(const Scene& scene, int step, const World& world) {
     const char* role = v.kind == VehicleKind::kEgo ? "ego"
                        : v.kind == VehicleKind::kIdm ? "idm"
                                                      : "obstacle";
-    std::snprintf(buf, sizeof buf, "%d,%zu,%s,%.6f,%.6f,%.6f,%.6f,%s,%s,%d,%d\n", step, k, role,
-                  v.position.x, v.position.y, v.heading, v.speed,
-                  net.NodeName(v.lane_index.from).c_str(), net.NodeName(v.lane_index.to).c_str(),
-                  v.lane_index.id, v.crashed ? 1 : 0);
-    out += buf;
+    // Sized from snprintf's count, so a row with huge coordinates is never cut short.
+    auto row = [&](char* dst, std::size_t n) {
+      return std::snprintf(dst, n, "%d,%zu,%s,%.6f,%.6f,%.6f,%.6f,%s,%s,%d,%d\n", step, k, role,
+                           v.position.x, v.position.y, v.heading, v.speed,
+                           net.NodeName(v.lane_index.from).c_str(),
+                           net.NodeName(v.lane_index.to).c_str(), v.lane_index.id,
+                           v.crashed ? 1 : 0);
+    };
+    const int len = row(buf, sizeof buf);
+    if (len < 0) continue;
+    if (static_cast<std::size_t>(len) < sizeof buf) {
+      out.append(buf, static_cast<std::size_t>(len));
+    } else {
+      std::string big(static_cast<std::size_t>(len) + 1, '\0');
+      row(big.data(), big.size());
+      out.append(big.data(), static_cast<std::size_t>(len));
+    }
   }
   return out;
 }

@@ -800,8 +800,10 @@ std::optional<std::vector<double>> SearchState(const Schema& schema,
         if (open.empty()) open.push_back(static_cast<int>(rng() % focus.size()));
         const std::size_t ci = static_cast<std::size_t>(open[rng() % open.size()]);
         const Scorer::Focus& f = focus[ci];
-        const Literal& lit = goal[ci][static_cast<std::size_t>(std::max(f.literal, 0))];
         if (f.row >= 0) {
+          // f.row >= 0 only when f.literal names a literal of clause ci (Scorer::Score); the
+          // literal was read before this test, from an empty clause too (found by UBSan).
+          const Literal& lit = goal[ci][static_cast<std::size_t>(f.literal)];
           domain.MutateSlot(rng, f.row, f.slot, !lit.holds, cand);
         } else {
           domain.MutateShared(rng, cand);

@@ -64,6 +64,9 @@ TEST_CASE("JSON errors: NUL bytes and control bytes are named, never echoed") {
   // An error before the NUL is reported first.
   CHECK(ErrorOf(std::string("[1 2\0]", 6)) == "line 1, column 4: expected ',' or ']' in an array");
   CHECK(ErrorOf("[\n\x01]") == "line 2, column 1: unexpected byte 0x01");
+  // A number no double holds was reported as an unexpected character inside it.
+  CHECK(ErrorOf("{\"a\": -1e999}") == "line 1, column 7: number out of range of a double");
+  CHECK(Parse("[1e-400]", nullptr)->at(0).get<double>() == 0.0);  // underflow reads as 0
   CHECK(ErrorOf("[\xff]") == "line 1, column 2: unexpected byte 0xff");
   CHECK(ErrorOf("[\"a\\\n\"]") == "line 1, column 5: bad escape: a backslash followed by byte 0x0a");
   CHECK(ErrorOf("[\"\\\xc3\xa9\"]") ==

@@ -155,6 +155,19 @@ TEST_CASE("scene errors name the JSON path, the problem and what is allowed") {
         "$.vehicles[0].lane: unknown lane [\"a\\tb\", \"1\", 0] on scenario straight");
   CHECK(Error(R"({"scenario": "intersection", "config": {"destination": "o\n9"}, "vehicles": []})") ==
         "$.config: destination must be \"o1\", \"o2\" or \"o3\", got \"o\\n9\"");
+  // Found by fuzzing the scene reader: a huge lane id was cast to int (undefined behaviour), and
+  // huge or infinite numbers went into the dynamics (a 1e300 speed made trace rows longer than
+  // their buffer, cut without their newline). Numbers are finite and within 1e9 now.
+  CHECK(Error(scene(R"({"role": "ego", "lane": ["0", "1", 1e10], "speed": 20})")) ==
+        "$.vehicles[0].lane: unknown lane [\"0\", \"1\", 1e+10] on scenario straight");
+  CHECK(Error(scene(R"({"role": "ego", "lane": ["0", "1", -3e9], "speed": 20})")) ==
+        "$.vehicles[0].lane: unknown lane [\"0\", \"1\", -3e+09] on scenario straight");
+  CHECK(Error(scene(R"({"role": "ego", "lane": ["0", "1", 0], "s": 1e300, "speed": 20})")) ==
+        "$.vehicles[0].s: must be a finite number in [-1e9, 1e9], got 1e+300");
+  CHECK(Error(scene(R"({"role": "ego", "lane": ["0", "1", 0], "speed": -2e9})")) ==
+        "$.vehicles[0].speed: must be a finite number in [-1e9, 1e9], got -2000000000");
+  CHECK(Error(R"({"scenario": "straight", "vehicles": [], "config": {"duration": 1e400}})") ==
+        "line 1, column 65: number out of range of a double");
   for (const std::string& text :
        {scene(R"({"role": "ego", "lane": ["0", "1", 0], "s\n": 0, "speed": 20})"),
         std::string(R"({"scenario": "straight", "config": {"x\ny": 1}, "vehicles": []})")}) {
