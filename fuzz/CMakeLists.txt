@@ -1,14 +1,8 @@
 # libFuzzer targets (RBS_BUILD_FUZZERS=ON, clang only; not part of the default build).
 # Everything is compiled with -fsanitize=fuzzer-no-link,address,undefined by the top-level
-# CMakeLists.txt when the option is on; the targets link libFuzzer's main.
-#
-#   cmake -S . -B build-fuzz -DCMAKE_CXX_COMPILER=clang++ -DRBS_BUILD_FUZZERS=ON -DRBS_BUILD_TESTS=OFF
-#   cmake --build build-fuzz -j2 --target rule_parser_fuzz
-#   mkdir -p build-fuzz/corpus
-#   build-fuzz/fuzz/rule_parser_fuzz build-fuzz/corpus examples/rules -dict=fuzz/rules.dict \
-#     -max_total_time=300 -timeout=10 -artifact_prefix=build-fuzz/
-# New inputs go to build-fuzz/corpus (examples/rules seeds it); a crash is written to
-# build-fuzz/crash-* and becomes a regression test in tests/ once fixed.
+# CMakeLists.txt when the option is on; the targets link libFuzzer's main. `make fuzz` builds
+# them in build-sanitize/ and runs each on the committed corpus (scripts/fuzz.sh); longer runs,
+# the corpus and the crashes found: docs/fuzzing.md.
 
 # rbs_add_fuzzer(NAME SOURCE LIBRARIES...)
 function(rbs_add_fuzzer name source)
