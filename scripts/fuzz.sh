@@ -65,7 +65,7 @@ run_one() {
   local log="$work/$t.log" rc=0
   # shellcheck disable=SC2046
   "$bin" "$work/$t" $(seeds_of "$t") -dict="$(dict_of "$t")" -max_total_time="$seconds" \
-    -timeout=20 -rss_limit_mb=2048 -print_final_stats=1 -jobs=1 -workers=1 \
+    -timeout=20 -rss_limit_mb=2048 -print_final_stats=1 \
     -artifact_prefix="$artifacts/$t-" >"$log" 2>&1 || rc=$?
   local execs
   execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' | tail -1)
