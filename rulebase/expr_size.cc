@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "rulebase/expr.h"
+#include "rulebase/syntax.h"
 
 namespace rbs::rulebase {
 
@@ -27,6 +28,22 @@ Expr::~Expr() {
     pending.pop_back();
     adopt(const_cast<Expr&>(*node).args);
   }  // `node` is freed here with no child it owns alone
+}
+
+SynExpr::~SynExpr() {
+  // As ~Expr above.
+  std::vector<SynPtr> pending;
+  auto adopt = [&pending](std::vector<SynPtr>& children) {
+    for (SynPtr& c : children) {
+      if (c != nullptr && c.use_count() == 1) pending.push_back(std::move(c));
+    }
+  };
+  adopt(args);
+  while (!pending.empty()) {
+    SynPtr node = std::move(pending.back());
+    pending.pop_back();
+    adopt(node->args);
+  }
 }
 
 ExprSize MeasureExpr(const Expr& root) {

@@ -43,6 +43,15 @@ struct SynExpr;
 using SynPtr = std::shared_ptr<SynExpr>;
 
 struct SynExpr {
+  SynExpr() = default;
+  SynExpr(const SynExpr&) = default;
+  SynExpr(SynExpr&&) = default;
+  SynExpr& operator=(const SynExpr&) = default;
+  SynExpr& operator=(SynExpr&&) = default;
+  // Iterative, like Expr's (expr_size.cc): a tree of any depth is freed without deep recursion
+  // (a recursive destructor overflowed the stack under AddressSanitizer at depth 100,000).
+  ~SynExpr();
+
   SynKind kind = SynKind::kNumber;
   std::string text;
   std::string field;   // kField
