@@ -39,6 +39,9 @@ class Checker {
     // Constants first, in file order: a chain of constants each using the one before then
     // never recurses deeply.
     for (const SynConst& c : file_.consts) {
+      // A constant whose name clashes (`const max = 1`) was refused by DeclareNames and is not
+      // declared: evaluating it threw std::out_of_range out of the checker (rule_encode_fuzz).
+      if (!consts_.count(c.name)) continue;
       try {
         ConstValue(c.name, c.loc);
       } catch (const Failed&) {

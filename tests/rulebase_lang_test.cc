@@ -203,6 +203,15 @@ TEST_CASE("name and type errors name the problem") {
         "t.rules:2:1: error: duplicate rule name 'a' (first defined at line 1)");
   CHECK(FirstError("const A = 1\nconst A = 2\nrule a: forbid idle when ego.x > A", s) ==
         "t.rules:2:1: error: duplicate name 'A': it is already a constant or def of that name");
+  // Found by fuzz/rule_encode_fuzz: a constant named like a built-in, a feature or a row was
+  // refused, then evaluated anyway: std::out_of_range escaped ParseRules (rbs rule check died).
+  CHECK(FirstError("const max = 1\nrule a: forbid idle when ego.x > 1", s) ==
+        "t.rules:1:1: error: duplicate name 'max': it is already the built-in 'max'");
+  CHECK(FirstError("const lane_left_exists = 1\nrule a: forbid idle when ego.x > 1", s) ==
+        "t.rules:1:1: error: duplicate name 'lane_left_exists': it is already the feature "
+        "'lane_left_exists'");
+  CHECK(FirstError("const vehicles = 2\nrule a: forbid idle when ego.x > 1", s) ==
+        "t.rules:1:1: error: duplicate name 'vehicles': it is already the row 'vehicles'");
   CHECK(FirstError("const A = ego.x\nrule a: forbid idle when ego.x > A", s) ==
         "t.rules:1:11: error: a constant cannot use the feature 'ego.x'");
   CHECK(FirstError("rule a: forbid idle, idle when true", s) ==
