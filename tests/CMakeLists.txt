@@ -4,6 +4,13 @@
 add_library(rbs_catch_main OBJECT catch_main.cc)
 target_link_libraries(rbs_catch_main PUBLIC Catch2::Catch2)
 
+# A sanitized build (make sanitize) runs the suites 10 to 50 times slower: tests_rl took 507 s
+# under ASan + UBSan on the shared 2-core VM.
+set(rbs_test_timeout 600)
+if(RBS_SANITIZE OR RBS_BUILD_FUZZERS)
+  set(rbs_test_timeout 1800)
+endif()
+
 # rbs_add_test_binary(NAME LIBRARY SOURCES...)
 function(rbs_add_test_binary name library)
   add_executable(${name} ${ARGN} $<TARGET_OBJECTS:rbs_catch_main>)
@@ -12,7 +19,7 @@ function(rbs_add_test_binary name library)
   target_compile_definitions(${name} PRIVATE
     RBS_SOURCE_DIR="${PROJECT_SOURCE_DIR}" RBS_TEST_TMP="${CMAKE_CURRENT_BINARY_DIR}/tmp")
   add_test(NAME ${name} COMMAND ${name} --order rand --rng-seed 1)
-  set_tests_properties(${name} PROPERTIES TIMEOUT 600)
+  set_tests_properties(${name} PROPERTIES TIMEOUT ${rbs_test_timeout})
 endfunction()
 
 rbs_add_test_binary(tests_json rbs_json
