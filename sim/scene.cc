@@ -1,6 +1,7 @@
 // Scene files, traces and episode re-simulation (scene-format.md).
 #include "sim/scene.h"
 
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -22,21 +23,29 @@ struct SceneError {
   throw SceneError{path + ": " + what};
 }
 
+// The JSON path of member `key` of the value at `path`: `$.a.speed`, or `$.a["s\n"]` (the key
+// as a JSON string) when the key is not a plain name, so that a message stays one line.
+std::string Member(const std::string& path, const std::string& key) {
+  bool plain = !key.empty() && !std::isdigit(static_cast<unsigned char>(key[0]));
+  for (const char c : key) plain &= std::isalnum(static_cast<unsigned char>(c)) || c == '_';
+  return plain ? path + "." + key : path + "[" + json::Quote(key) + "]";
+}
+
 std::string Got(const Json& v) { return std::string("got ") + std::string(json::TypeName(v)); }
 const std::string& Str(const Json& v) { return v.get_ref<const std::string&>(); }
 
+// Positions, speeds, headings and the other numbers of a scene: finite and at most 1e9 in
+// magnitude (a JSON number such as 1e400 reads as infinity).
+constexpr double kMaxSceneNumber = 1e9;
+
 double Number(const Json& v, const std::string& path) {
   if (!v.is_number()) Fail(path, "must be a number, " + Got(v));
-  const double d = v.get<double>();
-  // Positions, speeds and timers of a road scene; far beyond this the dynamics lose all
-  // precision (and infinity is not a number of a scene).
-  constexpr double kLimit = 1e6;
-  if (!(std::abs(d) <= kLimit)) {
-    std::ostringstream got;
-    got << d;
-    Fail(path, "must be between -1e6 and 1e6, got " + got.str());
+  const double x = v.get<double>();
+  if (!std::isfinite(x) || std::fabs(x) > kMaxSceneNumber) {
+    Fail(path, "must be a finite number in [-1e9, 1e9], got " +
+                   (std::isfinite(x) ? json::Number(x) : std::string("a number beyond a double")));
   }
-  return d;
+  return x;
 }
 
 void CheckKeys(const Json& obj, const std::string& path,
@@ -47,7 +56,7 @@ void CheckKeys(const Json& obj, const std::string& path,
     if (!ok) {
       std::string all;
       for (const std::string& k : known) all += (all.empty() ? "" : ", ") + k;
-      Fail(path + "." + key, "unknown key (known: " + all + ")");
+      Fail(Member(path, key), "unknown key (known: " + all + ")");
     }
   }
 }
@@ -73,11 +82,14 @@ LaneIndex ParseLane(const Json& v, const std::string& path, const RoadNetwork& n
   const std::string& from = Str(v[0]);
   const std::string& to = Str(v[1]);
   const double id = v[2].get<double>();
-  const LaneIndex li{net.Node(from), net.Node(to), static_cast<int>(id)};
-  if (id != std::floor(id) || net.Flat(li) < 0 || li.from < 0 || li.to < 0) {
+  // No lane id is large: one outside [-1000, 1000] is unknown (and is never cast to int).
+  const bool small = std::fabs(id) <= 1000;
+  const LaneIndex li{net.Node(from), net.Node(to), small ? static_cast<int>(id) : -1};
+  if (!small || id != std::floor(id) || net.Flat(li) < 0 || li.from < 0 || li.to < 0) {
     char buf[64];
     std::snprintf(buf, sizeof buf, "%g", id);
-    Fail(path, "unknown lane [\"" + from + "\", \"" + to + "\", " + buf + "] on scenario " +
+    Fail(path, "unknown lane [" + json::Quote(from) + ", " + json::Quote(to) + ", " + buf +
+                   "] on scenario " +
                    scenario);
   }
   return li;
@@ -135,7 +147,7 @@ Vehicle ParseVehicle(const Json& v, const std::string& path, const Road& road,
       const Json& n = (*route)[k];
       const std::string p = path + ".route[" + std::to_string(k) + "]";
       if (!n.is_string()) Fail(p, "must be a node name, " + Got(n));
-      if (net.Node(Str(n)) < 0) Fail(p, "unknown node \"" + Str(n) + "\"");
+      if (net.Node(Str(n)) < 0) Fail(p, "unknown node " + json::Quote(Str(n)));
       nodes.push_back(net.Node(Str(n)));
     }
     // ControlledVehicle.plan_route_to: the first hop is the vehicle's own lane index (with its
@@ -195,7 +207,7 @@ void Parse(const Json& doc, Scene* scene) {
     if (!cfg->is_object()) Fail("$.config", "must be an object, " + Got(*cfg));
     for (const auto& [key, value] : cfg->items()) {
       const std::string err = SetConfigKey(&config, key, value);
-      if (!err.empty()) Fail("$.config." + key, err);
+      if (!err.empty()) Fail(Member("$.config", key), err);
     }
     const std::vector<std::string> problems = config.Validate();
     if (!problems.empty()) Fail("$.config", problems.front());
@@ -286,11 +298,23 @@ std::string TraceRows(const Scene& scene, int step, const World& world) {
     const char* role = v.kind == VehicleKind::kEgo ? "ego"
                        : v.kind == VehicleKind::kIdm ? "idm"
                                                      : "obstacle";
-    std::snprintf(buf, sizeof buf, "%d,%zu,%s,%.6f,%.6f,%.6f,%.6f,%s,%s,%d,%d\n", step, k, role,
-                  v.position.x, v.position.y, v.heading, v.speed,
-                  net.NodeName(v.lane_index.from).c_str(), net.NodeName(v.lane_index.to).c_str(),
-                  v.lane_index.id, v.crashed ? 1 : 0);
-    out += buf;
+    // Sized from snprintf's count, so a row with huge coordinates is never cut short.
+    auto row = [&](char* dst, std::size_t n) {
+      return std::snprintf(dst, n, "%d,%zu,%s,%.6f,%.6f,%.6f,%.6f,%s,%s,%d,%d\n", step, k, role,
+                           v.position.x, v.position.y, v.heading, v.speed,
+                           net.NodeName(v.lane_index.from).c_str(),
+                           net.NodeName(v.lane_index.to).c_str(), v.lane_index.id,
+                           v.crashed ? 1 : 0);
+    };
+    const int len = row(buf, sizeof buf);
+    if (len < 0) continue;
+    if (static_cast<std::size_t>(len) < sizeof buf) {
+      out.append(buf, static_cast<std::size_t>(len));
+    } else {
+      std::string big(static_cast<std::size_t>(len) + 1, '\0');
+      row(big.data(), big.size());
+      out.append(big.data(), static_cast<std::size_t>(len));
+    }
   }
   return out;
 }
