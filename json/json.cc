@@ -110,11 +110,6 @@ Located SyntaxError(std::string_view text, std::size_t position, const std::stri
                     const std::string& w) {
   if (Contains(w, "; last read: ")) return LexerError(text, position - 1, w);
   std::size_t length = 1;  // '[', ',', ':' ...
-  if (Contains(w, "number overflow")) {  // 1e400: no double holds it
-    length = token.size();
-    return {std::min(position >= length ? position - length : 0, text.size()),
-            "number out of range of a double"};
-  }
   if (Contains(w, "unexpected end of input")) {
     length = position > text.size() ? 1 : 0;
   } else if (Contains(w, "unexpected string literal") || Contains(w, "unexpected number literal")) {

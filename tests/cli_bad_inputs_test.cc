@@ -187,7 +187,7 @@ TEST_CASE("bad input: scenes", "[bad-input]") {
        "deep.json: line 1, column 65: nesting deeper than 64 levels"},
       {"nul.json", std::string(R"({"scenario": "straight", "vehicles": [{"role": "ego)") +
                        std::string(1, '\0') + R"(", "lane": ["0", "1", 0], "speed": 20}]})",
-       "nul.json: line 1, column 52: control character in a string"},
+       "nul.json: line 1, column 52: unexpected byte 0x00"},
       {"utf8.json", "{\"scenario\": \"str\xff\", \"vehicles\": []}",
        "utf8.json: line 1, column 18: invalid UTF-8 in a string"},
   };

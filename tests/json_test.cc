@@ -65,7 +65,7 @@ TEST_CASE("JSON errors: NUL bytes and control bytes are named, never echoed") {
   CHECK(ErrorOf(std::string("[1 2\0]", 6)) == "line 1, column 4: expected ',' or ']' in an array");
   CHECK(ErrorOf("[\n\x01]") == "line 2, column 1: unexpected byte 0x01");
   // A number no double holds was reported as an unexpected character inside it.
-  CHECK(ErrorOf("{\"a\": -1e999}") == "line 1, column 7: number out of range of a double");
+  CHECK(ErrorOf("{\"a\": -1e999}") == "line 1, column 7: number -1e999 is out of range (beyond +-1.8e308)");
   CHECK(Parse("[1e-400]", nullptr)->at(0).get<double>() == 0.0);  // underflow reads as 0
   CHECK(ErrorOf("[\xff]") == "line 1, column 2: unexpected byte 0xff");
   CHECK(ErrorOf("[\"a\\\n\"]") == "line 1, column 5: bad escape: a backslash followed by byte 0x0a");

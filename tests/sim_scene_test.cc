@@ -167,7 +167,7 @@ TEST_CASE("scene errors name the JSON path, the problem and what is allowed") {
   CHECK(Error(scene(R"({"role": "ego", "lane": ["0", "1", 0], "speed": -2e9})")) ==
         "$.vehicles[0].speed: must be a finite number in [-1e9, 1e9], got -2000000000");
   CHECK(Error(R"({"scenario": "straight", "vehicles": [], "config": {"duration": 1e400}})") ==
-        "line 1, column 65: number out of range of a double");
+        "line 1, column 65: number 1e400 is out of range (beyond +-1.8e308)");
   for (const std::string& text :
        {scene(R"({"role": "ego", "lane": ["0", "1", 0], "s\n": 0, "speed": 20})"),
         std::string(R"({"scenario": "straight", "config": {"x\ny": 1}, "vehicles": []})")}) {
