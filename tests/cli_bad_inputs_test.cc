@@ -174,7 +174,7 @@ TEST_CASE("bad input: scenes", "[bad-input]") {
        "lane.json: $.vehicles[0].lane: unknown lane [\"0\", \"7\", 0] on scenario straight"},
       {"speed.json",
        R"({"scenario": "straight", "vehicles": [{"role": "ego", "lane": ["0", "1", 0], "speed": 1e308}]})",
-       "speed.json: $.vehicles[0].speed: must be between -1e6 and 1e6, got 1e+308"},
+       "speed.json: $.vehicles[0].speed: must be a finite number in [-1e9, 1e9], got 1e+308"},
       {"overflow.json",
        R"({"scenario": "straight", "vehicles": [{"role": "ego", "lane": ["0", "1", 0], "speed": 1e999}]})",
        "overflow.json: line 1, column 87: number 1e999 is out of range (beyond +-1.8e308)"},
