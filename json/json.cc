@@ -285,7 +285,8 @@ std::string Quote(std::string_view s) {
 std::string Number(double v) {
   if (!std::isfinite(v)) return "null";
   if (v == std::floor(v) && std::fabs(v) < 1e15) {
-    if (v == 0.0) return std::signbit(v) ? "-0" : "0";
+    // "-0" would read back as the integer 0: negative zero keeps its sign as a float.
+    if (v == 0.0) return std::signbit(v) ? "-0.0" : "0";
     return std::to_string(static_cast<std::int64_t>(v));
   }
   // Correctly rounded, unlike the library's Grisu2, which may end a 17-digit number with

@@ -89,7 +89,12 @@ TEST_CASE("JSON nesting limit and repeated keys") {
 TEST_CASE("JSON numbers: shortest text that reads back, integral values without a fraction") {
   CHECK(Number(-1000.0) == "-1000");
   CHECK(Number(20.0) == "20");
-  CHECK(Number(-0.0) == "-0");
+  CHECK(Number(-0.0) == "-0.0");  // "-0" would read back as the integer 0
+  std::string error;
+  const std::optional<Json> zero = Parse("[-0.0]", &error);
+  REQUIRE(zero);
+  CHECK(Dump(*zero) == "[-0.0]");
+  CHECK(Dump(*Parse(Dump(*zero), &error)) == "[-0.0]");  // a fixed point (found by json_fuzz)
   CHECK(Number(1e-7) == "1e-07");
   CHECK(Number(0.0001) == "0.0001");
   CHECK(Number(1.0 / 3) == "0.3333333333333333");
