@@ -16,8 +16,9 @@ endfunction()
 # The rule language: parse, type-check against the highway schema, canonical print round trip,
 # compile, evaluate.
 rbs_add_fuzzer(rule_parser_fuzz rule_parser_fuzz.cc rbs_rulebase)
-# Checked rules through the solver's Z3 encoding (solver/encoder.h), against exact evaluation.
-rbs_add_fuzzer(rule_encode_fuzz rule_encode_fuzz.cc rbs_solver rbs_rulebase PkgConfig::Z3)
+# Checked rules through the solver's Z3 encoding (solver/encoding_check.h) against exact
+# evaluation.
+rbs_add_fuzzer(rule_encode_fuzz rule_encode_fuzz.cc rbs_solver rbs_rulebase)
 # The JSON reader every JSON input goes through (json/).
 rbs_add_fuzzer(json_fuzz json_fuzz.cc rbs_json)
 # Schema files (rulebase/schema_json.cc), and rules checked against the fuzzed schema.

@@ -1,23 +1,20 @@
-// libFuzzer target for the Z3 encoding of checked rules (solver/encoder.h), the step after the
-// rule checker on the way to every verification: any bytes as a rule file against the highway
-// schema; every accepted rule is encoded over the full world and over the slots its query needs.
+// libFuzzer target for the Z3 encoding of checked rules (solver/encoder.h, reached through
+// solver/encoding_check.h, since only solver/ may see Z3), the step after the rule checker on
+// the way to every verification: any bytes as a rule file against the highway schema; every
+// accepted rule is encoded over the full world and over the slots its query needs.
 //
 // Properties checked on every input:
 //  * the encoder returns on any checked rule (no crash, no stack overflow, no Z3 exception);
 //  * the encoding agrees with the exact evaluator (rulebase/eval_exact.h) on two fixed
-//    observations: Encoder::EvaluateGround gives the same truth value as
-//    EvaluateConditionExact for every rule.
+//    observations (solver/encoding_check.h: Encoder::EvaluateGround against
+//    EvaluateConditionExact for every rule).
 #include <cstdint>
 #include <string>
 #include <vector>
 
-#include <z3++.h>
-
 #include "fuzz/fuzz_util.h"
-#include "rulebase/eval_exact.h"
 #include "rulebase/rules.h"
-#include "solver/encoder.h"
-#include "solver/slot_needs.h"
+#include "solver/encoding_check.h"
 
 namespace {
 
@@ -57,23 +54,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const RuleParseResult r = ParseRules(text, "fuzz.rules", schema);
   if (!r.ok() || r.rules.empty()) return 0;
   static const std::vector<std::vector<double>> observations = Observations(schema);
-  z3::context ctx;
-  rbs::solver::Encoder enc(ctx, schema);
-  const std::vector<int> full = rbs::solver::FullWorld(schema);
-  for (const Rule& rule : r.rules) {
-    (void)enc.Condition(*rule.when, full);
-    for (const bool positive : {true, false}) {
-      const std::vector<int> world =
-          rbs::solver::NeedsOf(schema, *rule.when, positive).World(schema);
-      (void)enc.Condition(*rule.when, world);
-    }
-    for (const std::vector<double>& obs : observations) {
-      const bool exact = EvaluateConditionExact(*rule.when, rule.var_count, schema, obs);
-      if (enc.EvaluateGround(*rule.when, obs) != exact) {
-        Violated("rule_encode_fuzz", "the Z3 encoding disagrees with the exact evaluator",
-                 rule.canonical);
-      }
-    }
+  const int bad = rbs::solver::EncodingDisagreement(schema, r.rules, observations);
+  if (bad >= 0) {
+    Violated("rule_encode_fuzz", "the Z3 encoding disagrees with the exact evaluator",
+             r.rules[static_cast<std::size_t>(bad)].canonical);
   }
   return 0;
 }

@@ -7,7 +7,7 @@ set -uo pipefail
 check_tree() {
   local root="$1" bad=0
   local src_dirs=() d
-  for d in json sim rulebase solver rl audit loop experiment cli python examples bench tests; do
+  for d in json sim rulebase solver rl audit loop experiment cli python examples bench tests fuzz; do
     [[ -d "$root/$d" ]] && src_dirs+=("$root/$d")
   done
   [[ ${#src_dirs[@]} -eq 0 ]] && return 0
