@@ -16,36 +16,8 @@
 #include "rulebase/rules.h"
 #include "solver/encoding_check.h"
 
-namespace {
-
 using rbs::fuzz::Violated;
 using namespace rbs::rulebase;
-
-std::vector<std::vector<double>> Observations(const Schema& schema) {
-  std::vector<double> zero(static_cast<std::size_t>(schema.size()), 0.0);
-  std::vector<double> scene = zero;
-  auto set = [&](const char* name, double v) {
-    const int i = schema.FlatIndex(name);
-    if (i >= 0) scene[static_cast<std::size_t>(i)] = v;
-  };
-  set("ego.present", 1);
-  set("ego.vx", 25);
-  set("ego.cos_h", 1);
-  set("vehicles.0.present", 1);
-  set("vehicles.0.x", 12.5);
-  set("vehicles.0.vx", -3);
-  set("vehicles.0.cos_h", 1);
-  set("vehicles.1.present", 1);
-  set("vehicles.1.x", -30);
-  set("vehicles.1.y", 4);
-  set("vehicles.1.vx", 2.5);
-  set("vehicles.1.cos_h", 1);
-  set("lane_left_exists", 1);
-  set("task_highway", 1);
-  return {zero, scene};
-}
-
-}  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   if (size > 16 * 1024) return 0;
@@ -53,7 +25,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const std::string text(reinterpret_cast<const char*>(data), size);
   const RuleParseResult r = ParseRules(text, "fuzz.rules", schema);
   if (!r.ok() || r.rules.empty()) return 0;
-  static const std::vector<std::vector<double>> observations = Observations(schema);
+  static const std::vector<std::vector<double>> observations =
+      rbs::fuzz::FixedObservations(schema, 2);
   const int bad = rbs::solver::EncodingDisagreement(schema, r.rules, observations);
   if (bad >= 0) {
     Violated("rule_encode_fuzz", "the Z3 encoding disagrees with the exact evaluator",

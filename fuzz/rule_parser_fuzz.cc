@@ -9,58 +9,21 @@
 // Run: see fuzz/CMakeLists.txt.
 #include <cmath>
 #include <cstdint>
-#include <cstdio>
-#include <cstdlib>
 #include <limits>
 #include <string>
 #include <vector>
 
+#include "fuzz/fuzz_util.h"
 #include "rulebase/compiled.h"
 #include "rulebase/eval_exact.h"
 #include "rulebase/rules.h"
-#include "rulebase/schema_json.h"
 
 namespace {
 
 using namespace rbs::rulebase;
 
-const Schema& HighwaySchema() {
-  static const Schema schema = [] {
-    std::string error;
-    std::optional<Schema> s =
-        LoadSchemaFile(std::string(RBS_SOURCE_DIR) + "/examples/schemas/highway.json", &error);
-    if (!s) {
-      std::fprintf(stderr, "rule_parser_fuzz: %s\n", error.c_str());
-      std::abort();
-    }
-    return *s;
-  }();
-  return schema;
-}
-
 [[noreturn]] void Violated(const char* what, const std::string& detail) {
-  std::fprintf(stderr, "rule_parser_fuzz: %s\n%s\n", what, detail.c_str());
-  std::abort();
-}
-
-// Two observations inside the domain: all zeros, and a driving scene with one vehicle ahead.
-std::vector<std::vector<double>> Observations(const Schema& schema) {
-  std::vector<double> zero(static_cast<std::size_t>(schema.size()), 0.0);
-  std::vector<double> scene = zero;
-  auto set = [&](const char* name, double v) {
-    const int i = schema.FlatIndex(name);
-    if (i >= 0) scene[static_cast<std::size_t>(i)] = v;
-  };
-  set("ego.present", 1);
-  set("ego.vx", 25);
-  set("ego.cos_h", 1);
-  set("vehicles.0.present", 1);
-  set("vehicles.0.x", 12.5);
-  set("vehicles.0.vx", -3);
-  set("vehicles.0.cos_h", 1);
-  set("lane_left_exists", 1);
-  set("task_highway", 1);
-  return {zero, scene};
+  rbs::fuzz::Violated("rule_parser_fuzz", what, detail);
 }
 
 void CheckRoundTrip(const Rule& rule, const Schema& schema) {
@@ -81,7 +44,7 @@ void CheckRoundTrip(const Rule& rule, const Schema& schema) {
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   if (size > 64 * 1024) return 0;  // long inputs only slow the search down
-  const Schema& schema = HighwaySchema();
+  const Schema& schema = rbs::fuzz::HighwaySchema();
   const std::string text(reinterpret_cast<const char*>(data), size);
   const RuleParseResult r = ParseRules(text, "fuzz.rules", schema);
   for (const Diagnostic& d : r.diagnostics) {
@@ -90,7 +53,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (!r.ok()) return 0;
   for (const Rule& rule : r.rules) CheckRoundTrip(rule, schema);
   ShieldEvaluator eval(CompiledShield::Compile(schema, r.rules));
-  for (std::vector<double> obs : Observations(schema)) {
+  for (std::vector<double> obs : rbs::fuzz::FixedObservations(schema, 1)) {
     const std::uint32_t exact = ExactForbidden(r.rules, schema, obs);
     const std::uint32_t compiled = eval.Forbidden(obs);
     if ((exact & ~compiled) != 0) Violated("the compiled shield forbids less than exact", text);
