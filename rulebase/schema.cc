@@ -1,5 +1,7 @@
 #include "rulebase/schema.h"
 
+#include "json/json.h"
+
 #include <cctype>
 #include <cstdio>
 #include <cstdlib>
@@ -101,7 +103,7 @@ std::optional<Schema> Schema::FromFlat(std::string name, std::vector<std::string
   }
   for (std::size_t i = 0; i < actions.size(); ++i) {
     if (!IsIdentifier(actions[i])) {
-      Fail(error, "action \"" + actions[i] + "\" is not a name ([A-Za-z_][A-Za-z0-9_]*)");
+      Fail(error, "action " + json::Quote(actions[i]) + " is not a name ([A-Za-z_][A-Za-z0-9_]*)");
       return std::nullopt;
     }
     for (std::size_t j = 0; j < i; ++j) {
@@ -118,7 +120,7 @@ std::optional<Schema> Schema::FromFlat(std::string name, std::vector<std::string
     const std::vector<std::string> parts = SplitDots(ff.name);
     for (const std::string& p : parts) {
       if (!IsIdentifier(p) && !(parts.size() == 3 && &p == &parts[1])) {
-        Fail(error, "feature \"" + ff.name + "\": \"" + p + "\" is not a name");
+        Fail(error, "feature " + json::Quote(ff.name) + ": " + json::Quote(p) + " is not a name");
         return std::nullopt;
       }
     }
