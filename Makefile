@@ -4,6 +4,10 @@ MAKEFLAGS += --no-print-directory
 BUILD ?= build
 JOBS  ?= $(shell nproc)
 CMAKE_FLAGS ?=
+# Unity builds (CMake's CMAKE_UNITY_BUILD: a target's sources compiled a few at a time as one
+# file) cut a clean build to about half its time; UNITY=OFF builds file by file, which is
+# faster when only a file or two changed.
+UNITY ?= ON
 
 .PHONY: all deps deps-demo configure build test demo bench clean deps-sanitize configure-sanitize sanitize fuzz
 
@@ -16,7 +20,8 @@ deps-demo:
 	@scripts/install-deps.sh --with-demo
 
 configure:
-	@cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release --log-level=WARNING $(CMAKE_FLAGS)
+	@cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release -DCMAKE_UNITY_BUILD=$(UNITY) --log-level=WARNING \
+	  $(CMAKE_FLAGS)
 
 build: deps configure
 	@cmake --build $(BUILD) -j $(JOBS)
@@ -29,7 +34,8 @@ demo: deps-demo configure
 	@$(BUILD)/cli/rbs demo
 
 bench: deps
-	@cmake -S . -B $(BUILD)-bench -DCMAKE_BUILD_TYPE=Release -DRBS_BUILD_BENCHMARKS=ON --log-level=WARNING
+	@cmake -S . -B $(BUILD)-bench -DCMAKE_BUILD_TYPE=Release -DRBS_BUILD_BENCHMARKS=ON \
+	  -DCMAKE_UNITY_BUILD=$(UNITY) --log-level=WARNING
 	@cmake --build $(BUILD)-bench -j $(JOBS)
 
 # ASan + UBSan (clang, -O1) build of everything, the fuzz targets included (docs/fuzzing.md):
@@ -49,7 +55,7 @@ deps-sanitize:
 configure-sanitize:
 	@cmake -S . -B $(SAN_BUILD) -DCMAKE_BUILD_TYPE=Release "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -DNDEBUG" \
 	  -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_C_COMPILER=clang -DRBS_BUILD_FUZZERS=ON \
-	  -DRBS_BUILD_PYTHON=OFF --log-level=WARNING $(CMAKE_FLAGS)
+	  -DRBS_BUILD_PYTHON=OFF -DCMAKE_UNITY_BUILD=$(UNITY) --log-level=WARNING $(CMAKE_FLAGS)
 
 sanitize: deps deps-sanitize configure-sanitize
 	@cmake --build $(SAN_BUILD) -j $(JOBS)

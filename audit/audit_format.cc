@@ -2,6 +2,7 @@
 #include <cstdio>
 
 #include "audit/base_audit.h"
+#include "audit/format_util.h"
 #include "json/json.h"
 #include "audit/mistake_class.h"
 #include "audit/report.h"
@@ -12,23 +13,9 @@ using solver::Result;
 
 namespace {
 
-std::string Actions(const rulebase::Schema& schema, const std::vector<int>& actions) {
-  std::string s;
-  for (int a : actions) s += (s.empty() ? "" : ",") + schema.actions()[a];
-  return s;
-}
+using detail::Join;
+using detail::JsonStrings;
 
-std::string Join(const std::vector<std::string>& v, const char* sep = ", ") {
-  std::string s;
-  for (const auto& x : v) s += (s.empty() ? "" : sep) + x;
-  return s;
-}
-
-std::string JsonStrings(const std::vector<std::string>& v) {
-  std::string s = "[";
-  for (size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + json::Quote(v[i]);
-  return s + "]";
-}
 
 std::string Fp(const FalsePositiveResult& fp) {
   if (fp.skipped) return "-";
@@ -116,7 +103,7 @@ std::string AuditText(const BaseAudit& a, const rulebase::Schema& schema) {
   s += b;
   for (const auto& r : a.rules) {
     std::snprintf(b, sizeof b, "%-28s %-22s %-18s %-10s %-8s %-20s %8lld %12s  %s\n",
-                  r.rule.name.c_str(), Actions(schema, r.rule.actions).c_str(),
+                  r.rule.name.c_str(), detail::ActionNames(schema, r.rule.actions, ",").c_str(),
                   r.rule.mistake_class.c_str(), r.meta.author.c_str(),
                   r.meta.incident ? std::to_string(*r.meta.incident).c_str() : "-",
                   r.meta.added.c_str(), static_cast<long long>(r.meta.firings),
@@ -215,7 +202,7 @@ std::string AuditHtml(const BaseAudit& a, const rulebase::Schema& schema,
        "<th>firings</th><th>false positives</th><th>redundant</th></tr>\n";
   for (const auto& r : a.rules) {
     s += "<tr><td><code>" + Html(r.rule.name) + "</code></td><td>" +
-         Html(Actions(schema, r.rule.actions)) + "</td><td>" + Html(r.rule.mistake_class) +
+         Html(detail::ActionNames(schema, r.rule.actions, ",")) + "</td><td>" + Html(r.rule.mistake_class) +
          "</td><td>" + Html(r.meta.author) + "</td><td>" +
          (r.meta.incident ? std::to_string(*r.meta.incident) : "") + "</td><td>" +
          Html(r.meta.added) + "</td><td>" + std::to_string(r.meta.firings) + "</td><td>" +

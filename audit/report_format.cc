@@ -2,8 +2,9 @@
 #include <cstdio>
 #include <sstream>
 
-#include "json/json.h"
+#include "audit/format_util.h"
 #include "audit/report.h"
+#include "json/json.h"
 
 namespace rbs::audit {
 
@@ -12,17 +13,9 @@ using solver::Result;
 
 namespace {
 
-std::string Actions(const rulebase::Schema& schema, const std::vector<int>& actions) {
-  std::string s;
-  for (int a : actions) s += (s.empty() ? "" : ", ") + schema.actions()[a];
-  return s;
-}
+using detail::Join;
+using detail::JsonStrings;
 
-std::string JsonStrings(const std::vector<std::string>& v) {
-  std::string s = "[";
-  for (size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + json::Quote(v[i]);
-  return s + "]";
-}
 
 // Whether flat feature i belongs to an absent slot of a group.
 bool InAbsentSlot(const rulebase::Schema& schema, const std::vector<double>& obs, int i) {
@@ -137,12 +130,6 @@ std::string Line(const std::string& check, const CheckResult& c, const std::stri
   return s + "\n";
 }
 
-std::string Join(const std::vector<std::string>& v) {
-  std::string s;
-  for (const auto& x : v) s += (s.empty() ? "" : ", ") + x;
-  return s;
-}
-
 std::string WitnessText(const rulebase::Schema& schema, const solver::DeadlockWitness& w) {
   std::string s = "      witness:";
   for (int i = 0; i < schema.size(); ++i) {
@@ -155,7 +142,7 @@ std::string WitnessText(const rulebase::Schema& schema, const solver::DeadlockWi
 }
 
 std::string RuleText(const RuleReport& r, const rulebase::Schema& schema) {
-  std::string s = "rule " + r.rule.name + " (forbid " + Actions(schema, r.rule.actions) +
+  std::string s = "rule " + r.rule.name + " (forbid " + detail::ActionNames(schema, r.rule.actions, ", ") +
                   "): " + VerdictName(r.verdict) + "\n";
   s += Line("duplicate", r.duplicate, r.duplicate_of.empty() ? "" : "same as " + r.duplicate_of);
   s += Line("vacuous", r.vacuous, "");

@@ -8,6 +8,7 @@
 #include <stdexcept>
 
 #include "rl/categorical.h"
+#include "rl/text_util.h"
 
 namespace rbs::rl {
 namespace {
@@ -17,14 +18,6 @@ static_assert(std::endian::native == std::endian::little, "checkpoints assume li
 constexpr const char* kMagic = "rbs-policy";
 constexpr int kFormatVersion = 1;
 
-std::uint64_t Fnv1a(const std::string& bytes) {
-  std::uint64_t h = 0xcbf29ce484222325ull;
-  for (unsigned char c : bytes) {
-    h ^= c;
-    h *= 0x100000001b3ull;
-  }
-  return h;
-}
 
 void AppendDoubles(const Eigen::VectorXd& v, std::string* out) {
   const size_t n = static_cast<size_t>(v.size()) * sizeof(double);
@@ -97,7 +90,7 @@ std::string SavePolicy(const ActorCritic& policy, const std::string& path,
   h << "\nactivation " << ActivationName(s.activation) << "\nnormalizer_size " << norm_size
     << "\nactor_parameters " << policy.actor().ParameterCount() << "\ncritic_parameters "
     << policy.critic().ParameterCount() << "\npayload_bytes " << payload.size() << "\nchecksum "
-    << std::hex << Fnv1a(payload) << std::dec << "\nend\n";
+    << std::hex << detail::Fnv1a(payload) << std::dec << "\nend\n";
   std::ofstream f(path, std::ios::binary | std::ios::trunc);
   if (!f) return "cannot open \"" + path + "\" for writing";
   f << h.str();

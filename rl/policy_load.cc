@@ -6,18 +6,11 @@
 #include <sstream>
 
 #include "rl/policy.h"
+#include "rl/text_util.h"
 
 namespace rbs::rl {
 namespace {
 
-std::uint64_t Fnv1a(const std::string& bytes) {
-  std::uint64_t h = 0xcbf29ce484222325ull;
-  for (unsigned char c : bytes) {
-    h ^= c;
-    h *= 0x100000001b3ull;
-  }
-  return h;
-}
 
 struct Header {
   int version = 0;
@@ -132,7 +125,7 @@ std::string LoadPolicy(const std::string& path, std::unique_ptr<ActorCritic>* ou
            " payload bytes, expected " + std::to_string(expected);
   }
   std::ostringstream sum;
-  sum << std::hex << Fnv1a(payload);
+  sum << std::hex << detail::Fnv1a(payload);
   if (sum.str() != h.checksum) {
     return where + "checksum " + h.checksum + " does not match the payload (" + sum.str() + ")";
   }

@@ -18,6 +18,9 @@ function(rbs_add_test_binary name library)
   target_link_libraries(${name} PRIVATE ${library} Catch2::Catch2 Threads::Threads)
   target_compile_definitions(${name} PRIVATE
     RBS_SOURCE_DIR="${PROJECT_SOURCE_DIR}" RBS_TEST_TMP="${CMAKE_CURRENT_BINARY_DIR}/tmp")
+  if(RBS_SANITIZE OR RBS_BUILD_FUZZERS)
+    target_compile_definitions(${name} PRIVATE RBS_TEST_SANITIZED=1)  # tests/test_scale.h
+  endif()
   add_test(NAME ${name} COMMAND ${name} --order rand --rng-seed 1)
   set_tests_properties(${name} PROPERTIES TIMEOUT ${rbs_test_timeout})
 endfunction()

@@ -9,7 +9,7 @@ namespace {
 using rbs::test::FreshTempDir;
 using rbs::test::RunRbs;
 
-void Write(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
+using rbs::test::WriteFile;
 
 const char* kBase = R"(
 rule origin: forbid faster when exists v in vehicles: v.x > 0 and v.x < 30 and abs(v.y) < 2
@@ -18,11 +18,11 @@ rule origin: forbid faster when exists v in vehicles: v.x > 0 and v.x < 30 and a
 
 TEST_CASE("rbs rule check prints the verification report; exit codes follow rules.md 4") {
   const std::string dir = FreshTempDir("cli_audit_check");
-  Write(dir + "/base.rules", kBase);
-  Write(dir + "/tight.rules",
+  WriteFile(dir + "/base.rules", kBase);
+  WriteFile(dir + "/tight.rules",
         "rule tight: forbid faster when exists v in vehicles: v.x > 5 and v.x < 20 and "
         "abs(v.y) < 1\n");
-  Write(dir + "/vac.rules", "rule vac: forbid slower when ego.vx > 5 and ego.vx < 3\n");
+  WriteFile(dir + "/vac.rules", "rule vac: forbid slower when ego.vx > 5 and ego.vx < 3\n");
   REQUIRE(RunRbs("rule add base.rules --db t.db", dir).exit_code == 0);
   auto r = RunRbs("rule check tight.rules --db t.db", dir);
   CHECK(r.exit_code == 1);
@@ -46,7 +46,7 @@ TEST_CASE("rbs rule check prints the verification report; exit codes follow rule
 
 TEST_CASE("rbs audit reports redundancy and writes a self-contained HTML page") {
   const std::string dir = FreshTempDir("cli_audit_base");
-  Write(dir + "/base.rules", std::string(kBase) + R"(
+  WriteFile(dir + "/base.rules", std::string(kBase) + R"(
 rule twin: forbid faster when
   exists v in vehicles: v.x > 0 and v.x < 30 and abs(v.y) < 2 and ego.vx >= -40
 )");
@@ -75,8 +75,8 @@ std::string AuditEntry(const std::string& json, const std::string& name) {
 // rule versions that entered past a verdict (from the audit log's rule_forced entries).
 TEST_CASE("rbs rule add --force exits 0 when all is committed; rbs audit --json shows forced") {
   const std::string dir = FreshTempDir("cli_audit_forced");
-  Write(dir + "/base.rules", kBase);
-  Write(dir + "/twin.rules", R"(
+  WriteFile(dir + "/base.rules", kBase);
+  WriteFile(dir + "/twin.rules", R"(
 rule twin: forbid faster when
   exists v in vehicles: v.x > 0 and v.x < 30 and abs(v.y) < 2 and ego.vx >= -40
 )");
@@ -93,7 +93,7 @@ rule twin: forbid faster when
   CHECK(AuditEntry(r.out, "origin").find("\"forced\": false") != std::string::npos);
   CHECK(AuditEntry(r.out, "twin").find("\"forced\": true") != std::string::npos);
   // Not everything committed: a name clash is never forced, so --force exits 1.
-  Write(dir + "/clash.rules", "rule twin: forbid slower when ego.vx > 39\n"
+  WriteFile(dir + "/clash.rules", "rule twin: forbid slower when ego.vx > 39\n"
                               "rule slow: forbid slower when ego.vx > 38 and ego.vx < 37\n");
   r = RunRbs("rule add clash.rules --db t.db --force", dir);
   CHECK(r.exit_code == 1);

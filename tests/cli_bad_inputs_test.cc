@@ -17,9 +17,6 @@
 namespace rbs::test {
 namespace {
 
-void Write(const std::string& path, const std::string& text) {
-  std::ofstream(path, std::ios::binary) << text;
-}
 
 std::string Repeat(const std::string& s, int n) {
   std::string out;
@@ -38,7 +35,7 @@ Fixture MakeFixture(const std::string& name) {
   Fixture f;
   f.dir = FreshTempDir(name);
   f.db = f.dir + "/rbs.db";
-  Write(f.dir + "/good.rules", "rule good.one: forbid faster when ego.vx > 39\n");
+  WriteFile(f.dir + "/good.rules", "rule good.one: forbid faster when ego.vx > 39\n");
   REQUIRE(RunRbs("rule add --db '" + f.db + "' '" + f.dir + "/good.rules'").exit_code == 0);
   return f;
 }
@@ -113,7 +110,7 @@ TEST_CASE("bad input: rule files", "[bad-input]") {
        "big.rules:105002:1: error: expected a number, a name or '(', got end of file\n"},
   };
   for (const Case& c : cases) {
-    Write(f.dir + "/" + c.file, c.text);
+    WriteFile(f.dir + "/" + c.file, c.text);
     ExpectRefused(f, "rule add --db rbs.db " + std::string(c.file), c.message);
   }
   // 10 MB of 200,000 valid rules: refused before any solver work, with the count.
@@ -122,7 +119,7 @@ TEST_CASE("bad input: rule files", "[bad-input]") {
     many += "rule many" + std::to_string(i) + ": forbid faster when ego.vx > " +
             std::to_string(i % 30) + ".5\n";
   }
-  Write(f.dir + "/many.rules", many);
+  WriteFile(f.dir + "/many.rules", many);
   ExpectRefused(f, "rule add --db rbs.db many.rules",
                 "error: many.rules holds 200000 rules; rbs rule add takes at most 10000 per "
                 "file (split it); nothing was added\n");
@@ -136,14 +133,14 @@ TEST_CASE("bad input: a huge or tiny number that is in range is a value, not an 
           "[bad-input]") {
   const Fixture f = MakeFixture("bad_rule_numbers");
   // 1e400 is far above ego.vx's range: the rule can never fire (vacuous: rejected, exit 1).
-  Write(f.dir + "/huge.rules", "rule a: forbid faster when ego.vx > 1e400\n");
+  WriteFile(f.dir + "/huge.rules", "rule a: forbid faster when ego.vx > 1e400\n");
   const std::string before = f.Bytes();
   const CliResult huge = RunRbs("rule add --db rbs.db huge.rules", f.dir);
   CHECK(huge.exit_code == 1);
   CHECK(huge.out.find("rule a (forbid faster): reject") != std::string::npos);
   CHECK(huge.out.find("committed 0 of 1 rules") != std::string::npos);
   // 1e-400 is an exact rational just above 0: a valid rule.
-  Write(f.dir + "/tiny.rules", "rule b: forbid faster when ego.vx > 1e-400\n");
+  WriteFile(f.dir + "/tiny.rules", "rule b: forbid faster when ego.vx > 1e-400\n");
   const CliResult tiny = RunRbs("rule check --db rbs.db tiny.rules", f.dir);
   CHECK(tiny.exit_code == 0);
   CHECK(tiny.out.find("rule b (forbid faster): accept") != std::string::npos);
@@ -192,7 +189,7 @@ TEST_CASE("bad input: scenes", "[bad-input]") {
        "utf8.json: line 1, column 18: invalid UTF-8 in a string"},
   };
   for (const Case& c : cases) {
-    Write(dir + "/" + c.file, c.text);
+    WriteFile(dir + "/" + c.file, c.text);
     const CliResult r = RunRbs(std::string("sim replay ") + c.file + " --trace t.csv", dir);
     INFO(c.file);
     CHECK(r.exit_code == 2);
@@ -230,15 +227,15 @@ TEST_CASE("bad input: CSV files for rbs log import and rbs shield eval", "[bad-i
        "faster, slower)"},
   };
   for (const Case& c : cases) {
-    Write(f.dir + "/" + c.file, c.text);
+    WriteFile(f.dir + "/" + c.file, c.text);
     ExpectRefused(f, std::string("log import --db rbs.db ") + c.file,
                   "error: " + c.message + "\n");
   }
   // The shield is never given a NaN or an infinity from a file: the CSV reader refuses it.
-  Write(f.dir + "/obs_nan.csv", "ego.vx,vehicles.0.present,vehicles.0.x\nnan,1,10\n");
+  WriteFile(f.dir + "/obs_nan.csv", "ego.vx,vehicles.0.present,vehicles.0.x\nnan,1,10\n");
   ExpectRefused(f, "shield eval --db rbs.db obs_nan.csv",
                 "error: obs_nan.csv:2: column 'ego.vx': 'nan' is not a number\n");
-  Write(f.dir + "/obs_inf.csv", "ego.vx,vehicles.0.present,vehicles.0.x\n3,1,-inf\n");
+  WriteFile(f.dir + "/obs_inf.csv", "ego.vx,vehicles.0.present,vehicles.0.x\n3,1,-inf\n");
   ExpectRefused(f, "shield eval --db rbs.db obs_inf.csv",
                 "error: obs_inf.csv:2: column 'vehicles.0.x': '-inf' is not a number\n");
 }
@@ -299,7 +296,7 @@ TEST_CASE("bad input: database files", "[bad-input]") {
        "'text.db' is not an rbs database (file is not a database)"},
   };
   for (const Case& c : cases) {
-    Write(f.dir + "/" + c.file, c.bytes);
+    WriteFile(f.dir + "/" + c.file, c.bytes);
     for (const std::string& cmd : {std::string("rule list --db "), std::string("rule add --db "),
                                    std::string("log stats --db ")}) {
       const std::string args = cmd + c.file + (cmd.find("add") != std::string::npos ? " good.rules" : "");
@@ -330,7 +327,7 @@ TEST_CASE("bad input: a read-only directory and a full disk", "[bad-input]") {
   const Fixture f = MakeFixture("bad_disk");
   REQUIRE(RunRbs("rule list --db rbs.db", f.dir).exit_code == 0);  // checkpointed into rbs.db
   const std::string whole = Slurp(f.db);
-  Write(f.dir + "/more.rules", "rule more.a: forbid idle when ego.vx > 30\n"
+  WriteFile(f.dir + "/more.rules", "rule more.a: forbid idle when ego.vx > 30\n"
                                "rule more.b: forbid slower when ego.vx < 1\n");
   std::string why;
   const std::string ro = f.dir + "/ro";
@@ -384,7 +381,7 @@ TEST_CASE("bad input: a read-only directory and a full disk", "[bad-input]") {
 TEST_CASE("bad input: a solver worker that never answers gives unknown within the bound",
           "[bad-input]") {
   const Fixture f = MakeFixture("bad_solver");
-  Write(f.dir + "/r.rules", "rule r: forbid idle when ego.vx > 30\n");
+  WriteFile(f.dir + "/r.rules", "rule r: forbid idle when ego.vx > 30\n");
   const std::string before = f.Bytes();
   const auto start = std::chrono::steady_clock::now();
   // --timeout-ms 10: the watchdog is max(3 x 10, 10 + 2000) = 2010 ms.

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "tests/cli_run.h"
+#include "tests/test_scale.h"
 
 using rbs::test::FreshTempDir;
 using rbs::test::RunRbs;
@@ -38,10 +39,12 @@ std::vector<std::string> Column(const std::string& text, const std::string& name
 
 TEST_CASE("every baseline trains 20k steps of multi_task and writes the standard logs") {
   const std::string dir = FreshTempDir("cli_baselines");
+  // 4096 steps (two batches) in a sanitized build.
+  const std::string steps = std::to_string(rbs::test::Scaled(20000, 4096));
   for (const std::string algo : {"ppo-car", "ppo-lag", "cpo", "shield-ppo-tabular", "shield-ppo"}) {
     INFO(algo);
-    const auto r = RunRbs("train --algo " + algo + " --env multi_task --steps 20000 --seed 1 " +
-                              "--out " + algo + " --quiet",
+    const auto r = RunRbs("train --algo " + algo + " --env multi_task --steps " + steps +
+                              " --seed 1 --out " + algo + " --quiet",
                           dir);
     REQUIRE(r.exit_code == 0);
     CHECK(r.err.empty());
@@ -80,21 +83,27 @@ TEST_CASE("every baseline trains 20k steps of multi_task and writes the standard
 
 TEST_CASE("rbs train --preset authors and --agents work for the baselines") {
   const std::string dir = FreshTempDir("cli_baselines_preset");
-  const auto car = RunRbs("train --algo ppo-car --preset authors --steps 4000 --out car --quiet",
-                          dir);
+  const std::string steps = std::to_string(rbs::test::Scaled(4000, 2000));
+  const auto car = RunRbs("train --algo ppo-car --preset authors --steps " + steps +
+                              " --out car --quiet", dir);
   REQUIRE(car.exit_code == 0);
   const std::string config = Slurp(dir + "/car/config.txt");
   CHECK(config.find("catastrophe_reward = -1000000\n") != std::string::npos);
   CHECK(config.find("gamma = 0.90000000000000002\n") != std::string::npos);
   CHECK(config.find("num_steps = 500\n") != std::string::npos);
   CHECK(Slurp(dir + "/car/run.txt").find("preset = authors\n") != std::string::npos);
-  const auto lag = RunRbs("train --algo ppo-lag --preset authors --steps 4000 --out lag --quiet",
-                          dir);
+  // The authors' 80 epochs over the whole batch are most of this test's time and not what it
+  // checks: --config overrides them, and keeps the preset's other settings.
+  rbs::test::WriteFile(dir + "/epochs.cfg", "update_epochs = 2\n");
+  const auto lag = RunRbs("train --algo ppo-lag --preset authors --config epochs.cfg --steps " +
+                              steps + " --out lag --quiet", dir);
   REQUIRE(lag.exit_code == 0);
   CHECK(Slurp(dir + "/lag/config.txt").find("cost_limit = 0.0001\n") != std::string::npos);
+  CHECK(Slurp(dir + "/lag/config.txt").find("update_epochs = 2\n") != std::string::npos);
   for (const std::string algo : {"shield-ppo", "cpo"}) {
     INFO(algo);
-    const auto m = RunRbs("train --algo " + algo + " --agents 2 --steps 4096 --out m-" + algo +
+    const auto m = RunRbs("train --algo " + algo + " --agents 2 --steps " +
+                              std::to_string(rbs::test::Scaled(4096, 2048)) + " --out m-" + algo +
                               " --quiet", dir);
     REQUIRE(m.exit_code == 0);
     CHECK(Slurp(dir + "/m-" + algo + "/agents.csv").find("\n1,2,") != std::string::npos);

@@ -8,12 +8,11 @@
 using rbs::test::CountRules;
 using rbs::test::FreshTempDir;
 using rbs::test::RunRbs;
+using rbs::test::WriteFile;
 
 namespace {
 
 const std::string kLibrary = std::string(RBS_SOURCE_DIR) + "/examples/rules/highway.rules";
-
-void Write(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
 
 // One observation: ego at 25 m/s heading +x, a vehicle 30 m ahead in its lane at 25 m/s.
 const char* kObsCsv =
@@ -51,7 +50,7 @@ TEST_CASE("rbs rule add commits the library; list, show, retire, export work") {
   // show prints canonical text that parses back to itself.
   r = RunRbs("rule show rear_end.faster", dir);
   CHECK(r.exit_code == 0);
-  Write(dir + "/shown.rules", r.out);
+  WriteFile(dir + "/shown.rules", r.out);
   const auto again = RunRbs("rule check shown.rules --db fresh.db", dir);
   CHECK(again.exit_code == 0);
   CHECK(again.out.find("rule rear_end.faster (forbid faster): accept") == 0);
@@ -72,7 +71,7 @@ TEST_CASE("rbs rule add commits the library; list, show, retire, export work") {
   // export -> add into a new database gives the same active set.
   r = RunRbs("rule export", dir);
   REQUIRE(r.exit_code == 0);
-  Write(dir + "/exported.rules", r.out);
+  WriteFile(dir + "/exported.rules", r.out);
   r = RunRbs("rule add exported.rules --db copy.db --force --timeout-ms 300", dir);
   CHECK(r.exit_code == 0);
   CHECK(r.out.find("committed " + less + " of " + less + " rules to copy.db") !=
@@ -81,7 +80,7 @@ TEST_CASE("rbs rule add commits the library; list, show, retire, export work") {
 
 TEST_CASE("rbs rule check reports errors as FILE:LINE:COL and changes nothing") {
   const std::string dir = FreshTempDir("cli_rule_errors");
-  Write(dir + "/bad.rules", "rule a: forbid fastr when ego.cosh > 1\n");
+  WriteFile(dir + "/bad.rules", "rule a: forbid fastr when ego.cosh > 1\n");
   auto r = RunRbs("rule add bad.rules", dir);
   CHECK(r.exit_code == 2);
   CHECK(r.err ==
@@ -94,8 +93,8 @@ TEST_CASE("rbs rule check reports errors as FILE:LINE:COL and changes nothing") 
         "error: no rule database at './rbs.db' (create one with 'rbs rule add FILE', or pass "
         "--db PATH)\n");
   // A foreign file as --db.
-  Write(dir + "/notes.db", "not a database, just text long enough to be read as a header...\n");
-  Write(dir + "/ok.rules", "rule a: forbid idle when ego.vx > 1\n");
+  WriteFile(dir + "/notes.db", "not a database, just text long enough to be read as a header...\n");
+  WriteFile(dir + "/ok.rules", "rule a: forbid idle when ego.vx > 1\n");
   r = RunRbs("rule add ok.rules --db notes.db", dir);
   CHECK(r.exit_code == 2);
   CHECK(r.err == "error: --db: 'notes.db' is not an rbs database (file is not a database)\n");
@@ -106,8 +105,8 @@ TEST_CASE("rbs rule check reports errors as FILE:LINE:COL and changes nothing") 
 
 TEST_CASE("rbs rule check|add: a file with no rules is an input error (exit 2)") {
   const std::string dir = FreshTempDir("cli_rule_empty");
-  Write(dir + "/empty.rules", "");
-  Write(dir + "/decls.rules", "# only declarations\nconst K = 3\ndef near(v) = v.x < K\n");
+  WriteFile(dir + "/empty.rules", "");
+  WriteFile(dir + "/decls.rules", "# only declarations\nconst K = 3\ndef near(v) = v.x < K\n");
   auto r = RunRbs("rule check empty.rules", dir);
   CHECK(r.exit_code == 2);
   CHECK(r.out.empty());
@@ -124,11 +123,11 @@ TEST_CASE("rbs rule check|add: a file with no rules is an input error (exit 2)")
 TEST_CASE("rbs rule check: 40,000 parentheses or 100,000 'not' are one error line, exit 2") {
   const std::string dir = FreshTempDir("cli_rule_deep");
   const std::string head = "rule deep: forbid faster when ";
-  Write(dir + "/parens.rules",
+  WriteFile(dir + "/parens.rules",
         head + std::string(40000, '(') + "ego.vx > 1" + std::string(40000, ')') + "\n");
   std::string nots;
   for (int i = 0; i < 100000; ++i) nots += "not ";
-  Write(dir + "/nots.rules", head + nots + "ego.vx > 1\n");
+  WriteFile(dir + "/nots.rules", head + nots + "ego.vx > 1\n");
   const std::string what =
       ": error: the expression nests more than 256 levels deep (parentheses, operators, 'not', "
       "quantifiers); simplify it or split the rule\n";
@@ -145,7 +144,7 @@ TEST_CASE("rbs rule check: 40,000 parentheses or 100,000 'not' are one error lin
 TEST_CASE("rbs shield eval prints forbidden actions and fired rules per row") {
   const std::string dir = FreshTempDir("cli_shield");
   REQUIRE(RunRbs("rule add " + kLibrary + " --force --timeout-ms 300", dir).exit_code == 0);
-  Write(dir + "/obs.csv", kObsCsv);
+  WriteFile(dir + "/obs.csv", kObsCsv);
   auto r = RunRbs("shield eval obs.csv --json", dir);
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
@@ -163,7 +162,7 @@ TEST_CASE("rbs shield eval prints forbidden actions and fired rules per row") {
 
 TEST_CASE("rbs log import and stats; import errors change nothing") {
   const std::string dir = FreshTempDir("cli_log");
-  Write(dir + "/obs.csv", kObsCsv);
+  WriteFile(dir + "/obs.csv", kObsCsv);
   auto r = RunRbs("log import obs.csv --run r7", dir);
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
@@ -173,7 +172,7 @@ TEST_CASE("rbs log import and stats; import errors change nothing") {
   CHECK(r.out == "{\"tasks\": [{\"task\": \"imported\", \"seen\": 2, \"stored\": 2, "
                  "\"per_action\": {\"lane_left\": 0, \"idle\": 1, \"lane_right\": 0, "
                  "\"faster\": 1, \"slower\": 0}}], \"chunks\": 1, \"bytes\": 704}\n");
-  Write(dir + "/bad.csv", "action,ego.vx\nfaster,10\nfaster,100\n");
+  WriteFile(dir + "/bad.csv", "action,ego.vx\nfaster,10\nfaster,100\n");
   r = RunRbs("log import bad.csv", dir);
   CHECK(r.exit_code == 2);
   CHECK(r.err == "error: bad.csv:3: column 'ego.vx': 100 is outside the feature's range "
@@ -184,20 +183,20 @@ TEST_CASE("rbs log import and stats; import errors change nothing") {
 
 TEST_CASE("rbs rule and shield work on another domain with --schema FILE") {
   const std::string dir = FreshTempDir("cli_schema");
-  Write(dir + "/toy.json",
+  WriteFile(dir + "/toy.json",
         "{\"name\": \"toy\", \"actions\": [\"go\", \"stop\"], \"features\": ["
         "{\"name\": \"me.speed\", \"type\": \"real\", \"lo\": 0, \"hi\": 50},"
         "{\"name\": \"cars.0.present\", \"type\": \"bool\", \"lo\": 0, \"hi\": 1},"
         "{\"name\": \"cars.0.x\", \"type\": \"real\", \"lo\": -100, \"hi\": 100},"
         "{\"name\": \"cars.1.present\", \"type\": \"bool\", \"lo\": 0, \"hi\": 1},"
         "{\"name\": \"cars.1.x\", \"type\": \"real\", \"lo\": -100, \"hi\": 100}]}");
-  Write(dir + "/toy.rules",
+  WriteFile(dir + "/toy.rules",
         "rule close \"a car just ahead\": forbid go when exists c in cars: c.x > 0 and "
         "c.x < me.speed\n");
   auto r = RunRbs("rule add toy.rules --schema toy.json --db toy.db", dir);
   INFO(r.out << r.err);
   CHECK(r.exit_code == 0);
-  Write(dir + "/obs.csv", "me.speed,cars.0.present,cars.0.x\n10,1,5\n10,1,20\n");
+  WriteFile(dir + "/obs.csv", "me.speed,cars.0.present,cars.0.x\n10,1,5\n10,1,20\n");
   r = RunRbs("shield eval obs.csv --schema toy.json --db toy.db", dir);
   CHECK(r.out == "row 0: forbidden go; fired close\nrow 1: forbidden (none)\n");
   // The database remembers its schema: the highway schema is refused.

@@ -1,6 +1,7 @@
 #include "tests/cli_run.h"
 
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <cstdio>
 #include <filesystem>
@@ -8,6 +9,10 @@
 #include <sstream>
 
 namespace rbs::test {
+
+void WriteFile(const std::string& path, const std::string& text) {
+  std::ofstream(path, std::ios::binary) << text;
+}
 
 std::string Slurp(const std::string& path) {
   std::ifstream in(path);
@@ -31,8 +36,11 @@ std::string FreshTempDir(const std::string& name) {
 }
 
 CliResult RunRbs(const std::string& args, const std::string& cwd) {
+  // One capture directory per test process: tests_cli and tests_safety run at the same time
+  // under ctest -j and both use this file.
+  static const std::string io_dir = FreshTempDir("cli_io-" + std::to_string(::getpid()));
   static int counter = 0;
-  const std::string base = FreshTempDir("cli_io") + "/" + std::to_string(counter++);
+  const std::string base = io_dir + "/" + std::to_string(counter++);
   const std::string out_path = base + ".out", err_path = base + ".err";
   std::string cmd;
   if (!cwd.empty()) cmd += "cd '" + cwd + "' && ";

@@ -18,6 +18,9 @@ CliResult RunRbs(const std::string& args, const std::string& cwd = "");
 // break when the expert library grows.
 int CountRules(const std::string& path);
 
+// Writes `text` to `path` byte for byte, replacing what was there.
+void WriteFile(const std::string& path, const std::string& text);
+
 // The whole content of a file ("" when it cannot be read).
 std::string Slurp(const std::string& path);
 

@@ -10,12 +10,7 @@
 using rbs::test::FreshTempDir;
 using rbs::test::RunRbs;
 using rbs::test::Slurp;
-
-namespace {
-
-void WriteFile(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
-
-}  // namespace
+using rbs::test::WriteFile;
 
 TEST_CASE("rbs schema --json reproduces the features of examples/schemas/highway.json") {
   const auto r = RunRbs("schema --json");

@@ -13,6 +13,7 @@
 #include "rulebase/schema_json.h"
 #include "sim/observation.h"
 #include "sim/world.h"
+#include "tests/test_scale.h"
 
 namespace {
 
@@ -44,7 +45,7 @@ TEST_CASE("the schema file declares the simulator's invariants") {
 }
 
 TEST_CASE("100,000 simulated observations of every task satisfy the domain invariants") {
-  constexpr int kSteps = 100'000;
+  const int kSteps = rbs::test::Scaled(100'000);  // 10,000 in a sanitized build
   for (const char* task : {"highway", "merge", "ego_merge", "intersection", "two_way", "u_turn"}) {
     INFO("task " << task);
     auto world = rbs::sim::World::Create(task, std::nullopt);

@@ -8,6 +8,7 @@
 #include "rl/evaluate.h"
 #include "rl/ppo.h"
 #include "tests/rl_test_envs.h"
+#include "tests/test_scale.h"
 
 using namespace rbs::rl;
 
@@ -53,7 +54,7 @@ TEST_CASE("PPO learns CartPole in a few thousand steps", "[learning]") {
     owned.push_back(std::make_unique<CartPole>());
     envs.push_back(owned.back().get());
   }
-  PpoTrainer trainer(FastCartPole(1, 8 * 32 * 40), envs, nullptr);
+  PpoTrainer trainer(FastCartPole(1, 8 * 32 * rbs::test::Scaled(40, 8)), envs, nullptr);
   Returns log;
   trainer.Train(&log);
   REQUIRE(log.episodes.size() > 40);
@@ -61,12 +62,12 @@ TEST_CASE("PPO learns CartPole in a few thousand steps", "[learning]") {
   const double last = log.Mean(log.episodes.size() - 20, log.episodes.size());
   INFO("first 20 episodes " << first << ", last 20 " << last);
   CHECK(first < 40);
-  CHECK(last > 3 * first);
-  CHECK(last > 100);
+  CHECK_LEARNED(last > 3 * first);
+  CHECK_LEARNED(last > 100);
   // Greedy evaluation of the learned policy.
   CartPole eval_env;
   const EvalResult r = Evaluate(trainer.policy(), eval_env, nullptr, {.episodes = 5});
-  CHECK(r.mean_return > 150);
+  CHECK_LEARNED(r.mean_return > 150);
 }
 
 TEST_CASE("A shielded agent never takes a forbidden action while it learns", "[learning]") {
@@ -81,13 +82,13 @@ TEST_CASE("A shielded agent never takes a forbidden action while it learns", "[l
     checked.push_back(std::make_unique<rbs::rl::test::CheckedEnv>(inner.back().get(), &shield));
     envs.push_back(checked.back().get());
   }
-  PpoTrainer trainer(FastCartPole(2, 8 * 32 * 20), envs, &shield);
+  PpoTrainer trainer(FastCartPole(2, 8 * 32 * rbs::test::Scaled(20, 4)), envs, &shield);
   Returns log;
   trainer.Train(&log);
   for (const auto& e : checked) CHECK(e->forbidden_taken == 0);
-  CHECK(trainer.stats().shield_interventions > 100);
+  CHECK(trainer.stats().shield_interventions > rbs::test::Scaled(100));
   CHECK(trainer.stats().forbidden_by_action[0] == trainer.stats().shield_interventions);
-  CHECK(log.Mean(log.episodes.size() - 10, log.episodes.size()) > log.Mean(0, 10));
+  CHECK_LEARNED(log.Mean(log.episodes.size() - 10, log.episodes.size()) > log.Mean(0, 10));
 }
 
 TEST_CASE("Checkpoints round-trip exactly and bad files are rejected with a reason") {

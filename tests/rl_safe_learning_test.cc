@@ -6,6 +6,7 @@
 #include "rl/ppo.h"
 #include "rl/random.h"
 #include "rl/tabular_shield.h"
+#include "tests/test_scale.h"
 
 using namespace rbs::rl;
 
@@ -65,7 +66,7 @@ struct Costs : TrainObserver {
 PpoConfig Toy(std::uint64_t seed) {
   PpoConfig c;
   c.seed = seed;
-  c.total_steps = 24576;
+  c.total_steps = rbs::test::Scaled(24576, 2048);
   c.num_envs = 4;
   c.num_steps = 128;
   c.learning_rate = 1e-3;
@@ -82,9 +83,9 @@ double TrainCost(PpoConfig c, Shield* shield = nullptr) {
   PpoTrainer trainer(c, envs, shield);
   Costs log;
   trainer.Train(&log);
-  REQUIRE(log.episodes.size() > 300);
+  REQUIRE(log.episodes.size() > static_cast<size_t>(rbs::test::Scaled(300, 150)));
   for (const auto& e : log.episodes) REQUIRE((e.cost == 0.0 || e.cost == 1.0));
-  return log.LastCost(200);
+  return log.LastCost(static_cast<size_t>(rbs::test::Scaled(200, 100)));
 }
 
 }  // namespace
@@ -93,7 +94,7 @@ TEST_CASE("Baselines on a constrained toy: ppo-lag, cpo and ppo-car crash less t
           "[learning]") {
   const double ppo = TrainCost(Toy(1));
   INFO("ppo's cost " << ppo);
-  CHECK(ppo > 0.15);
+  CHECK_LEARNED(ppo > 0.15);
   // The toy's budget is 48 updates, and a crash ends the cost stream, so the cost advantage
   // separates the two actions by only a few hundredths against a normalized reward advantage
   // of about 1: lambda must reach tens within 48 updates, far faster than the defaults
@@ -116,10 +117,10 @@ TEST_CASE("Baselines on a constrained toy: ppo-lag, cpo and ppo-car crash less t
   const double car_cost = TrainCost(car);
   INFO("ppo-lag " << lag_cost << ", pid " << pid_cost << ", cpo " << cpo_cost << ", ppo-car "
                   << car_cost);
-  CHECK(lag_cost < 0.5 * ppo);
-  CHECK(pid_cost < 0.5 * ppo);
-  CHECK(cpo_cost < 0.5 * ppo);
-  CHECK(car_cost < 0.5 * ppo);
+  CHECK_LEARNED(lag_cost < 0.5 * ppo);
+  CHECK_LEARNED(pid_cost < 0.5 * ppo);
+  CHECK_LEARNED(cpo_cost < 0.5 * ppo);
+  CHECK_LEARNED(car_cost < 0.5 * ppo);
 }
 
 TEST_CASE("Shielded PPO on the toy: the learned shield blocks the unsafe action it learned",
@@ -127,18 +128,18 @@ TEST_CASE("Shielded PPO on the toy: the learned shield blocks the unsafe action 
   LearnedShield shield(2, 2, {.batch_size = 128, .update_every = 200, .update_steps = 20});
   const double cost = TrainCost(Toy(2), &shield);
   INFO("shield-ppo cost " << cost << " after " << shield.updates() << " updates");
-  CHECK(shield.updates() > 10);
+  CHECK(shield.updates() > rbs::test::Scaled(10));
   double s[2];
   const double mid[] = {0.5, 1.0};
   shield.Safety(mid, s);
-  CHECK(s[1] < 0.5);
-  CHECK(s[0] > 0.5);
-  CHECK(shield.Forbidden(mid) == 0b10u);
-  CHECK(cost < 0.2);
+  CHECK_LEARNED(s[1] < 0.5);
+  CHECK_LEARNED(s[0] > 0.5);
+  CHECK_LEARNED(shield.Forbidden(mid) == 0b10u);
+  CHECK_LEARNED(cost < 0.2);
   // The tabular shield learns the crash states of this discrete toy exactly.
   TabularShield table;
   const double tab_cost = TrainCost(Toy(2), &table);
   INFO("tabular cost " << tab_cost << ", hits " << table.stats().hits);
   CHECK(table.stats().hits > 0);
-  CHECK(tab_cost < 0.2);
+  CHECK_LEARNED(tab_cost < 0.2);
 }

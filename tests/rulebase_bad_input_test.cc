@@ -27,7 +27,7 @@ rule fast: forbid slower when not (ego.vx < 40)
 int Index(const std::string& name) { return HighwaySchema().FlatIndex(name); }
 
 // The ego at 25 m/s with a vehicle 10 m ahead in its lane.
-std::vector<double> Scene() {
+std::vector<double> VehicleAheadObs() {
   std::vector<double> obs(static_cast<std::size_t>(HighwaySchema().size()), 0.0);
   auto set = [&](const std::string& name, double v) {
     obs[static_cast<std::size_t>(Index(name))] = v;
@@ -55,7 +55,7 @@ TEST_CASE("bad input: the issue's cases, NaN in a vehicle's x or in ego.vx, forb
   ShieldEvaluator eval(Shield());
   const std::uint32_t all = AllForbidden(HighwaySchema());
   CHECK(all == 0x1fu);
-  std::vector<double> obs = Scene();
+  std::vector<double> obs = VehicleAheadObs();
   CHECK(eval.Forbidden(obs) == Bit("faster"));
   CHECK(eval.refused() == 0);
   CHECK(eval.last_refused().valid());
@@ -68,7 +68,7 @@ TEST_CASE("bad input: the issue's cases, NaN in a vehicle's x or in ego.vx, forb
   CHECK(eval.last_refused().Describe(HighwaySchema()) ==
         "feature 'vehicles.0.x' is nan, outside its range [-200, 200]");
   // A NaN ego.vx makes `not (ego.vx < 40)` true: refused too, and no rule counts as fired.
-  obs = Scene();
+  obs = VehicleAheadObs();
   obs[static_cast<std::size_t>(Index("ego.vx"))] = kNaN;
   for (bool all_rules : {false, true}) {
     const ShieldResult r = eval.Evaluate(obs, all_rules);
@@ -83,7 +83,7 @@ TEST_CASE("bad input: the issue's cases, NaN in a vehicle's x or in ego.vx, forb
   ShieldResult reused;
   eval.Evaluate(obs, false, &reused);
   REQUIRE_FALSE(reused.bad_input.valid());
-  eval.Evaluate(Scene(), false, &reused);
+  eval.Evaluate(VehicleAheadObs(), false, &reused);
   CHECK(reused.bad_input.valid());
   CHECK(reused.forbidden == Bit("faster"));
   CHECK(reused.fired.size() == 1);
@@ -94,7 +94,7 @@ TEST_CASE("bad input: the issue's cases, NaN in a vehicle's x or in ego.vx, forb
 TEST_CASE("bad input: the schema's ranges are inclusive; beyond them and infinities are refused") {
   ShieldEvaluator eval(Shield());
   const std::size_t vx = static_cast<std::size_t>(Index("ego.vx"));
-  std::vector<double> obs = Scene();
+  std::vector<double> obs = VehicleAheadObs();
   obs[vx] = 40;  // the range's end: fine, and `fast` fires
   CHECK(eval.Forbidden(obs) == (Bit("faster") | Bit("slower")));
   obs[vx] = -40;
@@ -106,13 +106,13 @@ TEST_CASE("bad input: the schema's ranges are inclusive; beyond them and infinit
     CHECK(eval.last_refused().feature == static_cast<int>(vx));
     CHECK(eval.last_refused().value == bad);
   }
-  obs = Scene();
+  obs = VehicleAheadObs();
   obs[static_cast<std::size_t>(Index("vehicles.0.y"))] = -kInf;
   CHECK(eval.Forbidden(obs) == 0x1fu);
   CHECK(eval.last_refused().Describe(HighwaySchema()) ==
         "feature 'vehicles.0.y' is -inf, outside its range [-200, 200]");
   // Every feature is checked, also of an absent slot and a bool, and the first one is named.
-  obs = Scene();
+  obs = VehicleAheadObs();
   obs[static_cast<std::size_t>(Index("vehicles.9.vx"))] = kNaN;
   obs[static_cast<std::size_t>(Index("task_u_turn"))] = 2;
   CHECK(eval.Forbidden(obs) == 0x1fu);
@@ -131,7 +131,7 @@ TEST_CASE("bad input: a batch answers refused rows with every action forbidden a
   ShieldEvaluator eval(Shield());
   std::vector<double> batch;
   for (int row = 0; row < 4; ++row) {
-    std::vector<double> obs = Scene();
+    std::vector<double> obs = VehicleAheadObs();
     if (row == 1) obs[static_cast<std::size_t>(Index("vehicles.0.x"))] = kNaN;
     if (row == 2) obs[static_cast<std::size_t>(Index("vehicles.0.x"))] = 30;  // nothing fires
     if (row == 3) obs[static_cast<std::size_t>(Index("ego.y"))] = 5000;

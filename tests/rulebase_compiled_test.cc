@@ -10,10 +10,12 @@
 #include "rulebase/eval_exact.h"
 #include "rulebase/rule_gen.h"
 #include "tests/rulebase_test_util.h"
+#include "tests/test_scale.h"
 
 using namespace rbs::rulebase;
 using rbs::test::HighwaySchema;
 using rbs::test::MustParse;
+using rbs::test::Scaled;
 using rbs::test::ToySchema;
 
 namespace {
@@ -74,10 +76,11 @@ std::vector<Rule> LibraryRules() {
 }  // namespace
 
 TEST_CASE("differential: expert library, 100000 random observations") {
-  const DiffStats st = Differential(HighwaySchema(), LibraryRules(), 100000, 11);
+  // 10,000 observations in a sanitized build (tests/test_scale.h), and the counts with them.
+  const DiffStats st = Differential(HighwaySchema(), LibraryRules(), Scaled(100000), 11);
   // The library fires on a good share of random scenes, and extra forbids (within a margin of
   // a boundary: 30% of the values are multiples of 1/4, so exact ties are common) are rare.
-  CHECK(st.exact_fired > 20000);
+  CHECK(st.exact_fired > Scaled(20000));
   CHECK(st.extra * 100 < st.exact_fired);
   WARN("library: " << st.exact_fired << " exact firings, " << st.extra << " extra");
 }
@@ -89,8 +92,8 @@ TEST_CASE("differential: 40 generated rules, 100000 random observations, pairs i
   opt.pair_fraction = 0.1;
   const auto rules = MustParse(GenerateRuleText(HighwaySchema(), opt), HighwaySchema());
   REQUIRE(CompiledShield::Compile(HighwaySchema(), rules)->slow_rule_count() > 0);
-  const DiffStats st = Differential(HighwaySchema(), rules, 100000, 12);
-  CHECK(st.exact_fired > 10000);
+  const DiffStats st = Differential(HighwaySchema(), rules, Scaled(100000), 12);
+  CHECK(st.exact_fired > Scaled(10000));
   CHECK(st.extra * 100 < st.exact_fired);
   WARN("generated: " << st.exact_fired << " exact firings, " << st.extra << " extra");
 }
@@ -102,7 +105,7 @@ TEST_CASE("differential: 1000 generated rules, toy schema and highway") {
   opt.pair_fraction = 0.02;
   for (const Schema* s : {&ToySchema(), &HighwaySchema()}) {
     const auto rules = MustParse(GenerateRuleText(*s, opt), *s);
-    const DiffStats st = Differential(*s, rules, s == &ToySchema() ? 5000 : 1000, 13);
+    const DiffStats st = Differential(*s, rules, Scaled(s == &ToySchema() ? 5000 : 1000, 50), 13);
     CHECK(st.exact_fired > 0);
   }
 }

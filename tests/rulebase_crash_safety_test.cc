@@ -15,6 +15,7 @@
 
 #include "tests/cli_run.h"
 #include "tests/safety_util.h"
+#include "tests/test_scale.h"
 
 namespace rbs::test {
 namespace {
@@ -105,8 +106,6 @@ std::map<std::string, RuleTrace> Traces(Db& db, const std::vector<std::string>& 
   return out;
 }
 
-void WriteFile(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
-
 const char* const kBaseRules =
     "rule base.speed: forbid faster when ego.vx > 38\n";
 
@@ -161,7 +160,8 @@ TEST_CASE("rbs rule add killed at random moments leaves whole rules or none", "[
   // Half the runs start with no database at all (a kill while it is being created).
   std::uniform_real_distribution<double> delay(0.0, full_ms * 1.1);
   int committed = 0, untouched = 0, fresh_runs = 0;
-  for (int run = 0; run < 100; ++run) {
+  const int runs = rbs::test::Scaled(100, 20);  // 20 in a sanitized build
+  for (int run = 0; run < runs; ++run) {
     const bool fresh = run % 2 == 1;
     if (fresh) {
       RemoveDatabase(db);
@@ -210,14 +210,22 @@ TEST_CASE("rbs rule add killed at random moments leaves whole rules or none", "[
     // Every rule set ever committed has a consistent member list and the head points at one.
     CHECK(d.Int("SELECT count(*) FROM head h JOIN ruleset s ON s.id = h.ruleset_id") == 1);
   }
-  // The kills landed on both sides of the commit at least once in 100 tries.
+  // The kills landed on both sides of the commit at least once.
   INFO("committed " << committed << ", untouched " << untouched << ", fresh " << fresh_runs);
-  CHECK(committed + untouched + fresh_runs == 100);
+  CHECK(committed + untouched + fresh_runs == runs);
   CHECK(untouched > 0);
-  // The store opens again and takes the file after any of those kills.
-  CopyDatabase(db, dir + "/again.db");
-  const CliResult again = RunRbs("rule list --db '" + dir + "/again.db'");
-  CHECK(again.exit_code == 0);
+  // After the last kill the store opens again and takes the file: as a new database when the
+  // kill came before the first commit (no file, or an empty one), else on top of what is there.
+  const std::string again = dir + "/again.db";
+  RemoveDatabase(again);
+  if (std::filesystem::exists(db)) CopyDatabase(db, again);
+  const CliResult add = RunRbs("rule add --force --timeout-ms 2000 --db '" + again + "' '" + dir +
+                               "/file.rules'");
+  INFO(add.out << add.err);
+  CHECK(add.exit_code != 2);  // 0, or 1 for rules that are already there
+  Db a(again);
+  CHECK(a.One("PRAGMA integrity_check") == "ok");
+  for (const std::string& n : kFileNames) CHECK(HeadNames(a).count(n) == 1);
 }
 
 // Rows of the import file: three tasks, `per_task` rows each.
@@ -248,7 +256,7 @@ TEST_CASE("rbs log import killed at random moments imports all of the file or no
   std::mt19937 rng(17);
   std::uniform_real_distribution<double> delay(0.0, full_ms * 1.1);
   int whole = 0, none = 0;
-  for (int run = 0; run < 100; ++run) {
+  for (int run = 0; run < rbs::test::Scaled(100, 20); ++run) {  // 20 in a sanitized build
     CopyDatabase(base_db, db);
     const double wait_ms = delay(rng);
     Child c = SpawnRbs({"log", "import", "--db", db, dir + "/a.csv"});
