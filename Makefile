@@ -8,6 +8,9 @@ CMAKE_FLAGS ?=
 # file) cut a clean build to about half its time; UNITY=OFF builds file by file, which is
 # faster when only a file or two changed.
 UNITY ?= ON
+# A new build directory gets Ninja (it starts a target's compiles before the targets it links
+# are linked, which Make's generator does not); an existing one keeps its generator.
+generator = $(if $(wildcard $(1)/CMakeCache.txt),,-G Ninja)
 
 .PHONY: all deps deps-demo configure build test demo bench clean deps-sanitize configure-sanitize sanitize fuzz
 
@@ -20,8 +23,8 @@ deps-demo:
 	@scripts/install-deps.sh --with-demo
 
 configure:
-	@cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release -DCMAKE_UNITY_BUILD=$(UNITY) --log-level=WARNING \
-	  $(CMAKE_FLAGS)
+	@cmake -S . -B $(BUILD) $(call generator,$(BUILD)) -DCMAKE_BUILD_TYPE=Release \
+	  -DCMAKE_UNITY_BUILD=$(UNITY) --log-level=WARNING $(CMAKE_FLAGS)
 
 build: deps configure
 	@cmake --build $(BUILD) -j $(JOBS)
@@ -34,8 +37,8 @@ demo: deps-demo configure
 	@$(BUILD)/cli/rbs demo
 
 bench: deps
-	@cmake -S . -B $(BUILD)-bench -DCMAKE_BUILD_TYPE=Release -DRBS_BUILD_BENCHMARKS=ON \
-	  -DCMAKE_UNITY_BUILD=$(UNITY) --log-level=WARNING
+	@cmake -S . -B $(BUILD)-bench $(call generator,$(BUILD)-bench) -DCMAKE_BUILD_TYPE=Release \
+	  -DRBS_BUILD_BENCHMARKS=ON -DCMAKE_UNITY_BUILD=$(UNITY) --log-level=WARNING
 	@cmake --build $(BUILD)-bench -j $(JOBS)
 
 # ASan + UBSan (clang, -O1) build of everything, the fuzz targets included (docs/fuzzing.md):
@@ -53,7 +56,8 @@ deps-sanitize:
 	@scripts/install-deps.sh --with-sanitize
 
 configure-sanitize:
-	@cmake -S . -B $(SAN_BUILD) -DCMAKE_BUILD_TYPE=Release "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -DNDEBUG" \
+	@cmake -S . -B $(SAN_BUILD) $(call generator,$(SAN_BUILD)) -DCMAKE_BUILD_TYPE=Release \
+	  "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -DNDEBUG" \
 	  -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_C_COMPILER=clang -DRBS_BUILD_FUZZERS=ON \
 	  -DRBS_BUILD_PYTHON=OFF -DCMAKE_UNITY_BUILD=$(UNITY) --log-level=WARNING $(CMAKE_FLAGS)
 

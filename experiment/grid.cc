@@ -39,7 +39,7 @@ class Reader {
       if (std::find(allowed.begin(), allowed.end(), it.key()) != allowed.end()) continue;
       std::string list;
       for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-      Fail("unknown key \"" + it.key() + "\"" + context + " (allowed: " + list + ")");
+      Fail("unknown key " + json::Quote(it.key()) + context + " (allowed: " + list + ")");
     }
   }
 
@@ -94,9 +94,9 @@ class Reader {
       if (!known.empty() && std::find(known.begin(), known.end(), a) == known.end()) {
         std::string list;
         for (const auto& k : known) list += (list.empty() ? "" : ", ") + k;
-        Fail("\"" + key + "\": unknown algorithm \"" + a + "\" (one of " + list + ")");
+        Fail("\"" + key + "\": unknown algorithm " + json::Quote(a) + " (one of " + list + ")");
       }
-      if (!seen.insert(a).second) Fail("\"" + key + "\" repeats \"" + a + "\"");
+      if (!seen.insert(a).second) Fail("\"" + key + "\" repeats " + json::Quote(a));
     }
   }
 

@@ -144,7 +144,7 @@ class Builder final : public nlohmann::json_sax<Json> {
   bool end_array() override { return Close(); }
   bool key(string_t& k) override {
     if (options_.unique_keys && open_.back()->contains(k)) {
-      return Refuse(Read(), "duplicate key \"" + k + "\"");
+      return Refuse(Read(), "duplicate key " + Quote(k));  // escaped: the message stays one line
     }
     key_ = std::move(k);
     return true;

@@ -4,8 +4,8 @@
 add_library(rbs_catch_main OBJECT catch_main.cc)
 target_link_libraries(rbs_catch_main PUBLIC Catch2::Catch2)
 
-# A sanitized build (make sanitize) runs the suites 10 to 50 times slower: tests_rl took 507 s
-# under ASan + UBSan on the shared 2-core VM.
+# A sanitized build (make sanitize) runs the code 5 to 15 times slower, even with the long loops
+# cut (tests/test_scale.h): the timeout leaves room for a loaded machine.
 set(rbs_test_timeout 600)
 if(RBS_SANITIZE OR RBS_BUILD_FUZZERS)
   set(rbs_test_timeout 1800)

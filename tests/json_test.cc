@@ -81,6 +81,10 @@ TEST_CASE("JSON nesting limit and repeated keys") {
   CHECK(Parse(deep.substr(1, 400), nullptr));
   CHECK(ErrorOf("{\"a\": 1, \"a\": 2}", {.unique_keys = true}) ==
         "line 1, column 13: duplicate key \"a\"");
+  // A repeated key holding a newline is named escaped, so the message stays one line (found by
+  // scene_fuzz in CI).
+  CHECK(ErrorOf("{\"s\\n\": 1, \"s\\n\": 2}", {.unique_keys = true}) ==
+        "line 1, column 17: duplicate key \"s\\n\"");
   const auto last_wins = Parse("{\"a\": 1, \"b\": 2, \"a\": 3}", nullptr);
   REQUIRE(last_wins);
   CHECK(Dump(*last_wins) == "{\"a\": 3, \"b\": 2}");

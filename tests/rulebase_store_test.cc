@@ -346,8 +346,9 @@ TEST_CASE("store: incidents, runs, firing counts and checks round trip") {
   in.actions = {7};
   CHECK_THROWS_WITH(store->AddIncident(in), "incident: action 7 is not an action index (0..4)");
 
-  store->RecordRun({"r1", "{\"seed\": 3}", 3, "rbs 0.1.0", std::nullopt, ""});
-  CHECK_THROWS_WITH(store->RecordRun({"r1", "{}", 3, "", std::nullopt, ""}),
+  store->RecordRun({.id = "r1", .config_json = "{\"seed\": 3}", .seed = 3,
+                    .versions = "rbs 0.1.0"});
+  CHECK_THROWS_WITH(store->RecordRun({.id = "r1", .seed = 3}),
                     "run 'r1' is already recorded");
   CHECK(store->ListRuns().size() == 1);
   store->AddFiringCounts("r1", {{"a.one", 5}, {"b", 2}});
