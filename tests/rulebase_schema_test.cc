@@ -61,6 +61,9 @@ TEST_CASE("bad schema files are refused with a message naming the field") {
         "s.json: group \"g\" needs a bool field \"present\"");
   CHECK(error_of("{\"name\": \"x\", \"actions\": [\"a\", \"a\"], \"features\": []}") ==
         "s.json: action \"a\" is listed twice");
+  // A name holding a newline is shown escaped: the message stays one line (schema_fuzz, CI).
+  CHECK(error_of("{\"name\": \"x\", \"actions\": [\"a\\nb\"], \"features\": []}") ==
+        "s.json: action \"a\\nb\" is not a name ([A-Za-z_][A-Za-z0-9_]*)");
   CHECK(error_of("{\"name\": \"x\", \"actions\": [\"a\"], \"features\": ["
                  "{\"name\": \"g.0.present\", \"type\": \"bool\", \"lo\": 0, \"hi\": 1},"
                  "{\"name\": \"g.2.present\", \"type\": \"bool\", \"lo\": 0, \"hi\": 1}]}") ==
