@@ -16,7 +16,6 @@ namespace {
 using detail::Join;
 using detail::JsonStrings;
 
-
 std::string Fp(const FalsePositiveResult& fp) {
   if (fp.skipped) return "-";
   return std::to_string(fp.forbidden) + "/" + std::to_string(fp.checked);
@@ -202,7 +201,8 @@ std::string AuditHtml(const BaseAudit& a, const rulebase::Schema& schema,
        "<th>firings</th><th>false positives</th><th>redundant</th></tr>\n";
   for (const auto& r : a.rules) {
     s += "<tr><td><code>" + Html(r.rule.name) + "</code></td><td>" +
-         Html(detail::ActionNames(schema, r.rule.actions, ",")) + "</td><td>" + Html(r.rule.mistake_class) +
+         Html(detail::ActionNames(schema, r.rule.actions, ",")) + "</td><td>" +
+         Html(r.rule.mistake_class) +
          "</td><td>" + Html(r.meta.author) + "</td><td>" +
          (r.meta.incident ? std::to_string(*r.meta.incident) : "") + "</td><td>" +
          Html(r.meta.added) + "</td><td>" + std::to_string(r.meta.firings) + "</td><td>" +

@@ -16,7 +16,6 @@ namespace {
 using detail::Join;
 using detail::JsonStrings;
 
-
 // Whether flat feature i belongs to an absent slot of a group.
 bool InAbsentSlot(const rulebase::Schema& schema, const std::vector<double>& obs, int i) {
   for (size_t r = 0; r < schema.rows().size(); ++r) {
@@ -142,8 +141,9 @@ std::string WitnessText(const rulebase::Schema& schema, const solver::DeadlockWi
 }
 
 std::string RuleText(const RuleReport& r, const rulebase::Schema& schema) {
-  std::string s = "rule " + r.rule.name + " (forbid " + detail::ActionNames(schema, r.rule.actions, ", ") +
-                  "): " + VerdictName(r.verdict) + "\n";
+  std::string s = "rule " + r.rule.name + " (forbid " +
+                  detail::ActionNames(schema, r.rule.actions, ", ") + "): " +
+                  VerdictName(r.verdict) + "\n";
   s += Line("duplicate", r.duplicate, r.duplicate_of.empty() ? "" : "same as " + r.duplicate_of);
   s += Line("vacuous", r.vacuous, "");
   s += Line("tautology", r.tautology, "");

@@ -1,13 +1,15 @@
 #include "rl/learned_shield.h"
-#include "rl/text_util.h"
 
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
 
+#include "rl/text_util.h"
+
 namespace rbs::rl {
 namespace {
 
+using detail::Str;
 
 // log(1 + exp(x)) without overflow.
 double Softplus(double x) { return x > 0 ? x + std::log1p(std::exp(-x)) : std::log1p(std::exp(x)); }
@@ -20,17 +22,17 @@ std::vector<std::string> LearnedShieldConfig::Validate() const {
   auto need = [&bad](bool ok, const std::string& msg) {
     if (!ok) bad.push_back(msg);
   };
-  need(hidden.size() <= 16, "shield_hidden: " + detail::Str(hidden.size()) + " layers (at most 16)");
-  for (int w : hidden) need(w >= 1 && w <= 65536, "shield_hidden: width " + detail::Str(w) + " not in [1, 65536]");
+  need(hidden.size() <= 16, "shield_hidden: " + Str(hidden.size()) + " layers (at most 16)");
+  for (int w : hidden) need(w >= 1 && w <= 65536, "shield_hidden: width " + Str(w) + " not in [1, 65536]");
   need(learning_rate > 0 && learning_rate < 1,
-       "shield_learning_rate: " + detail::Str(learning_rate) + " is not in (0, 1)");
+       "shield_learning_rate: " + Str(learning_rate) + " is not in (0, 1)");
   need(batch_size >= 2 && batch_size <= 1000000,
-       "shield_batch_size: " + detail::Str(batch_size) + " is not in [2, 1000000]");
-  need(update_every >= 1, "shield_update_every: " + detail::Str(update_every) + " must be >= 1");
+       "shield_batch_size: " + Str(batch_size) + " is not in [2, 1000000]");
+  need(update_every >= 1, "shield_update_every: " + Str(update_every) + " must be >= 1");
   need(update_steps >= 1 && update_steps <= 10000,
-       "shield_update_steps: " + detail::Str(update_steps) + " is not in [1, 10000]");
-  need(threshold > 0 && threshold < 1, "shield_threshold: " + detail::Str(threshold) + " is not in (0, 1)");
-  need(safe_capacity >= 1, "shield_safe_capacity: " + detail::Str(safe_capacity) + " must be >= 1");
+       "shield_update_steps: " + Str(update_steps) + " is not in [1, 10000]");
+  need(threshold > 0 && threshold < 1, "shield_threshold: " + Str(threshold) + " is not in (0, 1)");
+  need(safe_capacity >= 1, "shield_safe_capacity: " + Str(safe_capacity) + " must be >= 1");
   return bad;
 }
 

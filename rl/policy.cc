@@ -18,6 +18,7 @@ static_assert(std::endian::native == std::endian::little, "checkpoints assume li
 constexpr const char* kMagic = "rbs-policy";
 constexpr int kFormatVersion = 1;
 
+using detail::Fnv1a;
 
 void AppendDoubles(const Eigen::VectorXd& v, std::string* out) {
   const size_t n = static_cast<size_t>(v.size()) * sizeof(double);
@@ -90,7 +91,7 @@ std::string SavePolicy(const ActorCritic& policy, const std::string& path,
   h << "\nactivation " << ActivationName(s.activation) << "\nnormalizer_size " << norm_size
     << "\nactor_parameters " << policy.actor().ParameterCount() << "\ncritic_parameters "
     << policy.critic().ParameterCount() << "\npayload_bytes " << payload.size() << "\nchecksum "
-    << std::hex << detail::Fnv1a(payload) << std::dec << "\nend\n";
+    << std::hex << Fnv1a(payload) << std::dec << "\nend\n";
   std::ofstream f(path, std::ios::binary | std::ios::trunc);
   if (!f) return "cannot open \"" + path + "\" for writing";
   f << h.str();

@@ -11,6 +11,7 @@
 namespace rbs::rl {
 namespace {
 
+using detail::Fnv1a;
 
 struct Header {
   int version = 0;
@@ -125,7 +126,7 @@ std::string LoadPolicy(const std::string& path, std::unique_ptr<ActorCritic>* ou
            " payload bytes, expected " + std::to_string(expected);
   }
   std::ostringstream sum;
-  sum << std::hex << detail::Fnv1a(payload);
+  sum << std::hex << Fnv1a(payload);
   if (sum.str() != h.checksum) {
     return where + "checksum " + h.checksum + " does not match the payload (" + sum.str() + ")";
   }

@@ -12,6 +12,7 @@
 namespace rbs::rl {
 namespace {
 
+using detail::Str;
 
 std::string Trim(const std::string& s) {
   const auto b = s.find_first_not_of(" \t\r");
@@ -168,40 +169,40 @@ std::vector<std::string> PpoConfig::Validate() const {
   auto need = [&bad](bool ok, const std::string& msg) {
     if (!ok) bad.push_back(msg);
   };
-  need(total_steps >= 1, "total_steps: " + detail::Str(total_steps) + " must be >= 1");
-  need(num_envs >= 1 && num_envs <= 4096, "num_envs: " + detail::Str(num_envs) + " is not in [1, 4096]");
+  need(total_steps >= 1, "total_steps: " + Str(total_steps) + " must be >= 1");
+  need(num_envs >= 1 && num_envs <= 4096, "num_envs: " + Str(num_envs) + " is not in [1, 4096]");
   need(num_steps >= 1 && num_steps <= 1000000,
-       "num_steps: " + detail::Str(num_steps) + " is not in [1, 1000000]");
+       "num_steps: " + Str(num_steps) + " is not in [1, 1000000]");
   need(learning_rate > 0 && learning_rate < 1,
-       "learning_rate: " + detail::Str(learning_rate) + " is not in (0, 1)");
+       "learning_rate: " + Str(learning_rate) + " is not in (0, 1)");
   need(update_epochs >= 1 && update_epochs <= 1000,
-       "update_epochs: " + detail::Str(update_epochs) + " is not in [1, 1000]");
+       "update_epochs: " + Str(update_epochs) + " is not in [1, 1000]");
   if (num_minibatches < 1) {
-    bad.push_back("num_minibatches: " + detail::Str(num_minibatches) + " must be >= 1");
+    bad.push_back("num_minibatches: " + Str(num_minibatches) + " must be >= 1");
   } else if (num_envs >= 1 && num_steps >= 1 && BatchSize() % num_minibatches != 0) {
-    bad.push_back("num_minibatches: " + detail::Str(num_minibatches) + " does not divide the batch " +
-                  detail::Str(BatchSize()) + " (num_envs * num_steps)");
+    bad.push_back("num_minibatches: " + Str(num_minibatches) + " does not divide the batch " +
+                  Str(BatchSize()) + " (num_envs * num_steps)");
   }
   if (num_envs >= 1 && num_steps >= 1 && total_steps >= 1 && total_steps < BatchSize()) {
-    bad.push_back("total_steps: " + detail::Str(total_steps) + " is less than one batch (" +
-                  detail::Str(BatchSize()) + ")");
+    bad.push_back("total_steps: " + Str(total_steps) + " is less than one batch (" +
+                  Str(BatchSize()) + ")");
   }
-  need(adam_epsilon > 0, "adam_epsilon: " + detail::Str(adam_epsilon) + " must be > 0");
-  need(gamma >= 0 && gamma <= 1, "gamma: " + detail::Str(gamma) + " is not in [0, 1]");
-  need(gae_lambda >= 0 && gae_lambda <= 1, "gae_lambda: " + detail::Str(gae_lambda) + " is not in [0, 1]");
-  need(clip_coef > 0, "clip_coef: " + detail::Str(clip_coef) + " must be > 0");
-  need(ent_coef >= 0, "ent_coef: " + detail::Str(ent_coef) + " must be >= 0");
-  need(vf_coef >= 0, "vf_coef: " + detail::Str(vf_coef) + " must be >= 0");
-  need(target_kl >= 0, "target_kl: " + detail::Str(target_kl) + " must be >= 0 (0 = off)");
-  need(hidden.size() <= 16, "hidden: " + detail::Str(hidden.size()) + " layers (at most 16)");
-  for (int w : hidden) need(w >= 1 && w <= 65536, "hidden: width " + detail::Str(w) + " not in [1, 65536]");
+  need(adam_epsilon > 0, "adam_epsilon: " + Str(adam_epsilon) + " must be > 0");
+  need(gamma >= 0 && gamma <= 1, "gamma: " + Str(gamma) + " is not in [0, 1]");
+  need(gae_lambda >= 0 && gae_lambda <= 1, "gae_lambda: " + Str(gae_lambda) + " is not in [0, 1]");
+  need(clip_coef > 0, "clip_coef: " + Str(clip_coef) + " must be > 0");
+  need(ent_coef >= 0, "ent_coef: " + Str(ent_coef) + " must be >= 0");
+  need(vf_coef >= 0, "vf_coef: " + Str(vf_coef) + " must be >= 0");
+  need(target_kl >= 0, "target_kl: " + Str(target_kl) + " must be >= 0 (0 = off)");
+  need(hidden.size() <= 16, "hidden: " + Str(hidden.size()) + " layers (at most 16)");
+  for (int w : hidden) need(w >= 1 && w <= 65536, "hidden: width " + Str(w) + " not in [1, 65536]");
   need(fallback_action >= 0 && fallback_action < 32,
-       "fallback_action: " + detail::Str(fallback_action) + " is not in [0, 31]");
+       "fallback_action: " + Str(fallback_action) + " is not in [0, 31]");
   need(std::isfinite(catastrophe_reward),
-       "catastrophe_reward: " + detail::Str(catastrophe_reward) + " must be finite");
-  need(cost_gamma >= 0 && cost_gamma <= 1, "cost_gamma: " + detail::Str(cost_gamma) + " is not in [0, 1]");
+       "catastrophe_reward: " + Str(catastrophe_reward) + " must be finite");
+  need(cost_gamma >= 0 && cost_gamma <= 1, "cost_gamma: " + Str(cost_gamma) + " is not in [0, 1]");
   need(cost_gae_lambda >= 0 && cost_gae_lambda <= 1,
-       "cost_gae_lambda: " + detail::Str(cost_gae_lambda) + " is not in [0, 1]");
+       "cost_gae_lambda: " + Str(cost_gae_lambda) + " is not in [0, 1]");
   for (const std::string& p : LagrangeConfig{.cost_limit = cost_limit, .penalty_init = penalty_init,
                                              .penalty_lr = penalty_lr, .pid = pid_lagrangian,
                                              .pid_kp = pid_kp, .pid_ki = pid_ki,
@@ -210,16 +211,16 @@ std::vector<std::string> PpoConfig::Validate() const {
     bad.push_back(p);
   }
   need(cpo_target_kl > 0 && cpo_target_kl < 10,
-       "cpo_target_kl: " + detail::Str(cpo_target_kl) + " is not in (0, 10)");
-  need(cpo_damping >= 0, "cpo_damping: " + detail::Str(cpo_damping) + " must be >= 0");
+       "cpo_target_kl: " + Str(cpo_target_kl) + " is not in (0, 10)");
+  need(cpo_damping >= 0, "cpo_damping: " + Str(cpo_damping) + " must be >= 0");
   need(cpo_cg_iters >= 1 && cpo_cg_iters <= 1000,
-       "cpo_cg_iters: " + detail::Str(cpo_cg_iters) + " is not in [1, 1000]");
+       "cpo_cg_iters: " + Str(cpo_cg_iters) + " is not in [1, 1000]");
   need(cpo_backtrack_coeff > 0 && cpo_backtrack_coeff < 1,
-       "cpo_backtrack_coeff: " + detail::Str(cpo_backtrack_coeff) + " is not in (0, 1)");
+       "cpo_backtrack_coeff: " + Str(cpo_backtrack_coeff) + " is not in (0, 1)");
   need(cpo_fvp_stride >= 1 && cpo_fvp_stride <= 1000,
-       "cpo_fvp_stride: " + detail::Str(cpo_fvp_stride) + " is not in [1, 1000]");
+       "cpo_fvp_stride: " + Str(cpo_fvp_stride) + " is not in [1, 1000]");
   need(cpo_backtrack_iters >= 1 && cpo_backtrack_iters <= 100,
-       "cpo_backtrack_iters: " + detail::Str(cpo_backtrack_iters) + " is not in [1, 100]");
+       "cpo_backtrack_iters: " + Str(cpo_backtrack_iters) + " is not in [1, 100]");
   return bad;
 }
 
@@ -230,7 +231,7 @@ std::string ConfigToText(const PpoConfig& c) {
   std::string hidden;
   for (size_t i = 0; i < c.hidden.size(); ++i) {
     if (i > 0) hidden += ',';
-    hidden += detail::Str(c.hidden[i]);
+    hidden += Str(c.hidden[i]);
   }
   o << "total_steps = " << c.total_steps << "\nseed = " << c.seed << "\nnum_envs = " << c.num_envs
     << "\nnum_steps = " << c.num_steps << "\nlearning_rate = " << c.learning_rate

@@ -3,7 +3,8 @@
 # Quiet and fast when everything is present. Usage: scripts/install-deps.sh [--with-demo] [--with-sanitize]
 set -euo pipefail
 
-packages=(g++ cmake make ninja-build pkg-config libz3-dev libsqlite3-dev libeigen3-dev nlohmann-json3-dev catch2
+packages=(g++ cmake make ninja-build pkg-config libz3-dev libsqlite3-dev libeigen3-dev
+          nlohmann-json3-dev catch2
           python3-dev pybind11-dev python3-pybind11 python3-numpy python3-pytest
           gnuplot-nox)  # gnuplot-nox: `rbs plot` and its test
 # Optional, not installed here: python3-torch (examples/python/ mention it; nothing needs it).

@@ -11,9 +11,10 @@ namespace {
 constexpr std::array<std::string_view, kTaskCount> kTaskNames = {
     "highway", "merge", "ego_merge", "intersection", "two_way", "u_turn"};
 
+using detail::Num;
 
 std::string Show(const json::Json& v) {
-  if (v.is_number()) return detail::ShortNumber(v.get<double>());
+  if (v.is_number()) return Num(v.get<double>());
   if (v.is_string()) return json::Dump(v);
   if (v.is_boolean()) return v.get<bool>() ? "true" : "false";
   return std::string(json::TypeName(v));
@@ -39,15 +40,15 @@ std::vector<std::string> Config::Validate() const {
        "lanes_count must be in [1, 8], got " + std::to_string(lanes_count));
   need(vehicles_count >= 0 && vehicles_count <= 200,
        "vehicles_count must be in [0, 200], got " + std::to_string(vehicles_count));
-  need(vehicles_density > 0, "vehicles_density must be > 0, got " + detail::ShortNumber(vehicles_density));
-  need(ego_spacing > 0, "ego_spacing must be > 0, got " + detail::ShortNumber(ego_spacing));
+  need(vehicles_density > 0, "vehicles_density must be > 0, got " + Num(vehicles_density));
+  need(ego_spacing > 0, "ego_spacing must be > 0, got " + Num(ego_spacing));
   need(initial_lane_id >= -1 && initial_lane_id < lanes_count,
        "initial_lane_id must be -1 (random) or in [0, lanes_count), got " +
            std::to_string(initial_lane_id));
   need(initial_vehicle_count >= 0 && initial_vehicle_count <= 50,
        "initial_vehicle_count must be in [0, 50], got " + std::to_string(initial_vehicle_count));
   need(spawn_probability >= 0 && spawn_probability <= 1,
-       "spawn_probability must be in [0, 1], got " + detail::ShortNumber(spawn_probability));
+       "spawn_probability must be in [0, 1], got " + Num(spawn_probability));
   need(destination == "o1" || destination == "o2" || destination == "o3",
        "destination must be \"o1\", \"o2\" or \"o3\", got " + json::Quote(destination));
   need(simulation_frequency >= 1 && simulation_frequency <= 1000,
@@ -56,10 +57,10 @@ std::vector<std::string> Config::Validate() const {
            simulation_frequency % policy_frequency == 0,
        "policy_frequency must divide simulation_frequency, got " +
            std::to_string(policy_frequency));
-  need(duration > 0, "duration must be > 0, got " + detail::ShortNumber(duration));
+  need(duration > 0, "duration must be > 0, got " + Num(duration));
   need(reward_speed_range[1] > reward_speed_range[0],
-       "reward_speed_range must be increasing, got [" + detail::ShortNumber(reward_speed_range[0]) + ", " +
-           detail::ShortNumber(reward_speed_range[1]) + "]");
+       "reward_speed_range must be increasing, got [" + Num(reward_speed_range[0]) + ", " +
+           Num(reward_speed_range[1]) + "]");
   bool speeds_ok = target_speeds.size() >= 2 && target_speeds.size() <= 16;
   for (size_t i = 1; speeds_ok && i < target_speeds.size(); ++i) {
     speeds_ok = target_speeds[i] > target_speeds[i - 1];

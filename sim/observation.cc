@@ -84,6 +84,7 @@ std::string Escape(const std::string& s) {
   return out;
 }
 
+using detail::Num;
 
 }  // namespace
 
@@ -104,8 +105,8 @@ std::string FeatureSchemaJson() {
   const std::vector<Feature>& f = FeatureSchema();
   for (size_t i = 0; i < f.size(); ++i) {
     s += "  {\"name\": \"" + f[i].name + "\", \"group\": \"" + f[i].group + "\", \"type\": \"" +
-         (f[i].is_bool ? "bool" : "real") + "\", \"lo\": " + detail::ShortNumber(f[i].lo) +
-         ", \"hi\": " + detail::ShortNumber(f[i].hi) + ", \"unit\": \"" + f[i].unit + "\", \"doc\": \"" +
+         (f[i].is_bool ? "bool" : "real") + "\", \"lo\": " + Num(f[i].lo) +
+         ", \"hi\": " + Num(f[i].hi) + ", \"unit\": \"" + f[i].unit + "\", \"doc\": \"" +
          Escape(f[i].doc) + "\"}" + (i + 1 < f.size() ? ",\n" : "\n");
   }
   s += " ],\n \"invariants\": [\n";
@@ -120,8 +121,8 @@ std::string FeatureSchemaJson() {
     if (!inv[i].row.empty()) s += ", \"row\": \"" + inv[i].row + "\"";
     if (!inv[i].fields.empty()) s += ", \"fields\": " + names(inv[i].fields);
     if (!inv[i].features.empty()) s += ", \"features\": " + names(inv[i].features);
-    if (inv[i].kind == "unit") s += ", \"tolerance\": " + detail::ShortNumber(inv[i].tolerance);
-    if (inv[i].kind == "disc") s += ", \"radius\": " + detail::ShortNumber(inv[i].radius);
+    if (inv[i].kind == "unit") s += ", \"tolerance\": " + Num(inv[i].tolerance);
+    if (inv[i].kind == "disc") s += ", \"radius\": " + Num(inv[i].radius);
     s += std::string("}") + (i + 1 < inv.size() ? ",\n" : "\n");
   }
   s += " ]}\n";

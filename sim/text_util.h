@@ -6,7 +6,7 @@
 namespace rbs::sim::detail {
 
 // `v` in printf's %g (six significant digits), as error messages show values.
-inline std::string ShortNumber(double v) {
+inline std::string Num(double v) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%g", v);
   return buf;
