@@ -5,6 +5,7 @@
 #include <set>
 
 #include "audit/mistake_class.h"
+#include "rulebase/strata.h"
 
 namespace rbs::audit {
 
@@ -56,7 +57,10 @@ BaseAudit AuditBase(const rulebase::Schema& schema, solver::Checker& checker,
     ra.rule = r;
     const auto it = meta.find(r.name);
     ra.meta = it != meta.end() ? it->second : RuleMeta{r.name, "", std::nullopt, "", 0, false};
-    if (input.log) ra.false_positives = ScanFalsePositives(schema, r, *input.log);
+    if (input.log) {
+      ra.false_positives =
+          ScanFalsePositives(schema, rulebase::FlattenAgainst(r, input.active), *input.log);
+    }
     if (std::binary_search(needed.begin(), needed.end(), r.name)) {
       ra.redundant.result = solver::Result::kPass;  // the only rule forbidding an action somewhere
     } else {

@@ -8,11 +8,14 @@
 #include "rulebase/eval_exact.h"
 #include "rulebase/rules.h"
 #include "rulebase/schema_json.h"
+#include "rulebase/strata.h"
 
 namespace rbs::audit {
 
 LibraryAnalyst::LibraryAnalyst(rulebase::Schema schema, std::vector<rulebase::Rule> library)
-    : schema_(std::move(schema)), library_(std::move(library)) {}
+    : schema_(std::move(schema)),
+      library_(std::move(library)),
+      flat_(rulebase::FlattenRules(library_)) {}
 
 std::optional<LibraryAnalyst> LibraryAnalyst::Load(const rulebase::Schema& schema,
                                                    const std::string& path, std::string* error) {
@@ -59,7 +62,7 @@ RootCause LibraryAnalyst::Analyze(const Trajectory& t) const {
     if (!(eval.Forbidden(obs) & (1u << action))) continue;
     const rulebase::ShieldResult fired = eval.Evaluate(obs, true);
     for (int i : fired.fired) {
-      const rulebase::Rule& r = library_[i];
+      const rulebase::Rule& r = flat_[i];  // chained library rules mean what they mean in it
       if (std::find(r.actions.begin(), r.actions.end(), action) == r.actions.end()) continue;
       if (!rulebase::EvaluateExact(r, schema_, obs)) continue;  // only within the margin
       cause.rules.push_back(r.name);

@@ -71,6 +71,7 @@ class LibraryAnalyst {
  private:
   rulebase::Schema schema_;
   std::vector<rulebase::Rule> library_;
+  std::vector<rulebase::Rule> flat_;  // library_ flattened within itself (strata.h)
 };
 
 }  // namespace rbs::audit

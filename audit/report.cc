@@ -4,6 +4,7 @@
 #include <map>
 
 #include "rulebase/rules.h"
+#include "rulebase/strata.h"
 
 namespace rbs::audit {
 
@@ -55,6 +56,7 @@ void DecideVerdict(RuleReport* r) {
   r->verdict = Verdict::kAccept;
   r->reasons.clear();
   Note(r, Verdict::kReject, "duplicate", r->duplicate);
+  Note(r, Verdict::kReject, "stratified", r->stratified);
   Note(r, Verdict::kReject, "vacuous", r->vacuous);
   Note(r, Verdict::kReject, "tautology", r->tautology);
   Note(r, Verdict::kReject, "incident", r->incident);
@@ -75,6 +77,21 @@ void DecideVerdict(RuleReport* r) {
                          rate);
   }
 }
+
+namespace {
+
+// Whether `e` tests allowed(a), i.e. has a kForbidden under an odd number of negations: a
+// rule that may fire because another rule does not, so adding rules can allow actions again.
+bool TestsAllowed(const rulebase::Expr& e, bool negated = false) {
+  if (e.op == rulebase::Op::kForbidden) return negated;
+  const bool flip = e.op == rulebase::Op::kNot;
+  for (const rulebase::ExprPtr& a : e.args) {
+    if (TestsAllowed(*a, negated != flip)) return true;
+  }
+  return false;
+}
+
+}  // namespace
 
 SubmissionReport CheckSubmission(const rulebase::Schema& schema, solver::Checker& checker,
                                  const std::vector<rulebase::Rule>& active,
@@ -101,6 +118,32 @@ SubmissionReport CheckSubmission(const rulebase::Schema& schema, solver::Checker
       continue;
     }
     rr.duplicate = Passed();
+    if (rule.tests != 0) {
+      // A chained rule must stratify with the base and stay within the size limits once the
+      // rules it tests are substituted; every check below sees it flattened.
+      std::vector<rulebase::Rule> with = base;
+      with.push_back(rule);
+      std::string cycle;
+      rr.stratified = Passed();
+      if (!rulebase::Stratify(with, &cycle, &schema)) {
+        rr.stratified.result = Result::kFail;
+        rr.stratified.reason = "cycle through forbidden/allowed: " + cycle;
+      } else {
+        try {
+          (void)rulebase::FlattenAgainst(rule, base);
+        } catch (const std::invalid_argument& e) {
+          rr.stratified.result = Result::kFail;
+          rr.stratified.reason = e.what();
+        }
+      }
+      rr.may_allow = TestsAllowed(*rule.when);
+      if (rr.stratified.result == Result::kFail) {
+        rr.deadlock.check = Skipped();
+        DecideVerdict(&rr);
+        report.rules.push_back(std::move(rr));
+        continue;
+      }
+    }
     const std::span<const double> incident_obs =
         options.incident ? std::span<const double>(options.incident->observation)
                          : std::span<const double>();
@@ -122,8 +165,9 @@ SubmissionReport CheckSubmission(const rulebase::Schema& schema, solver::Checker
           FindObservedDeadlock(schema, base, rule, options.log, incident_obs);
       rr.deadlock = observed ? std::move(*observed) : checker.Deadlock(rule);
       if (options.log) {
-        rr.false_positives = ScanFalsePositives(schema, rule, *options.log, options.max_examples,
-                                                options.false_positives);
+        rr.false_positives =
+            ScanFalsePositives(schema, rulebase::FlattenAgainst(rule, base), *options.log,
+                               options.max_examples, options.false_positives);
       }
     }
     DecideVerdict(&rr);

@@ -57,6 +57,12 @@ struct RuleReport {
   Verdict verdict = Verdict::kAccept;
   std::vector<std::string> reasons;  // why not accepted, one per failed or unknown check
   solver::CheckResult duplicate, vacuous, tautology, incident, redundant, subsumes;
+  // Chaining (rules.md 1.1): fail when the rule, added to the base, closes a cycle through
+  // forbidden/allowed (the reason names the rules on it), or grows too large once flattened;
+  // pass for a chained rule that fits; skipped for an unchained one.
+  solver::CheckResult stratified;
+  // The rule tests allowed(a): adding it may allow an action its base forbade before.
+  bool may_allow = false;
   solver::DeadlockResult deadlock;
   FalsePositiveResult false_positives;
   std::string duplicate_of;  // the active rule it duplicates

@@ -80,6 +80,7 @@ std::string RuleJson(const RuleReport& r, const rulebase::Schema& schema) {
       "\"duplicate\": " +
       CheckJson(r.duplicate,
                 r.duplicate_of.empty() ? "" : ", \"duplicate_of\": " + json::Quote(r.duplicate_of));
+  s += ",\n    \"stratified\": " + CheckJson(r.stratified);
   s += ",\n    \"vacuous\": " + CheckJson(r.vacuous);
   s += ",\n    \"tautology\": " + CheckJson(r.tautology);
   s += ",\n    \"incident\": " + CheckJson(r.incident);
@@ -145,6 +146,13 @@ std::string RuleText(const RuleReport& r, const rulebase::Schema& schema) {
                   detail::ActionNames(schema, r.rule.actions, ", ") + "): " +
                   VerdictName(r.verdict) + "\n";
   s += Line("duplicate", r.duplicate, r.duplicate_of.empty() ? "" : "same as " + r.duplicate_of);
+  if (r.stratified.result != solver::Result::kSkipped) {
+    s += Line("stratified", r.stratified, r.stratified.reason);
+  }
+  if (r.may_allow) {
+    s += "  note: it tests allowed(...): adding a rule for that action can allow what this rule "
+         "forbids\n";
+  }
   s += Line("vacuous", r.vacuous, "");
   s += Line("tautology", r.tautology, "");
   s += Line("incident", r.incident, r.incident.reason);

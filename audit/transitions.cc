@@ -8,6 +8,7 @@
 #include "rulebase/compiled.h"
 #include "rulebase/eval_exact.h"
 #include "rulebase/invariants.h"
+#include "rulebase/strata.h"
 #include "solver/search.h"
 
 namespace rbs::audit {
@@ -61,6 +62,10 @@ FalsePositiveResult ScanFalsePositives(const rulebase::Schema& schema, const rul
   FalsePositiveResult out;
   out.skipped = false;
   out.policy = policy;
+  if (rule.tests != 0) {
+    throw std::invalid_argument("ScanFalsePositives: rule '" + rule.name +
+                                "' is chained; flatten it against its base first (strata.h)");
+  }
   std::uint32_t rule_mask = 0;
   for (int a : rule.actions) rule_mask |= 1u << a;
   rulebase::ShieldEvaluator eval(rulebase::CompiledShield::Compile(schema, {rule}));
@@ -111,22 +116,27 @@ bool InDomain(const rulebase::Schema& schema, std::span<const double> obs) {
 }
 
 // A state where `rules` forbid every action, and `must_fire` (when given) fires.
+// `given`: the rules as stored (chained ones unflattened); `must_fire_last`: the last of them
+// is the new rule, which must fire.
 std::optional<solver::DeadlockResult> ObservedDeadlock(const rulebase::Schema& schema,
-                                                       const std::vector<rulebase::Rule>& rules,
-                                                       const rulebase::Rule* must_fire,
+                                                       const std::vector<rulebase::Rule>& given,
+                                                       bool must_fire_last,
                                                        const TransitionLog* log,
                                                        std::span<const double> incident) {
   const auto t0 = std::chrono::steady_clock::now();
   const int actions = schema.action_count();
   const std::uint32_t all = actions >= 32 ? ~0u : (1u << actions) - 1u;
-  if (rules.empty()) return std::nullopt;
+  if (given.empty()) return std::nullopt;
+  // Exact evaluation one rule at a time needs the flattened forms (strata.h).
+  const std::vector<rulebase::Rule> rules = rulebase::FlattenRules(given);
+  const rulebase::Rule* must_fire = must_fire_last ? &rules.back() : nullptr;
   rulebase::ShieldEvaluator with_rule(rulebase::CompiledShield::Compile(schema, rules));
   std::optional<rulebase::ShieldEvaluator> only_rule, base_only;
   if (must_fire != nullptr) {
     only_rule.emplace(rulebase::CompiledShield::Compile(schema, {*must_fire}));
     // A new deadlock only: the base without the rule left some action allowed there (the
     // compiled base never forbids less than the exact semantics, so "not all" is exact).
-    std::vector<rulebase::Rule> base(rules.begin(), rules.end() - 1);
+    std::vector<rulebase::Rule> base(given.begin(), given.end() - 1);
     if (!base.empty()) base_only.emplace(rulebase::CompiledShield::Compile(schema, base));
   }
   const size_t width = static_cast<size_t>(schema.size());
@@ -192,12 +202,13 @@ std::optional<solver::DeadlockResult> ObservedDeadlock(const rulebase::Schema& s
 // Rules (flagged in `open`) that are the only one of `rules` forbidding one of their actions in
 // an observed state; their names, sorted.
 std::vector<std::string> SoleForbidders(const rulebase::Schema& schema,
-                                        const std::vector<rulebase::Rule>& rules,
+                                        const std::vector<rulebase::Rule>& given,
                                         std::vector<char> open, const TransitionLog* log,
                                         std::span<const double> incident) {
   std::vector<std::string> out;
   int remaining = static_cast<int>(std::count(open.begin(), open.end(), 1));
   if (remaining == 0) return out;
+  const std::vector<rulebase::Rule> rules = rulebase::FlattenRules(given);
   std::vector<std::uint32_t> masks(rules.size(), 0);
   for (size_t i = 0; i < rules.size(); ++i) {
     for (int a : rules[i].actions) masks[i] |= 1u << a;
@@ -246,13 +257,13 @@ std::optional<solver::DeadlockResult> FindObservedDeadlock(
     const rulebase::Rule& rule, const TransitionLog* log, std::span<const double> incident) {
   std::vector<rulebase::Rule> rules = base;
   rules.push_back(rule);
-  return ObservedDeadlock(schema, rules, &rules.back(), log, incident);
+  return ObservedDeadlock(schema, rules, true, log, incident);
 }
 
 std::optional<solver::DeadlockResult> FindObservedBaseDeadlock(
     const rulebase::Schema& schema, const std::vector<rulebase::Rule>& rules,
     const TransitionLog* log) {
-  return ObservedDeadlock(schema, rules, nullptr, log, {});
+  return ObservedDeadlock(schema, rules, false, log, {});
 }
 
 std::vector<std::string> FindNeededInBase(const rulebase::Schema& schema,

@@ -18,6 +18,7 @@ add_library(rbs_rulebase STATIC
   sqlite_store_data.cc
   sqlite_store_transitions.cc
   sqlite_util.cc
+  strata.cc
   store_info.cc
 )
 target_include_directories(rbs_rulebase PUBLIC ${PROJECT_SOURCE_DIR})

@@ -68,10 +68,12 @@ Rule Checker::CheckRule(const SynRule& r) {
     rule.actions.push_back(idx);
   }
   next_var_ = 0;
+  tested_ = 0;
   std::vector<Binding> env;
   rule.when = Want(*r.when, env, ExprType::kCondition, "'when'");
   if (bad) throw Failed{};
   rule.var_count = next_var_;
+  rule.tests = tested_;
   std::sort(rule.actions.begin(), rule.actions.end());
   std::vector<std::string> names;
   for (int a : rule.actions) names.push_back(schema_.actions()[static_cast<std::size_t>(a)]);

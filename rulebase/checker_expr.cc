@@ -124,6 +124,10 @@ ExprPtr Checker::CheckName(const SynExpr& e, std::vector<Binding>& env) {
                     ", not a number; use one of its features, e.g. '" +
                     (row.quantifiable ? "v" : e.text) + "." + row.fields.back().name + "'");
   }
+  if (IsChainBuiltin(e.text)) {
+    Fail(e.loc, "arity: '" + e.text + "' needs an action name, e.g. '" + e.text + "(" +
+                    schema_.actions().front() + ")'");
+  }
   if (IsBuiltin(e.text)) Fail(e.loc, "arity: '" + e.text + "' needs arguments");
   Fail(e.loc, "unknown name '" + e.text + "'" + Suggest(e.text, NameCandidates(env)));
 }
@@ -191,7 +195,31 @@ ExprPtr Checker::CheckField(const SynExpr& e, std::vector<Binding>& env) {
                   Suggest(e.text, candidates));
 }
 
+ExprPtr Checker::CheckChainCall(const SynExpr& e) {
+  const std::string actions = " (actions: " + JoinNames(schema_.actions()) + ")";
+  if (in_const_) Fail(e.loc, "a constant cannot test '" + e.text + "(...)' (constants are numbers)");
+  if (e.args.size() != 1) {
+    Fail(e.loc, "arity: '" + e.text + "' takes 1 action name, got " +
+                    std::to_string(e.args.size()) + " arguments" + actions);
+  }
+  const SynExpr& arg = *e.args[0];
+  const int a = arg.kind == SynKind::kName ? schema_.ActionIndex(arg.text) : -1;
+  if (a < 0) {
+    const std::string got = PrintSynExpr(arg);
+    Fail(arg.loc, "'" + e.text + "' takes an action name, got '" + got + "'" +
+                      (arg.kind == SynKind::kName ? Suggest(arg.text, schema_.actions()) : "") +
+                      actions);
+  }
+  if (a >= 32) Fail(arg.loc, "'" + e.text + "' supports the first 32 actions of a schema");
+  ExprPtr f = MakeNode(Op::kForbidden, ExprType::kCondition, {});
+  const_cast<Expr&>(*f).action = a;
+  tested_ |= std::uint32_t{1} << a;
+  if (e.text == "forbidden") return f;
+  return MakeNode(Op::kNot, ExprType::kCondition, {Measured(f, e.loc)});
+}
+
 ExprPtr Checker::CheckCall(const SynExpr& e, std::vector<Binding>& env) {
+  if (IsChainBuiltin(e.text)) return CheckChainCall(e);
   if (IsBuiltin(e.text)) {
     const bool is_abs = e.text == "abs";
     if (is_abs ? e.args.size() != 1 : e.args.size() < 2) {
@@ -205,7 +233,7 @@ ExprPtr Checker::CheckCall(const SynExpr& e, std::vector<Binding>& env) {
     return Fold(is_abs ? Op::kAbs : e.text == "min" ? Op::kMin : Op::kMax, args);
   }
   if (!defs_.count(e.text)) {
-    std::vector<std::string> candidates{"abs", "min", "max"};
+    std::vector<std::string> candidates{"abs", "min", "max", "forbidden", "allowed"};
     for (const auto& [n, i] : defs_) candidates.push_back(n);
     Fail(e.loc, "unknown function '" + e.text + "'" + Suggest(e.text, candidates));
   }

@@ -12,6 +12,7 @@
 #include "rulebase/exact.h"
 #include "rulebase/printer.h"
 #include "rulebase/rules.h"
+#include "rulebase/strata.h"
 
 namespace rbs::rulebase::check_internal {
 
@@ -49,6 +50,7 @@ class Checker {
     }
     std::vector<Rule> rules;
     std::map<std::string, SourceLoc> rule_names;
+    std::vector<SourceLoc> rule_locs;
     for (const SynRule& r : file_.rules) {
       if (auto [it, fresh] = rule_names.emplace(r.name, r.loc); !fresh) {
         Error(r.loc, "duplicate rule name '" + r.name + "' (first defined at line " +
@@ -57,13 +59,41 @@ class Checker {
       }
       try {
         rules.push_back(CheckRule(r));
+        rule_locs.push_back(r.loc);
       } catch (const Failed&) {
       }
     }
+    CheckStrata(rules, rule_locs);
     return rules;
   }
 
  private:
+  // Chaining (strata.h): a cycle through forbidden/allowed, or a chained condition too large
+  // once the rules it tests are substituted, is an error at the first rule concerned.
+  void CheckStrata(const std::vector<Rule>& rules, const std::vector<SourceLoc>& locs) {
+    std::string cycle;
+    if (!Stratify(rules, &cycle, &schema_)) {
+      const std::vector<int> c = FindCycle(rules);
+      Error(locs[static_cast<std::size_t>(c.front())],
+            "cycle through forbidden/allowed: " + cycle +
+                "; a rule may not depend, directly or through other rules, on an action it "
+                "forbids");
+      return;
+    }
+    try {
+      (void)FlattenRules(rules);
+    } catch (const std::invalid_argument& e) {
+      for (std::size_t i = 0; i < rules.size(); ++i) {
+        if (rules[i].tests != 0 && std::string(e.what()).find("'" + rules[i].name + "'") !=
+                                       std::string::npos) {
+          Error(locs[i], e.what());
+          return;
+        }
+      }
+      Error(locs.front(), e.what());
+    }
+  }
+
   void Error(SourceLoc loc, const std::string& message) {
     for (const Diagnostic& d : *diags_) {
       if (d.loc.line == loc.line && d.loc.col == loc.col && d.message == message) return;
@@ -75,7 +105,10 @@ class Checker {
     throw Failed{};
   }
 
-  bool IsBuiltin(const std::string& n) const { return n == "abs" || n == "min" || n == "max"; }
+  bool IsBuiltin(const std::string& n) const {
+    return n == "abs" || n == "min" || n == "max" || IsChainBuiltin(n);
+  }
+  static bool IsChainBuiltin(const std::string& n) { return n == "forbidden" || n == "allowed"; }
 
   void DeclareNames() {
     for (const auto& [kind, index] : file_.order) {
@@ -277,6 +310,8 @@ class Checker {
   ExprPtr CheckName(const SynExpr& e, std::vector<Binding>& env);
   ExprPtr CheckField(const SynExpr& e, std::vector<Binding>& env);
   ExprPtr CheckCall(const SynExpr& e, std::vector<Binding>& env);
+  // forbidden(a) / allowed(a): kForbidden, or kNot over it; records `a` in tested_.
+  ExprPtr CheckChainCall(const SynExpr& e);
   ExprPtr CheckBinary(const SynExpr& e, std::vector<Binding>& env);
   ExprPtr CheckQuant(const SynExpr& e, std::vector<Binding>& env);
   ExprPtr InlineDef(const SynExpr& call, const SynDef& d, std::vector<Binding>& env);
@@ -292,6 +327,7 @@ class Checker {
   std::set<std::string> const_failed_;  // constants whose check failed (reported once)
   bool in_const_ = false;
   int next_var_ = 0;
+  std::uint32_t tested_ = 0;  // the rule being checked: actions its condition tests
   int check_depth_ = 0;  // active Check() calls
   int slot_depth_ = 0;   // active UsesAsSlot() calls
   std::unordered_map<const Expr*, ExprSize> sizes_;  // every node built, measured

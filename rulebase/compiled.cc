@@ -8,7 +8,9 @@
 #include <stdexcept>
 
 #include "rulebase/compiled.h"
+
 #include "rulebase/exact.h"
+#include "rulebase/strata.h"
 
 namespace rbs::rulebase {
 
@@ -77,8 +79,8 @@ class ShieldCompiler {
 
   void Run() {
     Layout();
-    for (std::size_t i = 0; i < c_.rules_.size(); ++i) {
-      const Rule& r = c_.rules_[i];
+    for (std::size_t i = 0; i < c_.flat_.size(); ++i) {
+      const Rule& r = c_.flat_[i];
       CompiledShield::CompiledRule cr;
       std::uint64_t vars = 0;
       if (SingleVariable(*r.when, &vars)) {
@@ -415,6 +417,10 @@ std::shared_ptr<const CompiledShield> CompiledShield::Compile(const Schema& sche
   std::shared_ptr<CompiledShield> c(new CompiledShield());
   c->schema_ = schema;
   c->rules_ = std::move(rules);
+  // Chained rules are compiled in their flattened form (strata.h): the same value on every
+  // observation, and the margins of the substituted comparisons flip under `allowed`, so the
+  // shield still never forbids less than the stratified semantics.
+  c->flat_ = FlattenRules(c->rules_);
   ShieldCompiler(c.get()).Run();
   for (const FlatFeature& f : c->schema_.flat()) {
     c->lo_.push_back(f.lo);

@@ -38,9 +38,10 @@ namespace rbs::rulebase {
 
 class CompiledShield {
  public:
-  // Compiles `rules` (checked against `schema`). Never fails on rules from ParseRules; throws
+  // Compiles `rules` (checked against `schema`). Chained rules (forbidden/allowed, strata.h)
+  // mean what they mean within `rules`: the set is flattened first. Throws
   // std::invalid_argument naming the rule when a condition exceeds kMaxExprDepth or
-  // kMaxExprNodes (expr.h), e.g. one built by hand.
+  // kMaxExprNodes (expr.h), e.g. one built by hand, or when the rules chain in a cycle.
   static std::shared_ptr<const CompiledShield> Compile(const Schema& schema,
                                                        std::vector<Rule> rules);
 
@@ -107,6 +108,7 @@ class CompiledShield {
 
   Schema schema_;
   std::vector<Rule> rules_;
+  std::vector<Rule> flat_;  // rules_ flattened (strata.h): what is compiled and slow-evaluated
   std::vector<Node> nodes_;
   std::vector<Hot> hot_;
   std::vector<int> hot_args_;

@@ -90,7 +90,7 @@ void ShieldEvaluator::Reset(std::shared_ptr<const CompiledShield> shield) {
   stamp_.assign(s_->nodes_.size(), 0);
   present_.assign(s_->row_slots_.size(), 0);
   int max_vars = 1;
-  for (const Rule& r : s_->rules_) max_vars = std::max(max_vars, r.var_count);
+  for (const Rule& r : s_->flat_) max_vars = std::max(max_vars, r.var_count);
   slot_.assign(static_cast<std::size_t>(max_vars), 0);
   epoch_ = 0;
   for (const Hot& n : s_->hot_) {

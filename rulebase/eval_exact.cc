@@ -2,9 +2,12 @@
 
 #include <cmath>
 #include <limits>
+#include <optional>
+#include <string>
 #include <stdexcept>
 
 #include "rulebase/exact.h"
+#include "rulebase/strata.h"
 
 namespace rbs::rulebase {
 namespace {
@@ -21,8 +24,11 @@ Interval Widen(long double a, long double b) { return {Down(std::fmin(a, b)), Up
 
 class ExactEvaluator {
  public:
-  ExactEvaluator(const Schema& s, std::span<const double> obs, int var_count)
-      : s_(s), obs_(obs), slot_(static_cast<std::size_t>(var_count), -1) {
+  // `context`: the decisions of the lower strata for kForbidden (bit a: action a forbidden);
+  // nullptr when the condition is evaluated on its own, where a kForbidden is a logic error.
+  ExactEvaluator(const Schema& s, std::span<const double> obs, int var_count,
+                 const std::uint32_t* context = nullptr)
+      : s_(s), obs_(obs), slot_(static_cast<std::size_t>(var_count), -1), context_(context) {
     if (static_cast<int>(obs.size()) != s.size()) {
       throw std::invalid_argument("EvaluateExact: observation has " +
                                   std::to_string(obs.size()) + " values, schema has " +
@@ -37,6 +43,13 @@ class ExactEvaluator {
       case Op::kBoolFeature: return obs_[static_cast<std::size_t>(e.offset)] > 0.5;
       case Op::kBoolSlotField: return Value(e) > 0.5;
       case Op::kNot: return !Cond(*e.args[0]);
+      case Op::kForbidden:
+        if (context_ == nullptr) {
+          throw std::logic_error(
+              "EvaluateExact: a chained condition (forbidden/allowed) evaluated without its rule "
+              "set; evaluate the set (ExactForbidden) or flatten the rule first (strata.h)");
+        }
+        return (*context_ >> e.action & 1u) != 0;
       case Op::kAnd:
         for (const ExprPtr& a : e.args) {
           if (!Cond(*a)) return false;
@@ -223,6 +236,7 @@ class ExactEvaluator {
   const Schema& s_;
   std::span<const double> obs_;
   std::vector<int> slot_;
+  const std::uint32_t* context_ = nullptr;
   int depth_ = 0;  // active Level guards
 };
 
@@ -240,10 +254,36 @@ bool EvaluateExact(const Rule& rule, const Schema& schema, std::span<const doubl
 std::uint32_t ExactForbidden(const std::vector<Rule>& rules, const Schema& schema,
                              std::span<const double> obs, std::vector<int>* fired) {
   std::uint32_t mask = 0;
-  for (std::size_t i = 0; i < rules.size(); ++i) {
-    if (!EvaluateExact(rules[i], schema, obs)) continue;
-    for (int a : rules[i].actions) mask |= 1u << a;
-    if (fired != nullptr) fired->push_back(static_cast<int>(i));
+  bool chained = false;
+  for (const Rule& r : rules) chained = chained || r.tests != 0;
+  if (!chained) {
+    for (std::size_t i = 0; i < rules.size(); ++i) {
+      if (!EvaluateExact(rules[i], schema, obs)) continue;
+      for (int a : rules[i].actions) mask |= 1u << a;
+      if (fired != nullptr) fired->push_back(static_cast<int>(i));
+    }
+    return mask;
+  }
+  // Stratum by stratum (strata.h): the rules of stratum k see the mask of the strata below,
+  // which already holds the final decision for every action they test.
+  std::string cycle;
+  const std::optional<Strata> st = Stratify(rules, &cycle, &schema);
+  if (!st) throw std::invalid_argument("ExactForbidden: rules depend on each other in a cycle: " +
+                                       cycle);
+  std::vector<char> fires(rules.size(), 0);
+  for (const std::vector<int>& layer : st->order) {
+    const std::uint32_t below = mask;
+    for (int i : layer) {
+      const Rule& r = rules[static_cast<std::size_t>(i)];
+      if (!ExactEvaluator(schema, obs, r.var_count, &below).Cond(*r.when)) continue;
+      fires[static_cast<std::size_t>(i)] = 1;
+      for (int a : r.actions) mask |= 1u << a;
+    }
+  }
+  if (fired != nullptr) {
+    for (std::size_t i = 0; i < rules.size(); ++i) {
+      if (fires[i]) fired->push_back(static_cast<int>(i));
+    }
   }
   return mask;
 }

@@ -53,6 +53,12 @@ enum class Op : std::uint8_t {
   kAnd, kOr,   // >= 2 args
   kNot,
   kExists, kForall,  // over present slots of row `row`; binds variable `var` in args[0]
+  // Chaining (rules.md 1.1): true iff the rules of lower strata forbid action `action` in the
+  // same observation. `allowed(a)` is checked into kNot(kForbidden). Only the stratified
+  // evaluation of a rule set knows its value: consumers that see one rule at a time work on
+  // the flattened form (strata.h), where each kForbidden is replaced by the conditions of the
+  // rules that forbid its action.
+  kForbidden,
 };
 
 struct Expr;
@@ -79,6 +85,7 @@ struct Expr {
   int row = -1;            // kSlotField, kBoolSlotField, kExists, kForall: Schema row index
   int field = -1;          // kSlotField, kBoolSlotField: field index within the row
   int exponent = 0;        // kPow
+  int action = -1;         // kForbidden: Schema action index
 };
 
 // The depth (a leaf is 1) and node count of `e`'s tree, shared sub-expressions counted once
@@ -101,6 +108,9 @@ struct Rule {
   std::string mistake_class;   // the `class` clause, may be empty
   int var_count = 0;           // number of distinct quantified variables (ids 0..var_count-1)
   std::string canonical;       // canonical standalone text (consts and defs it uses + the rule)
+  // Bit a set: the condition tests forbidden(a) or allowed(a) (chaining, rules.md 1.1). A rule
+  // with tests == 0 is "unchained": its meaning does not depend on the other rules.
+  std::uint32_t tests = 0;
 };
 
 }  // namespace rbs::rulebase

@@ -297,6 +297,10 @@ void Resolved(const Expr& e, const Schema& s, std::string* out, int depth) {
       }
       *out += ")";
       return;
+    case Op::kForbidden:
+      out->append("forbidden(").append(s.actions().at(static_cast<std::size_t>(e.action)));
+      *out += ")";
+      return;
     case Op::kExists: case Op::kForall:
       out->append(e.op == Op::kExists ? "(exists v" : "(forall v").append(std::to_string(e.var));
       out->append(" in ").append(s.rows().at(static_cast<std::size_t>(e.row)).name).append(": ");

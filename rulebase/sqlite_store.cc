@@ -14,6 +14,7 @@
 #include "json/json.h"
 #include "rulebase/rules.h"
 #include "rulebase/schema_json.h"
+#include "rulebase/strata.h"
 
 namespace rbs::rulebase {
 
@@ -485,6 +486,31 @@ std::int64_t SqliteStore::NewRuleSet(const std::vector<std::int64_t>& members,
   return id;
 }
 
+// A rule set with a cycle through forbidden/allowed has no meaning (strata.h): refused even
+// when forced, since no shield could be compiled from it. Only chained rules can close one, so
+// the active rules are parsed only when some rule involved is chained.
+void SqliteStore::RefuseCycle(const std::vector<RuleRecord>& active,
+                              const std::vector<NewRule>& rules) const {
+  auto chained_text = [](const std::string& t) {
+    return t.find("forbidden(") != std::string::npos || t.find("allowed(") != std::string::npos;
+  };
+  bool any = false;
+  for (const NewRule& n : rules) any = any || n.rule.tests != 0;
+  for (const RuleRecord& a : active) any = any || chained_text(a.canonical);
+  if (!any) return;
+  std::vector<Rule> set;
+  for (const RuleRecord& a : active) {
+    RuleParseResult p = ParseRules(a.canonical, a.name, schema_);
+    if (p.ok() && p.rules.size() == 1) set.push_back(std::move(p.rules.front()));
+  }
+  for (const NewRule& n : rules) set.push_back(n.rule);
+  std::string cycle;
+  if (!Stratify(set, &cycle, &schema_)) {
+    throw StoreError("the rules would depend on each other in a cycle through forbidden/"
+                     "allowed: " + cycle);
+  }
+}
+
 std::vector<std::int64_t> SqliteStore::AddRules(const std::vector<NewRule>& rules,
                                                 const std::string& note) {
   if (options_.read_only) throw StoreError("'" + path_ + "' is open read-only");
@@ -515,6 +541,7 @@ std::vector<std::int64_t> SqliteStore::AddRules(const std::vector<NewRule>& rule
     }
     keys.push_back(key);
   }
+  RefuseCycle(active, rules);
   std::vector<std::int64_t> ids;
   const std::string now = sqlite::NowUtc();
   for (std::size_t i = 0; i < rules.size(); ++i) {

@@ -48,6 +48,7 @@ class SqliteStore final : public Store {
   bool Changed() override;
 
  private:
+  void RefuseCycle(const std::vector<RuleRecord>& active, const std::vector<NewRule>& rules) const;
   void OpenFile();
   void CheckIdentity(bool fresh);
   // Brings the layout to kStoreVersion in one write transaction (a no-op when another

@@ -4,7 +4,9 @@
 #include <cstdio>
 #include <set>
 
+#include "rulebase/compiled.h"
 #include "rulebase/eval_exact.h"
+#include "rulebase/strata.h"
 #include "solver/verifier_impl.h"
 
 namespace rbs::solver {
@@ -506,18 +508,25 @@ z3::check_result Verifier::Impl::DeadlockZ3(const BaseEntry* extra, CheckResult*
 
 // ---- Verifier (public checks) ----
 
+// Chained rules (rulebase/strata.h): each public check works on the candidate flattened within
+// the base plus itself. That is exact for vacuous, tautology, redundant and incident: a
+// candidate never tests its own actions, and when it is redundant for every action it changes
+// no decision at all. Subsumes and deadlock ask about the base with the candidate added; when
+// chained base rules test one of the candidate's actions, their meaning changes with it, so
+// those two checks run on a verifier over the flattened base-plus-candidate instead.
+
 CheckResult Verifier::Vacuous(const rulebase::Rule& rule) {
-  return impl_->Satisfiable(impl_->MakeEntry(rule), true);
+  return impl_->Satisfiable(impl_->MakeEntry(impl_->Flat(rule)), true);
 }
 
 CheckResult Verifier::Tautology(const rulebase::Rule& rule) {
-  return impl_->Satisfiable(impl_->MakeEntry(rule), false);
+  return impl_->Satisfiable(impl_->MakeEntry(impl_->Flat(rule)), false);
 }
 
 CheckResult Verifier::Redundant(const rulebase::Rule& rule) {
   Impl& m = *impl_;
   Stopwatch sw;
-  const BaseEntry e = m.MakeEntry(rule);
+  const BaseEntry e = m.MakeEntry(m.Flat(rule));
   CheckResult out;
   out.result = Result::kFail;
   std::set<int> implying;
@@ -553,8 +562,17 @@ CheckResult Verifier::Redundant(const rulebase::Rule& rule) {
 CheckResult Verifier::Subsumes(const rulebase::Rule& rule,
                                const std::vector<std::string>& still_needed) {
   Impl& m = *impl_;
+  if (m.Affects(rule)) {
+    // The base as it would be with the candidate: chained rules see its actions.
+    std::vector<rulebase::Rule> with = m.originals;
+    with.push_back(rule);
+    std::vector<rulebase::Rule> flat = rulebase::FlattenRules(with);
+    const rulebase::Rule candidate = flat.back();
+    flat.pop_back();
+    return m.WithFlatBase(flat)->Subsumes(candidate, still_needed);
+  }
   Stopwatch sw;
-  const BaseEntry e = m.MakeEntry(rule);
+  const BaseEntry e = m.MakeEntry(m.Flat(rule));
   CheckResult out;
   out.result = Result::kPass;
   for (int victim = 0; victim < static_cast<int>(m.base.size()); ++victim) {
@@ -562,6 +580,9 @@ CheckResult Verifier::Subsumes(const rulebase::Rule& rule,
     const bool shares = std::any_of(old.actions.begin(), old.actions.end(),
                                     [&](int a) { return HasAction(rule, a); });
     if (!shares) continue;
+    // A rule that chained rules test cannot be judged on the flattened entries (they contain
+    // its own condition): it is not proposed for retirement.
+    if (m.Affects(m.originals[static_cast<std::size_t>(victim)])) continue;
     if (std::find(still_needed.begin(), still_needed.end(), old.name) != still_needed.end()) {
       continue;
     }
@@ -603,8 +624,45 @@ CheckResult Verifier::Subsumes(const rulebase::Rule& rule,
 }
 
 DeadlockResult Verifier::Deadlock(const rulebase::Rule& rule) {
-  const BaseEntry e = impl_->MakeEntry(rule);
-  return impl_->DeadlockQuery(&e);
+  Impl& m = *impl_;
+  if (!m.Affects(rule)) {
+    const BaseEntry e = m.MakeEntry(m.Flat(rule));
+    return m.DeadlockQuery(&e);
+  }
+  // Chained base rules test the candidate's actions, so their flattened entries change with it.
+  // Where the candidate does not fire, forbidden(a) is unchanged for each of its actions a, and
+  // so is every decision: a new deadlock state has the candidate firing. Look for a deadlock
+  // state of the base with the candidate, then judge it exactly against the base without it.
+  Stopwatch sw;
+  std::vector<rulebase::Rule> with = m.originals;
+  with.push_back(rule);
+  const std::vector<rulebase::Rule> flat = rulebase::FlattenRules(with);
+  DeadlockResult r = m.WithFlatBase(flat)->BaseDeadlock();
+  DeadlockResult out;
+  out.check = r.check;
+  out.check.ms = sw.Ms();
+  if (r.check.result != Result::kFail || !r.witness) {
+    out.check.result = r.check.result == Result::kFail ? Result::kUnknown : r.check.result;
+    return out;
+  }
+  const std::vector<double>& w = r.witness->observation;
+  const bool fires = rulebase::EvaluateConditionExact(*flat.back().when, flat.back().var_count,
+                                                      m.schema, w);
+  const std::uint32_t before = rulebase::ExactForbidden(m.originals, m.schema, w);
+  const bool was_deadlock = before == rulebase::AllForbidden(m.schema);
+  if (fires && !was_deadlock) {
+    out.check.result = Result::kFail;
+    out.witness = r.witness;
+    return out;
+  }
+  // The state found was a deadlock before: information, but it does not show that no new one
+  // exists, which this path cannot separate (the chained rules change with the candidate).
+  out.existing = r.witness;
+  out.check.result = Result::kUnknown;
+  out.check.reason =
+      "chained rules test an action of this rule, and the base already has a deadlock state; "
+      "the verifier could not separate new deadlock states from existing ones";
+  return out;
 }
 
 DeadlockResult Verifier::BaseDeadlock() { return impl_->DeadlockQuery(nullptr); }
@@ -620,6 +678,19 @@ CheckResult Verifier::RedundantInBase(const std::string& name) {
   if (victim < 0) {
     out.reason = "no active rule " + name;
     return out;
+  }
+  if (m.Affects(m.originals[static_cast<std::size_t>(victim)])) {
+    // Chained rules test its actions: judge it against the others flattened without it.
+    std::vector<rulebase::Rule> others = m.originals;
+    const rulebase::Rule self = others[static_cast<std::size_t>(victim)];
+    others.erase(others.begin() + victim);
+    const rulebase::Rule flat_self = rulebase::FlattenAgainst(self, others);
+    CheckResult r = m.WithFlatBase(rulebase::FlattenRules(others))->Redundant(flat_self);
+    r.ms = sw.Ms();
+    if (r.result == Result::kFail) {
+      r.reason = "the other active rules already forbid its actions wherever it fires";
+    }
+    return r;
   }
   BaseEntry none;  // forbids nothing: the query is the other rules alone
   none.pos = none.neg = NeedsOf(m.schema, rulebase::Expr{}, true);

@@ -4,6 +4,7 @@
 #include <cstdlib>
 #include <stdexcept>
 
+#include "rulebase/strata.h"
 #include "solver/verifier_impl.h"
 #include "solver/z3_info.h"
 
@@ -284,17 +285,47 @@ Verifier::Verifier(rulebase::Schema schema, VerifierOptions options)
 
 Verifier::~Verifier() = default;
 
-void Verifier::SetBase(std::vector<rulebase::Rule> rules) {
+void Verifier::Impl::SetFlatBase(const std::vector<rulebase::Rule>& flat) {
   std::vector<BaseEntry> entries;
-  entries.reserve(rules.size());
-  for (const auto& r : rules) entries.push_back(impl_->MakeEntry(r));
-  impl_->base = std::move(entries);
-  impl_->Invalidate();
+  entries.reserve(flat.size());
+  for (const auto& r : flat) entries.push_back(MakeEntry(r));
+  base = std::move(entries);
+  Invalidate();
+}
+
+rulebase::Rule Verifier::Impl::Flat(const rulebase::Rule& rule) const {
+  return rulebase::FlattenAgainst(rule, originals);
+}
+
+bool Verifier::Impl::Affects(const rulebase::Rule& rule) const {
+  return rulebase::AnyTests(originals, rulebase::ActionMask(rule));
+}
+
+std::unique_ptr<Verifier> Verifier::Impl::WithFlatBase(
+    const std::vector<rulebase::Rule>& flat) const {
+  auto v = std::make_unique<Verifier>(schema, options);
+  v->impl_->originals = flat;  // already flat: flattening them again is the identity
+  v->impl_->SetFlatBase(flat);
+  return v;
+}
+
+void Verifier::SetBase(std::vector<rulebase::Rule> rules) {
+  std::vector<rulebase::Rule> flat = rulebase::FlattenRules(rules);
+  impl_->originals = std::move(rules);
+  impl_->SetFlatBase(flat);
 }
 
 void Verifier::AddRule(const rulebase::Rule& rule) {
   Impl& m = *impl_;
-  BaseEntry e = m.MakeEntry(rule);
+  if (m.Affects(rule)) {
+    // Chained base rules test an action of the new rule: their flattened conditions change.
+    std::vector<rulebase::Rule> next = m.originals;
+    next.push_back(rule);
+    SetBase(std::move(next));
+    return;
+  }
+  BaseEntry e = m.MakeEntry(m.Flat(rule));
+  m.originals.push_back(rule);
   const int index = static_cast<int>(m.base.size());
   m.base.push_back(std::move(e));
   const BaseEntry& added = m.base.back();
@@ -322,12 +353,21 @@ void Verifier::AddRule(const rulebase::Rule& rule) {
 }
 
 void Verifier::RetireRule(const std::string& name) {
-  auto& b = impl_->base;
-  const auto it =
-      std::find_if(b.begin(), b.end(), [&](const BaseEntry& e) { return e.rule.name == name; });
-  if (it == b.end()) return;
-  b.erase(it);
-  impl_->Invalidate();  // literal names are base indices: rebuild lazily
+  Impl& m = *impl_;
+  const auto it = std::find_if(m.originals.begin(), m.originals.end(),
+                               [&](const rulebase::Rule& r) { return r.name == name; });
+  if (it == m.originals.end()) return;
+  const rulebase::Rule retired = *it;
+  m.originals.erase(it);
+  if (m.Affects(retired)) {
+    SetBase(std::move(m.originals));
+    return;
+  }
+  auto& b = m.base;
+  const auto e =
+      std::find_if(b.begin(), b.end(), [&](const BaseEntry& x) { return x.rule.name == name; });
+  if (e != b.end()) b.erase(e);
+  m.Invalidate();  // literal names are base indices: rebuild lazily
 }
 
 Limits Verifier::limits() const {
@@ -341,7 +381,8 @@ Limits Verifier::limits() const {
 }
 
 bool Verifier::Fires(const rulebase::Rule& rule, std::span<const double> observation) {
-  return impl_->FiresExact(*rule.when, impl_->GroundValues(observation));
+  const rulebase::Rule flat = impl_->Flat(rule);
+  return impl_->FiresExact(*flat.when, impl_->GroundValues(observation));
 }
 
 const rulebase::Schema& Verifier::schema() const { return impl_->schema; }

@@ -70,8 +70,20 @@ class Stopwatch {
 struct Verifier::Impl {
   Impl(rulebase::Schema s, VerifierOptions o);
 
-  // Base management.
+  std::vector<rulebase::Rule> originals;
+
+  // Base management. `originals` is the base as given; `base` holds the entries of its
+  // flattened rules (rulebase/strata.h), so every query below sees unchained conditions only.
   BaseEntry MakeEntry(const rulebase::Rule& rule) const;
+  void SetFlatBase(const std::vector<rulebase::Rule>& flat);
+  // `rule` flattened within the base plus itself (rulebase::FlattenAgainst).
+  rulebase::Rule Flat(const rulebase::Rule& rule) const;
+  // Whether adding or removing `rule` changes the meaning of a chained base rule (one that
+  // tests an action of `rule`); then the flattened base entries are not reusable.
+  bool Affects(const rulebase::Rule& rule) const;
+  // A verifier whose base is `rules` already flattened (for the checks that must see the base
+  // as it would be with a candidate added or a rule removed).
+  std::unique_ptr<Verifier> WithFlatBase(const std::vector<rulebase::Rule>& flat) const;
   void Invalidate();
   std::vector<int> Members(int action) const;
 

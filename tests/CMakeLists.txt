@@ -44,6 +44,7 @@ rbs_add_test_binary(tests_rulebase rbs_rulebase
   rulebase_bad_input_test.cc
   rulebase_csv_test.cc
   rulebase_lang_test.cc
+  rulebase_chain_test.cc
   rulebase_library_test.cc
   rulebase_schema_test.cc
   rulebase_invariants_test.cc
