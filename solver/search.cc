@@ -271,8 +271,11 @@ class Domain {
   void Mutate(std::mt19937_64& rng, std::vector<double>& obs) const {
     const int units = static_cast<int>(rows_.size()) + 1;
     int pick = static_cast<int>(rng() % static_cast<std::uint64_t>(units + 2));
-    if (pick >= units) pick = static_cast<int>(rng() % static_cast<std::uint64_t>(rows_.size()));
-    if (pick == static_cast<int>(rows_.size())) {
+    // A schema of scalars only has no rows to favour (the modulo would divide by zero).
+    if (pick >= units && !rows_.empty()) {
+      pick = static_cast<int>(rng() % static_cast<std::uint64_t>(rows_.size()));
+    }
+    if (pick >= static_cast<int>(rows_.size())) {
       MutateScalars(rng, obs);
       return;
     }

@@ -56,6 +56,7 @@ rbs_add_test_binary(tests_solver rbs_solver
   solver_worker_test.cc
   solver_symmetry_test.cc
   solver_search_test.cc
+  solver_chain_test.cc
 )
 rbs_add_test_binary(tests_rl rbs_rl
   rl_info_test.cc
