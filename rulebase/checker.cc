@@ -52,6 +52,7 @@ Rule Checker::CheckRule(const SynRule& r) {
   rule.name = r.name;
   rule.doc = r.doc;
   rule.mistake_class = r.mistake_class;
+  rule.severity = r.severity >= 0 ? r.severity : kDefaultSeverity;
   bool bad = false;
   for (const SynAction& a : r.actions) {
     const int idx = schema_.ActionIndex(a.name);

@@ -99,6 +99,13 @@ struct ExprSize {
 };
 ExprSize MeasureExpr(const Expr& e);
 
+// Severity (the `severity N` clause): how bad the mistake is that the rule guards against,
+// 0 (mild) to kMaxSeverity (never chosen while anything milder is possible; the library gives
+// leaving the road this). It declares the deadlock semantics: when every valid action is
+// forbidden, the shield allows the actions whose worst forbidding rule is least severe.
+inline constexpr int kMaxSeverity = 9;
+inline constexpr int kDefaultSeverity = 1;
+
 // A checked rule: forbids every action in `actions` in the observations where `when` holds.
 struct Rule {
   std::string name;            // unique in a base; may contain dots ("rear_end.faster")
@@ -106,6 +113,7 @@ struct Rule {
   std::vector<int> actions;    // Schema action indices, sorted, unique, non-empty
   ExprPtr when;                // type kCondition
   std::string mistake_class;   // the `class` clause, may be empty
+  int severity = kDefaultSeverity;  // the `severity` clause (kDefaultSeverity when absent)
   int var_count = 0;           // number of distinct quantified variables (ids 0..var_count-1)
   std::string canonical;       // canonical standalone text (consts and defs it uses + the rule)
   // Bit a set: the condition tests forbidden(a) or allowed(a) (chaining, rules.md 1.1). A rule

@@ -323,8 +323,21 @@ class Parser {
       r.class_loc = Peek().loc;
       r.mistake_class = ExpectName("a mistake class name after 'class'").text;
     }
+    if (IsWord("severity")) {
+      Take();
+      r.severity_loc = Peek().loc;
+      const Token n = Peek();
+      const bool digit = n.kind == Tok::kNumber && n.text.size() == 1 && n.text[0] >= '0' &&
+                         n.text[0] <= static_cast<char>('0' + kMaxSeverity);
+      if (!digit) {
+        Expected("a severity from 0 to " + std::to_string(kMaxSeverity) + " after 'severity'");
+      }
+      r.severity = n.text[0] - '0';
+      Take();
+    }
     if (Peek().kind != Tok::kEnd && !IsWord("const") && !IsWord("def") && !IsWord("rule")) {
-      Expected("'class', 'rule', 'def', 'const' or the end of the file after the condition");
+      Expected("'class', 'severity', 'rule', 'def', 'const' or the end of the file after the "
+               "condition");
     }
     file_->order.emplace_back(2, static_cast<int>(file_->rules.size()));
     file_->rules.push_back(std::move(r));

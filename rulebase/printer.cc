@@ -168,6 +168,7 @@ std::string PrintRule(const SynRule& r, const std::vector<std::string>& actions)
   for (std::size_t i = 0; i < actions.size(); ++i) out += (i > 0 ? ", " : "") + actions[i];
   out += "\n  when " + PrintSynExpr(*r.when) + "\n";
   if (!r.mistake_class.empty()) out += "  class " + r.mistake_class + "\n";
+  if (r.severity >= 0) out += "  severity " + std::to_string(r.severity) + "\n";
   return out;
 }
 

@@ -89,8 +89,10 @@ struct SynRule {
   std::vector<SynAction> actions;
   SynPtr when;
   std::string mistake_class;  // empty when absent
+  int severity = -1;          // the `severity` clause, 0..kMaxSeverity; -1 when absent
   SourceLoc loc;
   SourceLoc class_loc;
+  SourceLoc severity_loc;
 };
 
 // A parsed file: declarations in source order.

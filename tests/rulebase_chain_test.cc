@@ -194,3 +194,13 @@ TEST_CASE("chaining: a cycle handed to the compiler or the exact evaluator is re
   CHECK_THROWS_AS(ExactForbidden(both, ToySchema(), Toy(0, 0, {}, false, 0)),
                   std::invalid_argument);
 }
+
+TEST_CASE("severity: the clause parses, defaults to 1, and prints back") {
+  const auto r = MustParse("rule a: forbid go when wet class skid severity 3\n"
+                           "rule b: forbid stop when wet\n", ToySchema());
+  CHECK(r[0].severity == 3);
+  CHECK(r[1].severity == kDefaultSeverity);
+  CHECK(r[0].canonical.find("  class skid\n  severity 3\n") != std::string::npos);
+  CHECK(MustParse(r[0].canonical, ToySchema())[0].severity == 3);
+  CHECK(r[1].canonical.find("severity") == std::string::npos);
+}

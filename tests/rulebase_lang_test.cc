@@ -135,8 +135,13 @@ TEST_CASE("syntax errors name the problem with FILE:LINE:COL") {
   CHECK(FirstError("rule a \"doc: forbid idle when true", s) ==
         "t.rules:1:8: error: unterminated string (a doc string ends with '\"' on the same line)");
   CHECK(FirstError("rule a: forbid idle when ego.x > 1 ego.y", s) ==
-        "t.rules:1:36: error: expected 'class', 'rule', 'def', 'const' or the end of the file "
-        "after the condition, got 'ego'");
+        "t.rules:1:36: error: expected 'class', 'severity', 'rule', 'def', 'const' or the end "
+        "of the file after the condition, got 'ego'");
+  CHECK(FirstError("rule a: forbid idle when ego.x > 1 severity 12", s) ==
+        "t.rules:1:45: error: expected a severity from 0 to 9 after 'severity', got number '12'");
+  CHECK(FirstError("rule a: forbid idle when ego.x > 1 class c severity", s) ==
+        "t.rules:1:52: error: expected a severity from 0 to 9 after 'severity', got end of "
+        "file");
   CHECK(FirstError("rule a: forbid idle when ego.x^x > 1", s) ==
         "t.rules:1:32: error: expected a non-negative integer exponent after '^', got 'x'");
   CHECK(FirstError("forbid idle", s) ==
