@@ -37,6 +37,10 @@ int RunTrain(int argc, char** argv) {
   opts.Flag("rules", "", "ppo-rs: a .rules file added to the base before training");
   opts.Flag("out", "runs/latest", "output directory");
   opts.Flag("config", "", "file of \"key = value\" PPO settings (see <out>/config.txt)");
+  opts.Flag("fallback", "",
+            "when every valid action is forbidden: declared (default: the least severe "
+            "actions the rule base declares, brake among them) | fixed_action | uniform_valid | "
+            "policy_valid");
   opts.Flag("agents", "1", "agents trained in parallel threads; agent k uses seed + k");
   opts.Flag("shield", "shared", "--agents > 1 with ppo-rs: shared (one rule base) | individual");
   opts.Switch("quiet", "no progress line and no summary (log files only)");
@@ -44,10 +48,11 @@ int RunTrain(int argc, char** argv) {
       "Writes <out>/episodes.csv, progress.csv, config.txt, run.txt and policy.bin; ppo-rs also\n"
       "the rule database (<out>/rbs.db unless --db) and, with --mae library, synth or\n"
       "library+synth, mae.log (loop/synth_mae.h and docs/rl.md describe the synth analyst).\n"
-      "When the shield forbids every valid action, the config key `fallback` decides:\n"
-      "fixed_action (default on the highway tasks, with fallback_action = 4: brake),\n"
-      "uniform_valid (the paper: random among valid actions) or policy_valid (the authors'\n"
-      "code: the unmasked policy over valid actions).\n"
+      "When the shield forbids every valid action, --fallback (or the config key `fallback`)\n"
+      "decides: declared (default on the highway tasks: the valid actions whose most severe\n"
+      "forbidding rule is least severe, braking when that is among them, else the policy over\n"
+      "them; docs/rl.md), fixed_action (fallback_action = 4: brake), uniform_valid (the paper:\n"
+      "random among valid actions) or policy_valid (the authors' code: the unmasked policy).\n"
       "PPO defaults are CleanRL's (lr 2.5e-4 annealed, 128 steps x envs, 4 epochs, 4 minibatches,\n"
       "gamma 0.99, GAE 0.95, clip 0.2, entropy 0.01). Example:\n"
       "  rbs train --algo ppo --env cartpole --steps 500000 --seed 1 --out runs/cp1\n"
@@ -76,6 +81,10 @@ int RunTrain(int argc, char** argv) {
   o.synth_max_rules = static_cast<int>(opts.GetInt("synth-max-rules", 0, 100000));
   o.out = opts.Get("out");
   o.config_file = opts.Get("config");
+  if (const std::string f = opts.Get("fallback"); !f.empty()) {
+    o.fallback = rl::ParseFallback(
+        opts.GetChoice("fallback", {"declared", "fixed_action", "uniform_valid", "policy_valid"}));
+  }
   o.rules_file = opts.Get("rules");
   o.review = opts.GetChoice("review", {"force", "skip"});
   o.verify_timeout_ms = static_cast<unsigned>(opts.GetInt("verify-timeout", 100, 600000));

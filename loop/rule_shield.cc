@@ -3,6 +3,8 @@
 #include <mutex>
 #include <set>
 
+#include "rulebase/deadlock.h"
+
 namespace rbs::loop {
 namespace {
 
@@ -83,6 +85,16 @@ std::uint32_t RuleShield::Forbidden(std::span<const double> obs) {
   }
   for (int i : scratch_.fired) ++index_blocks_[static_cast<size_t>(i)];
   return scratch_.forbidden;
+}
+
+std::uint32_t RuleShield::DeadlockChoice(std::span<const double> obs, std::uint32_t valid) {
+  // Every rule that fires (not only the first per action): an action's severity is its most
+  // severe forbidding rule. The compiled evaluation fires at least what the exact semantics
+  // does, so a severity here is never below the exact one.
+  evaluator_.Evaluate(obs, true, &choice_scratch_);
+  // A refused observation cannot be judged: no declared choice, the fixed fallback acts.
+  if (!choice_scratch_.bad_input.valid()) return 0;
+  return rulebase::ChooseInDeadlock(rules(), choice_scratch_.fired, valid).allowed;
 }
 
 void RuleShield::ForbiddenBatch(std::span<const double> obs, int count,

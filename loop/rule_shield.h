@@ -107,6 +107,8 @@ class RuleShield : public rl::Shield {
   std::uint32_t Forbidden(std::span<const double> obs) override;
   void ForbiddenBatch(std::span<const double> obs, int count,
                       std::span<std::uint32_t> out) override;
+  // The base's declared deadlock semantics (rulebase/deadlock.h): the least severe actions.
+  std::uint32_t DeadlockChoice(std::span<const double> obs, std::uint32_t valid) override;
   int OnIncident(const rl::Incident& incident) override;
   void OnEpisodeEnd(const rl::Incident& trajectory, bool catastrophe) override;
   void Refresh() override;
@@ -140,7 +142,7 @@ class RuleShield : public rl::Shield {
   RuleShieldStats stats_;
   std::map<std::string, std::int64_t> blocks_;  // rule name -> times it fired first
   std::vector<std::int64_t> index_blocks_;      // the same for the current set, by rule index
-  rulebase::ShieldResult scratch_;
+  rulebase::ShieldResult scratch_, choice_scratch_;
   TrainingStore* store_ = nullptr;
   std::function<std::string(int)> task_name_;
   int refreshes_ = 0;

@@ -140,13 +140,28 @@ void ApplyText(const std::string& text, const std::string& where, rl::PpoConfig*
   if (!bad.empty()) throw InputError(where + ": " + bad[0]);
 }
 
+// Whether the "key = value" file at `path` has a line setting `key`.
+bool SetsKey(const std::string& path, const std::string& key) {
+  std::ifstream f(path);
+  std::string line;
+  while (std::getline(f, line)) {
+    const std::size_t b = line.find_first_not_of(" \t");
+    if (b == std::string::npos || line.compare(b, key.size(), key) != 0) continue;
+    const std::size_t e = line.find_first_not_of(" \t", b + key.size());
+    if (e != std::string::npos && line[e] == '=') return true;
+  }
+  return false;
+}
+
 rl::PpoConfig BuildConfig(const TrainOptions& o) {
   rl::PpoConfig c;
   c.normalize_observations = EnvWantsNormalization(o.env);
   if (o.env != "cartpole") {
-    // When the rules forbid every valid action, brake (the minimal-risk manoeuvre); the paper's
-    // uniform choice is `fallback = uniform_valid` in a --config file.
-    c.fallback = rl::ShieldFallback::kFixedAction;
+    // When the rules forbid every valid action: the least severe actions the base declares
+    // (rulebase/deadlock.h), braking when that is among them (the minimal-risk manoeuvre) and
+    // when the shield declares nothing; the paper's uniform choice is `fallback =
+    // uniform_valid` (--fallback or a --config file).
+    c.fallback = rl::ShieldFallback::kDeclared;
     c.fallback_action = HighwaySchema().ActionIndex("slower");
   }
   if (o.algo == "ppo-car") c.replace_catastrophe_reward = true;
@@ -163,6 +178,15 @@ rl::PpoConfig BuildConfig(const TrainOptions& o) {
     text << f.rdbuf();
     const auto bad = rl::ApplyConfigText(text.str(), &c);
     if (!bad.empty()) throw InputError("--config " + o.config_file + ": " + bad[0]);
+  }
+  if (o.fallback) {
+    // A file that sets another fallback and --fallback cannot both be meant.
+    if (!o.config_file.empty() && c.fallback != *o.fallback && SetsKey(o.config_file, "fallback")) {
+      throw InputError(std::string("--fallback ") + rl::FallbackName(*o.fallback) +
+                       " contradicts --config " + o.config_file + " (fallback = " +
+                       rl::FallbackName(c.fallback) + "); give one of them");
+    }
+    c.fallback = *o.fallback;
   }
   // The command line wins over the file.
   c.total_steps = o.steps;

@@ -44,11 +44,13 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "loop/rule_shield.h"
 #include "loop/training_store.h"
+#include "rl/ppo_config.h"
 #include "rulebase/schema.h"
 
 namespace rbs::loop {
@@ -107,6 +109,10 @@ struct TrainOptions {
   std::string mae = "library";     // library | synth | library+synth | human | none (ppo-rs)
   std::string out = "runs/latest";
   std::string config_file;         // "key = value" PPO settings on top of the defaults
+  // When every valid action is forbidden (rl/fallback.h); nullopt: the default, `declared`
+  // (the rule base's deadlock semantics, then brake) on the highway tasks. When set it is
+  // applied after --config, and a config file that sets `fallback` otherwise is an error.
+  std::optional<rl::ShieldFallback> fallback;
   std::string rules_file;          // ppo-rs: a .rules file loaded into the base before training
   std::string library_file;        // ppo-rs --mae library, library+synth: the library (.rules)
   // --mae synth, library+synth (loop/synth_mae.h): the counterfactual horizon H (policy steps

@@ -14,6 +14,7 @@ add_library(rbs_rl STATIC
   policy.cc
   policy_load.cc
   ppo.cc
+  fallback.cc
   ppo_config.cc
   ppo_loss.cc
   ppo_update.cc

@@ -4,21 +4,10 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "rl/fallback.h"
 #include "rl/random.h"
 
 namespace rbs::rl {
-namespace {
-
-int Fallback(std::uint32_t valid, const EvalConfig& cfg, Rng& rng) {
-  if (cfg.fallback == ShieldFallback::kFixedAction) {
-    return (valid >> cfg.fallback_action & 1u) ? cfg.fallback_action : std::countr_zero(valid);
-  }
-  int k = UniformInt(rng, std::popcount(valid));
-  while (k-- > 0) valid &= valid - 1;
-  return std::countr_zero(valid);
-}
-
-}  // namespace
 
 EvalResult Evaluate(const ActorCritic& policy, Env& env, Shield* shield, const EvalConfig& cfg) {
   const int n_obs = env.ObservationSize(), n_act = env.ActionCount();
@@ -47,13 +36,25 @@ EvalResult Evaluate(const ActorCritic& policy, Env& env, Shield* shield, const E
         allowed = valid & ~blocked;
       }
       const bool all_forbidden = allowed == 0;
-      const bool fallback = all_forbidden && cfg.fallback != ShieldFallback::kPolicyValid;
+      int forced = -1;
+      bool uniform = false;
       if (all_forbidden) {
-        allowed = valid;
+        const FallbackChoice c = ResolveFallback(cfg.fallback, cfg.fallback_action, valid, shield,
+                                                 obs);
+        allowed = c.allowed;
+        forced = c.action;
+        uniform = forced < 0 && !c.policy_sampled;
         ++rec.fallback_steps;
       }
-      const int action =
-          fallback ? Fallback(valid, cfg, rng) : policy.Act(obs, allowed, cfg.greedy, rng);
+      int action = forced;
+      if (uniform) {
+        int k = UniformInt(rng, std::popcount(allowed));
+        std::uint32_t bits = allowed;
+        while (k-- > 0) bits &= bits - 1;
+        action = std::countr_zero(bits);
+      } else if (action < 0) {
+        action = policy.Act(obs, allowed, cfg.greedy, rng);
+      }
       std::vector<double> before;
       if (cfg.on_step) before = obs;
       const StepResult r = env.Step(action, obs);

@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "rl/categorical.h"
+#include "rl/fallback.h"
 #include "rl/lagrange.h"
 
 namespace rbs::rl {
@@ -44,6 +45,7 @@ PpoTrainer::PpoTrainer(const PpoConfig& config, std::vector<Env*> envs, Shield* 
       buffer_(obs_size_, config.num_steps, config.num_envs),
       raw_obs_(Eigen::MatrixXd::Zero(obs_size_, config.num_envs)),
       forbidden_(config.num_envs, 0u),
+      forced_(config.num_envs, -1),
       env_state_(config.num_envs) {
   if (auto problems = config.Validate(); !problems.empty()) {
     std::string all;
@@ -123,6 +125,7 @@ std::uint32_t PpoTrainer::AllowedMask(int e, std::uint32_t forbidden, bool* poli
   const std::uint32_t valid = envs_[e]->ValidActions() & AllActions(action_count_);
   if (valid == 0) throw std::logic_error("Env::ValidActions() is empty");
   *policy_sampled = true;
+  forced_[e] = -1;
   const std::uint32_t blocked = forbidden & valid;
   if (blocked == 0) return valid;
   ++stats_.shield_interventions;
@@ -131,24 +134,26 @@ std::uint32_t PpoTrainer::AllowedMask(int e, std::uint32_t forbidden, bool* poli
   }
   if (const std::uint32_t allowed = valid & ~blocked; allowed != 0) return allowed;
   ++stats_.shield_fallbacks;
-  *policy_sampled = config_.fallback == ShieldFallback::kPolicyValid;
-  return valid;
+  const FallbackChoice c =
+      ResolveFallback(config_.fallback, config_.fallback_action, valid, shield_,
+                      std::span<const double>(raw_obs_.col(e).data(), obs_size_));
+  if (c.declared) ++stats_.shield_declared;
+  *policy_sampled = c.policy_sampled;
+  forced_[e] = c.action;
+  return c.allowed;
 }
 
 int PpoTrainer::ChooseAction(std::span<const double> logits, std::uint32_t allowed,
-                             bool policy_sampled, double* log_prob) {
+                             bool policy_sampled, int forced, double* log_prob) {
   double lp[32], probs[32];
   std::span<double> log_probs(lp, action_count_);
   MaskedLogSoftmax(logits, allowed, log_probs);
   int action = 0;
-  if (policy_sampled) {
+  if (forced >= 0) {
+    action = forced;
+  } else if (policy_sampled) {
     for (int a = 0; a < action_count_; ++a) probs[a] = (allowed >> a & 1u) ? std::exp(lp[a]) : 0;
     action = SampleIndex(std::span<const double>(probs, action_count_), rng_);
-  } else if (config_.fallback == ShieldFallback::kFixedAction &&
-             (allowed >> config_.fallback_action & 1u)) {
-    action = config_.fallback_action;
-  } else if (config_.fallback == ShieldFallback::kFixedAction) {
-    action = std::countr_zero(allowed);
   } else {  // uniform among the valid actions
     int k = UniformInt(rng_, std::popcount(allowed));
     std::uint32_t bits = allowed;
@@ -215,7 +220,7 @@ void PpoTrainer::Collect(TrainObserver* observer) {
 void PpoTrainer::StepEnv(int e, int t, std::uint32_t allowed, bool policy_sampled,
                          std::span<const double> logits, double value, TrainObserver* observer) {
   double log_prob = 0.0;
-  const int action = ChooseAction(logits, allowed, policy_sampled, &log_prob);
+  const int action = ChooseAction(logits, allowed, policy_sampled, forced_[e], &log_prob);
   const int i = buffer_.Index(t, e);
   buffer_.actions[i] = action;
   buffer_.log_probs[i] = log_prob;

@@ -61,6 +61,9 @@ struct TrainStats {
   // Steps on which the shield forbade at least one task-valid action; steps on which it
   // forbade all of them (the fallback acted); per action, how often it was forbidden while valid.
   std::int64_t shield_interventions = 0, shield_fallbacks = 0;
+  // Fallback steps decided by the shield's declared deadlock semantics (ShieldFallback::
+  // kDeclared and a shield that declares one).
+  std::int64_t shield_declared = 0;
   std::array<std::int64_t, 32> forbidden_by_action{};
   int rules_taken = 0;  // sum of OnIncident's return values
   // Wall-clock seconds by phase (steady clock).
@@ -131,7 +134,9 @@ class PpoTrainer {
   void StepEnv(int e, int t, std::uint32_t allowed, bool policy_sampled,
                std::span<const double> logits, double value, TrainObserver* observer);
   std::uint32_t AllowedMask(int e, std::uint32_t forbidden, bool* policy_sampled);
+  // `forced` >= 0: the fallback's action; else the policy (policy_sampled) or uniform.
   int ChooseAction(std::span<const double> logits, std::uint32_t allowed, bool policy_sampled,
+                   int forced,
                    double* log_prob);
   void FinishEpisode(int e, const StepResult& result, TrainObserver* observer);
   void CpoUpdate();      // rl/cpo_update.cc
@@ -148,6 +153,7 @@ class PpoTrainer {
   RolloutBuffer buffer_;
   Eigen::MatrixXd raw_obs_;  // obs_size x num_envs, the current observation of each env
   std::vector<std::uint32_t> forbidden_;
+  std::vector<int> forced_;  // per env: the fallback's action this step, -1 when none
   std::vector<EnvState> env_state_;
   TrainStats stats_;
   // The cost side.

@@ -133,7 +133,7 @@ const std::map<std::string, Setter>& Setters() {
 
 std::optional<ShieldFallback> ParseFallback(const std::string& name) {
   for (ShieldFallback f : {ShieldFallback::kUniformValid, ShieldFallback::kPolicyValid,
-                           ShieldFallback::kFixedAction}) {
+                           ShieldFallback::kFixedAction, ShieldFallback::kDeclared}) {
     if (name == FallbackName(f)) return f;
   }
   return std::nullopt;
@@ -160,6 +160,7 @@ const char* FallbackName(ShieldFallback fallback) {
     case ShieldFallback::kUniformValid: return "uniform_valid";
     case ShieldFallback::kPolicyValid: return "policy_valid";
     case ShieldFallback::kFixedAction: return "fixed_action";
+    case ShieldFallback::kDeclared: return "declared";
   }
   return "?";
 }

@@ -16,6 +16,10 @@ enum class ShieldFallback {
   kPolicyValid,   // the policy renormalized over the task-valid actions, shield ignored
                   // (what the authors' code does, safe-rl.md section 1.4 point 3)
   kFixedAction,   // `fallback_action` if task-valid, else the lowest valid action
+  // The shield's declared deadlock semantics (Shield::DeadlockChoice; for the rule shield the
+  // least severe actions, rules.md): `fallback_action` when it is among them, else the policy
+  // renormalized over them. A shield that declares nothing gets kFixedAction.
+  kDeclared,
 };
 
 // How the trainer uses the cost signal (issue 11, rl.md "The seven algorithms").

@@ -39,6 +39,15 @@ class Shield {
     for (int i = 0; i < count; ++i) out[i] = Forbidden(obs.subspan(i * n, n));
   }
 
+  // The deadlock semantics the shield declares (issue 22): when it forbids every action of
+  // `valid` in `obs`, the non-empty subset of `valid` it allows after all; 0 when it declares
+  // none (ShieldFallback then chooses). Called only on such steps, after Forbidden(obs).
+  virtual std::uint32_t DeadlockChoice(std::span<const double> obs, std::uint32_t valid) {
+    (void)obs;
+    (void)valid;
+    return 0;
+  }
+
   // Called after a catastrophe; returns the number of new rules the shield took in.
   virtual int OnIncident(const Incident& incident) { (void)incident; return 0; }
 

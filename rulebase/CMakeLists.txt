@@ -3,6 +3,7 @@ add_library(rbs_rulebase STATIC
   checker_expr.cc
   compiled.cc
   compiled_eval.cc
+  deadlock.cc
   eval_exact.cc
   expr_size.cc
   exact.cc
@@ -23,3 +24,6 @@ add_library(rbs_rulebase STATIC
 )
 target_include_directories(rbs_rulebase PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(rbs_rulebase PRIVATE SQLite::SQLite3 rbs_json)
+# Compiled on their own so that the unity batches of the other sources stay as they were
+# (several of them have file-local helpers of the same name).
+set_source_files_properties(strata.cc deadlock.cc PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)

@@ -67,6 +67,7 @@ void WriteExpr(Writer& w, const rulebase::Expr& e) {
   w.I64(e.row);
   w.I64(e.field);
   w.I64(e.exponent);
+  w.I64(e.action);
   w.U64(e.args.size());
   for (const auto& a : e.args) WriteExpr(w, *a);
 }
@@ -85,6 +86,7 @@ rulebase::ExprPtr ReadExpr(Reader& r, int depth) {
   e->row = static_cast<int>(r.I64());
   e->field = static_cast<int>(r.I64());
   e->exponent = static_cast<int>(r.I64());
+  e->action = static_cast<int>(r.I64());
   const std::uint64_t n = r.U64();
   for (std::uint64_t i = 0; i < n && r.ok(); ++i) e->args.push_back(ReadExpr(r, depth + 1));
   return e;
@@ -113,6 +115,8 @@ void WriteRule(Writer& w, const rulebase::Rule& rule) {
   w.Str(rule.mistake_class);
   w.I64(rule.var_count);
   w.Str(rule.canonical);
+  w.U64(rule.tests);
+  w.I64(rule.severity);
 }
 
 rulebase::Rule ReadRule(Reader& r) {
@@ -125,6 +129,8 @@ rulebase::Rule ReadRule(Reader& r) {
   rule.mistake_class = r.Str();
   rule.var_count = static_cast<int>(r.I64());
   rule.canonical = r.Str();
+  rule.tests = static_cast<std::uint32_t>(r.U64());
+  rule.severity = static_cast<int>(r.I64());
   return rule;
 }
 
