@@ -3,6 +3,9 @@
 #include <cstdio>
 #include <map>
 
+#include "rulebase/compiled.h"
+#include "rulebase/deadlock.h"
+#include "rulebase/eval_exact.h"
 #include "rulebase/rules.h"
 #include "rulebase/strata.h"
 
@@ -91,6 +94,25 @@ bool TestsAllowed(const rulebase::Expr& e, bool negated = false) {
   return false;
 }
 
+// The declared deadlock semantics at a deadlock witness: resolved, and seen nowhere, is
+// information; unresolved or observed goes to review.
+void JudgeDeadlock(const rulebase::Schema& schema, const std::vector<rulebase::Rule>& base,
+                   const rulebase::Rule& rule, bool seen, RuleReport* rr) {
+  if (rr->deadlock.check.result != Result::kFail || !rr->deadlock.witness) return;
+  std::vector<rulebase::Rule> with = base;
+  with.push_back(rule);
+  std::vector<int> fired;
+  (void)rulebase::ExactForbidden(with, schema, rr->deadlock.witness->observation, &fired);
+  const rulebase::DeadlockChoice c =
+      rulebase::ChooseInDeadlock(with, fired, rulebase::AllForbidden(schema));
+  rr->deadlock_choice = rulebase::DescribeChoice(c, schema);
+  if (!c.resolved() || seen) return;
+  rr->deadlock_resolved = true;
+  rr->deadlock.check.result = Result::kPass;
+  rr->deadlock.check.reason = "a new deadlock state, resolved by the base's severities: " +
+                              rr->deadlock_choice + " allowed there";
+}
+
 }  // namespace
 
 SubmissionReport CheckSubmission(const rulebase::Schema& schema, solver::Checker& checker,
@@ -163,7 +185,9 @@ SubmissionReport CheckSubmission(const rulebase::Schema& schema, solver::Checker
       // An observed state settles a deadlock in milliseconds; the solver is asked otherwise.
       std::optional<solver::DeadlockResult> observed =
           FindObservedDeadlock(schema, base, rule, options.log, incident_obs);
+      const bool seen = observed.has_value();
       rr.deadlock = observed ? std::move(*observed) : checker.Deadlock(rule);
+      JudgeDeadlock(schema, base, rule, seen, &rr);
       if (options.log) {
         rr.false_positives =
             ScanFalsePositives(schema, rulebase::FlattenAgainst(rule, base), *options.log,

@@ -63,6 +63,12 @@ struct RuleReport {
   solver::CheckResult stratified;
   // The rule tests allowed(a): adding it may allow an action its base forbade before.
   bool may_allow = false;
+  // A deadlock witness: what the base's declared semantics (rulebase/deadlock.h) allows there,
+  // e.g. "idle, slower (severity 1)". `deadlock_resolved`: the semantics resolves it and no
+  // observed state (the incident, a logged transition) shows it, so it is information and the
+  // check passes; otherwise it goes to review.
+  std::string deadlock_choice;
+  bool deadlock_resolved = false;
   solver::DeadlockResult deadlock;
   FalsePositiveResult false_positives;
   std::string duplicate_of;  // the active rule it duplicates

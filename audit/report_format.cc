@@ -5,6 +5,7 @@
 #include "audit/format_util.h"
 #include "audit/report.h"
 #include "json/json.h"
+#include "rulebase/deadlock.h"
 
 namespace rbs::audit {
 
@@ -99,6 +100,8 @@ std::string RuleJson(const RuleReport& r, const rulebase::Schema& schema) {
     witness = ", \"witness\": " + ObservationJson(schema, r.deadlock.witness->observation) +
               ", \"fired\": " + fired_json +
               "}, \"exact\": " + (r.deadlock.witness->exact ? "true" : "false");
+    witness += ", \"choice\": " + json::Quote(r.deadlock_choice) +
+               ", \"resolved\": " + (r.deadlock_resolved ? "true" : "false");
   }
   if (r.deadlock.existing) {
     // Information: a state every action was already forbidden in before the rule.
@@ -163,7 +166,15 @@ std::string RuleText(const RuleReport& r, const rulebase::Schema& schema) {
       r.subsumes.rules.empty() ? "none" : Join(r.subsumes.rules) + " (candidates for retirement)");
   s += Line("deadlock", r.deadlock.check,
             r.deadlock.check.result == Result::kFail ? "every action forbidden in:" : "");
-  if (r.deadlock.witness) s += WitnessText(schema, *r.deadlock.witness);
+  if (r.deadlock.witness) {
+    if (r.deadlock_resolved) s += "                   " + r.deadlock.check.reason + ", in:\n";
+    s += WitnessText(schema, *r.deadlock.witness);
+    if (!r.deadlock_choice.empty() && !r.deadlock_resolved) {
+      s += "                   the base's severities allow there: " + r.deadlock_choice +
+           " (unresolved at severity " + std::to_string(rulebase::kUnresolvedSeverity) +
+           " and above, or seen in an observed state)\n";
+    }
+  }
   if (r.deadlock.existing) {
     s += "                   (information: every action was already forbidden before this rule "
          "in states like:)\n" +
