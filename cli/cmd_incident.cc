@@ -11,6 +11,7 @@
 #include "cli/cmd_rule_common.h"
 #include "cli/commands.h"
 #include "cli/train_output.h"
+#include "loop/incident_leaks.h"
 #include "loop/incident_replay.h"
 #include "loop/synth_mae.h"
 #include "json/json.h"
@@ -40,14 +41,45 @@ std::string ActionName(const rulebase::Schema& schema, int a) {
   return std::string("action ").append(std::to_string(a));
 }
 
+// --horizon and --budget of the counterfactual search (explain, show, list).
+void AddSearchOptions(Options* opts) {
+  opts->Flag("horizon", "5", "steps an alternative action must avoid the crash for (H)");
+  opts->Flag("budget", "2000", "simulated policy steps for the root-cause search");
+}
+
+loop::CounterfactualOptions SearchOptions(const Options& opts) {
+  loop::CounterfactualOptions co;
+  co.horizon = static_cast<int>(opts.GetInt("horizon", 1, 100));
+  co.max_rollout_steps = static_cast<int>(opts.GetInt("budget", 1, 100000000));
+  return co;
+}
+
+// "rule set 7 (12 rules)" or the reason there is none.
+std::string InForceText(const std::optional<loop::IncidentRuleSet>& in_force) {
+  if (!in_force) return "not recorded (forbidden actions and classes cannot be judged)";
+  return "rule set " + std::to_string(in_force->id) + " (" +
+         std::to_string(in_force->shield->rules().size()) + " rules)";
+}
+
 int IncidentList(int argc, char** argv) {
   Options opts("rbs incident list", "list the stored incidents");
   AddStoreOptions(&opts);
   opts.Switch("json", "print a JSON array");
+  AddSearchOptions(&opts);
+  opts.Epilog(
+      "Each incident's leak class (why the shield let it crash, judged against the rule set in\n"
+      "force at the crash; docs/rl.md) and, per run, the leak table: counts per class for the\n"
+      "whole run and its last fifth, per task. An incident stored without a class is\n"
+      "classified now (not stored); --horizon and --budget are that search's.");
   if (!opts.Parse(argc, argv, 2)) return kOk;
   const rulebase::Schema schema = SchemaFromOptions(opts);
   const auto store = OpenStore(opts, schema, true, true);
   const auto incidents = store->ListIncidents();
+  const loop::StoredLeaks leaks = loop::StoredLeakTables(*store, SearchOptions(opts));
+  const auto leak_of = [&leaks](std::int64_t id) {
+    auto it = leaks.classes.find(id);
+    return it == leaks.classes.end() ? "undecided" : loop::LeakClassName(it->second);
+  };
   if (opts.Has("json")) {
     json::Json out = json::Json::array();
     for (const auto& i : incidents) {
@@ -57,21 +89,30 @@ int IncidentList(int argc, char** argv) {
                      {"episode", i.episode},
                      {"step", i.step},
                      {"root_cause_step", i.root_cause_step},
-                     {"class", i.mistake_class}});
+                     {"class", i.mistake_class},
+                     {"leak", leak_of(i.id)},
+                     {"ruleset", i.ruleset_id ? json::Json(*i.ruleset_id) : json::Json()},
+                     {"train_step", i.train_step}});
     }
     std::printf("%s\n", json::Dump(out).c_str());
     return kOk;
   }
-  std::printf("%-6s %-14s %-16s %8s %6s %10s  %s\n", "id", "run", "scenario", "episode", "step",
-              "root_cause", "class");
+  std::printf("%-6s %-14s %-16s %8s %6s %10s  %-20s %s\n", "id", "run", "scenario", "episode",
+              "step", "root_cause", "leak", "class");
   for (const auto& i : incidents) {
-    std::printf("%-6lld %-14s %-16s %8lld %6lld %10s  %s\n", static_cast<long long>(i.id),
+    std::printf("%-6lld %-14s %-16s %8lld %6lld %10s  %-20s %s\n", static_cast<long long>(i.id),
                 i.run_id.c_str(), i.scenario.c_str(), static_cast<long long>(i.episode),
                 static_cast<long long>(i.step),
                 i.root_cause_step >= 0 ? std::to_string(i.root_cause_step).c_str() : "-",
-                i.mistake_class.empty() ? "(unexplained)" : i.mistake_class.c_str());
+                leak_of(i.id), i.mistake_class.empty() ? "(unexplained)" : i.mistake_class.c_str());
   }
   std::printf("%zu incidents\n", incidents.size());
+  for (const loop::RunLeaks& r : leaks.runs) {
+    std::printf("\nrun %s", r.run_id.c_str());
+    if (r.classified_now > 0) std::printf(" (%d incidents classified now)", r.classified_now);
+    std::printf(": ");
+    std::fputs(loop::LeakTableText(r.table).c_str(), stdout);
+  }
   return kOk;
 }
 
@@ -81,22 +122,55 @@ int IncidentShow(int argc, char** argv) {
   AddStoreOptions(&opts);
   opts.Flag("library", "",
             "rule library for the root cause (default examples/rules/highway.rules)");
+  AddSearchOptions(&opts);
+  opts.Epilog(
+      "Every step: the action, the actions the rules in force at the crash forbade there and\n"
+      "the rules that forbade each (\"fallback\": every valid action was forbidden), then the\n"
+      "incident's leak class (docs/rl.md) and its root cause.");
   if (!opts.Parse(argc, argv, 2)) return kOk;
   const rulebase::Schema schema = SchemaFromOptions(opts);
   const rulebase::IncidentRecord inc = LoadIncident(opts, schema);
+  const auto store = OpenStore(opts, schema, /*read_only=*/true, /*must_exist=*/true);
   std::printf("incident %lld: run %s, scenario %s, seed %llu, episode %lld, crash at step %lld\n",
               static_cast<long long>(inc.id), inc.run_id.c_str(), inc.scenario.c_str(),
               static_cast<unsigned long long>(inc.seed), static_cast<long long>(inc.episode),
               static_cast<long long>(inc.step));
+  const std::optional<loop::IncidentRuleSet> in_force = loop::IncidentRules(*store, inc);
+  std::printf("rules in force at the crash: %s\n", InForceText(in_force).c_str());
+  std::optional<loop::LeakJudgement> leak;
+  std::vector<loop::StepForbidden> forbidden;
+  if (in_force) {
+    leak = loop::ClassifyIncident(*store, inc, SearchOptions(opts));
+    forbidden = loop::ForbiddenPerStep(in_force->shield, inc.observations);
+  }
   const std::string library = FindLibrary(opts.Get("library"));
   const audit::RootCause cause =
       library.empty() ? audit::RootCause{} : loop::ExplainIncident(schema, library, inc);
   for (size_t t = 0; t < inc.actions.size(); ++t) {
     const bool root = cause.explained ? cause.step == static_cast<int>(t)
                                       : inc.root_cause_step == static_cast<std::int64_t>(t);
-    std::printf("  step %3zu  %-10s%s\n", t, ActionName(schema, inc.actions[t]).c_str(),
-                root ? "  <- root cause" : "");
+    std::string rules;
+    if (t < forbidden.size()) {
+      const loop::StepForbidden& f = forbidden[t];
+      const std::vector<std::uint32_t>& valid = leak->cause.valid_actions;
+      const std::uint32_t v = t < valid.size() ? valid[t] : f.forbidden;
+      const bool all = (v & ~f.forbidden) == 0;
+      rules = all ? "  fallback; forbidden: " : "  forbidden: ";
+      if (f.refused) rules += "all (observation refused: outside the schema's domain)";
+      if (!f.refused && f.forbidden == 0) rules += "-";
+      for (int a = 0; a < schema.action_count() && !f.refused; ++a) {
+        if (!(f.forbidden >> a & 1u)) continue;
+        std::string by;
+        for (const std::string& r : f.rules[static_cast<size_t>(a)]) {
+          by += (by.empty() ? "" : ", ") + r;
+        }
+        rules += (rules.back() == ' ' ? "" : "; ") + ActionName(schema, a) + " (" + by + ")";
+      }
+    }
+    std::printf("  step %3zu  %-10s%s%s\n", t, ActionName(schema, inc.actions[t]).c_str(),
+                rules.c_str(), root ? "  <- root cause" : "");
   }
+  if (leak) std::printf("leak: %s\n", loop::DescribeLeak(*leak).c_str());
   if (cause.explained) {
     std::string rules;
     for (const auto& r : cause.rules) rules += (rules.empty() ? "" : ", ") + r;
@@ -159,8 +233,7 @@ int IncidentExplain(int argc, char** argv) {
                "(nothing is added)");
   opts.Positional("N", "incident id");
   AddStoreOptions(&opts);
-  opts.Flag("horizon", "5", "steps an alternative action must avoid the crash for (H)");
-  opts.Flag("budget", "2000", "simulated policy steps for the root-cause search");
+  AddSearchOptions(&opts);
   opts.Epilog(
       "Replays the incident, finds the latest step at which another valid action avoids the\n"
       "crash for H steps (the mistake), and synthesizes a rule against the database's logged\n"
@@ -168,19 +241,24 @@ int IncidentExplain(int argc, char** argv) {
       "exit status: 0 a rule was synthesized, 1 the incident is unavoidable or has no rule");
   if (!opts.Parse(argc, argv, 2)) return kOk;
   const rulebase::Schema schema = SchemaFromOptions(opts);
-  loop::CounterfactualOptions co;
-  co.horizon = static_cast<int>(opts.GetInt("horizon", 1, 100));
-  co.max_rollout_steps = static_cast<int>(opts.GetInt("budget", 1, 100000000));
+  const loop::CounterfactualOptions co = SearchOptions(opts);
   const rulebase::IncidentRecord inc = LoadIncident(opts, schema);
   const auto store = OpenStore(opts, schema, /*read_only=*/true, /*must_exist=*/true);
   const loop::SynthExplanation e = loop::ExplainBySynthesis(schema, *store, inc, co);
   std::printf("incident %lld: scenario %s, seed %llu, %zu steps\n",
               static_cast<long long>(inc.id), inc.scenario.c_str(),
               static_cast<unsigned long long>(inc.seed), inc.actions.size());
+  const std::optional<loop::IncidentRuleSet> in_force = loop::IncidentRules(*store, inc);
+  std::printf("rules in force at the crash: %s\n", InForceText(in_force).c_str());
+  if (in_force) {
+    std::printf("leak: %s\n", loop::DescribeLeak(loop::ClassifyIncident(*store, inc, co)).c_str());
+  }
   std::printf("root cause: %s\n", loop::DescribeCause(e.cause, co.horizon).c_str());
   if (!e.rule) return kNo;
   if (e.already_forbidden) {
-    std::printf("note: the active rules already forbid %s there (the shield fell back to it)\n",
+    std::printf("note: the rules in force at the crash (rule set %lld) already forbid %s there "
+                "(the shield fell back to it)\n",
+                static_cast<long long>(e.ruleset_id.value_or(0)),
                 ActionName(schema, e.cause.action).c_str());
   }
   if (!e.rule->found) {

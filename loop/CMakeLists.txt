@@ -4,8 +4,10 @@ add_library(rbs_loop STATIC
   counterfactual.cc
   data.cc
   evaluation.cc
+  incident_leaks.cc
   incident_replay.cc
   interactive_analyst.cc
+  leak_accounting.cc
   library_mae.cc
   rule_shield.cc
   rule_verification.cc

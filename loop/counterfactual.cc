@@ -51,6 +51,7 @@ CounterfactualCause FindCounterfactualCause(const sim::World& start,
   sim::World w = start;
   for (int k = 0; k < n; ++k) {
     before.push_back(w);
+    out.valid_actions.push_back(w.ValidActions());
     bool ended = false;
     const bool crashed = StepCrashes(&w, actions[k], &ended);
     if (crashed) {

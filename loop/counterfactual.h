@@ -52,6 +52,8 @@ struct CounterfactualCause {
   int crash_step = -1;    // 1-based policy step of the replayed crash
   int first_step = -1;    // the earliest step of the window (n - H, at least 0)
   std::vector<double> observation;  // the world's observation before step t
+  // The valid-action mask (bit a: action a) before each replayed step, the crash step's last.
+  std::vector<std::uint32_t> valid_actions;
   int steps_examined = 0;  // candidate steps tried (latest first)
   int rollout_steps = 0;   // simulated policy steps spent (the budget's unit)
 };

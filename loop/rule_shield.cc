@@ -1,6 +1,8 @@
 #include "loop/rule_shield.h"
 
 #include <mutex>
+
+#include "loop/incident_leaks.h"
 #include <set>
 
 namespace rbs::loop {
@@ -72,6 +74,7 @@ std::shared_ptr<rulebase::ShieldHolder> RuleShield::MakeHolder(
 }
 
 std::uint32_t RuleShield::Forbidden(std::span<const double> obs) {
+  if (masked_with_ != evaluator_.shield()) masked_with_ = evaluator_.shield();
   // One evaluation gives the mask and, per forbidden action, the first rule that fired.
   evaluator_.Evaluate(obs, false, &scratch_);
   if (!scratch_.bad_input.valid()) {
@@ -99,12 +102,38 @@ void RuleShield::FoldCounts() {
   index_blocks_.assign(rules.size(), 0);
 }
 
+void RuleShield::AccountFor(const rl::Incident& incident) {
+  const std::shared_ptr<const rulebase::CompiledShield> in_force =
+      masked_with_ != nullptr ? masked_with_ : evaluator_.shield();
+  TrainingStore::IncidentAnnotation note;
+  note.env_index = incident.env_index;
+  note.episode = incident.episode;
+  note.episode_seed = incident.episode_seed;
+  if (leaks_ != nullptr) {
+    const LeakJudgement& j = leaks_->Classify(incident, in_force);
+    note.leak_class = LeakClassName(j.leak_class);
+    note.leak_step = j.step;
+  }
+  if (store_ == nullptr) return;
+  if (snapshot_of_ != in_force) {
+    snapshot_id_ = FindRuleSetOf(store_->store(), in_force->rules());
+    snapshot_of_ = in_force;
+  }
+  note.ruleset_id = snapshot_id_;
+  store_->Annotate(std::move(note));
+}
+
 int RuleShield::OnIncident(const rl::Incident& incident) {
   ++stats_.incidents;
-  if (analyst_ == nullptr) return 0;
+  AccountFor(incident);
+  if (analyst_ == nullptr) {
+    StoreIfUnrecorded(incident);
+    return 0;
+  }
   static const SafeTransitionLog kEmpty(5, 0);
   AnalysisOutcome outcome =
       analyst_->Analyze(incident, rules(), safe_log_ != nullptr ? *safe_log_ : kEmpty);
+  StoreIfUnrecorded(incident);
   if (!outcome.explained) ++stats_.unexplained;
   for (const RuleVerdict& v : outcome.verdicts) {
     stats_.verdicts.push_back(v);
@@ -120,6 +149,15 @@ int RuleShield::OnIncident(const rl::Incident& incident) {
   const int added = AddRules(std::move(outcome.accepted));
   Refresh();  // this agent uses its new rules from the next step on
   return added;
+}
+
+void RuleShield::StoreIfUnrecorded(const rl::Incident& incident) {
+  if (store_ == nullptr || !store_->annotation_pending()) return;
+  if (leaks_ != nullptr) {  // the analyst (none, or one that keeps no incidents) did not
+    store_->AddIncident(incident, leaks_->scenario(),
+                        task_name_ ? task_name_(incident.task) : "", -1, "");
+  }
+  store_->ClearAnnotation();
 }
 
 void RuleShield::SetStore(TrainingStore* store, std::function<std::string(int)> task_name) {

@@ -8,9 +8,11 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "loop/leak_accounting.h"
 #include "loop/training_store.h"
 #include "rl/shield.h"
 #include "rulebase/compiled.h"
@@ -120,6 +122,12 @@ class RuleShield : public rl::Shield {
   // processes commit to it. `task_name` names task ids. Not owned; may be null.
   void SetStore(TrainingStore* store, std::function<std::string(int)> task_name);
 
+  // Classifies every incident with `leaks` (loop/leak_accounting.h) against the rule set this
+  // shield masked the crash step with, before the analyst sees it; with a store, the incident
+  // is stored with its class and rule-set snapshot (by the analyst, or here when the analyst
+  // does not store it). Not owned; may be null.
+  void SetLeakAccountant(LeakAccountant* leaks) { leaks_ = leaks; }
+
   // Adds rules to the shared base (recompiles and publishes). Names already active are skipped.
   // Returns the number added.
   int AddRules(std::vector<rulebase::Rule> rules);
@@ -130,6 +138,10 @@ class RuleShield : public rl::Shield {
  private:
   // Adds the per-index counts of the current rule set to blocks_ and zeroes them.
   void FoldCounts();
+  // Leak accounting of an incident before the analyst sees it; annotates the store.
+  void AccountFor(const rl::Incident& incident);
+  // Stores the incident when the analyst did not (its annotation still waits).
+  void StoreIfUnrecorded(const rl::Incident& incident);
 
   const rulebase::Schema& schema_;
   std::shared_ptr<rulebase::ShieldHolder> holder_;
@@ -144,6 +156,13 @@ class RuleShield : public rl::Shield {
   TrainingStore* store_ = nullptr;
   std::function<std::string(int)> task_name_;
   int refreshes_ = 0;
+  // The set of the last Forbidden call: the one the current step was masked with (OnIncident
+  // runs after the step, when another environment's incident may have swapped the evaluator).
+  std::shared_ptr<const rulebase::CompiledShield> masked_with_;
+  LeakAccountant* leaks_ = nullptr;
+  // The store snapshot of `snapshot_of_` (looked up once per compiled set).
+  std::shared_ptr<const rulebase::CompiledShield> snapshot_of_;
+  std::optional<std::int64_t> snapshot_id_;
 };
 
 }  // namespace rbs::loop

@@ -5,6 +5,7 @@
 
 #include "audit/store_bridge.h"
 #include "loop/errors.h"
+#include "loop/incident_leaks.h"
 #include "loop/incident_replay.h"
 #include "loop/sim_env.h"
 #include "loop/training_session.h"
@@ -389,8 +390,12 @@ SynthExplanation ExplainBySynthesis(const rulebase::Schema& schema, const ruleba
   if (out.cause.status != CounterfactualStatus::kAvoidable) return out;
   const audit::SynthesisTarget target =
       TargetOf(out.cause, incident.observations, incident.actions);
-  out.already_forbidden = Forbids(schema, LoadActiveRules(store), target.observation,
-                                  target.action);
+  // Judged by the rules in force at the crash (its snapshot), not by today's.
+  if (const std::optional<IncidentRuleSet> in_force = IncidentRules(store, incident)) {
+    out.ruleset_id = in_force->id;
+    rulebase::ShieldEvaluator eval(in_force->shield);
+    out.already_forbidden = (eval.Forbidden(target.observation) >> target.action & 1u) != 0;
+  }
   const audit::StoreTransitionLog log(store);
   audit::SynthesisOptions so;
   so.incident_id = incident.id;

@@ -151,7 +151,8 @@ std::unique_ptr<MistakeAnalyst> MakeSynthMae(const TrainOptions& options,
 // analyst would synthesize for it against `store`'s safe log (nothing is added).
 struct SynthExplanation {
   CounterfactualCause cause;
-  bool already_forbidden = false;        // the active rules forbid a_t in o_t
+  bool already_forbidden = false;        // the rules in force at the crash forbid a_t in o_t
+  std::optional<std::int64_t> ruleset_id;  // that rule set's snapshot; nullopt: not recorded
   std::optional<audit::SynthesizedRule> rule;  // when the cause is avoidable
 };
 SynthExplanation ExplainBySynthesis(const rulebase::Schema& schema, const rulebase::Store& store,

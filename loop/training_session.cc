@@ -234,6 +234,7 @@ struct ShieldParts {
   std::unique_ptr<MistakeAnalyst> analyst;
   std::unique_ptr<RuleShield> shield;
   std::shared_ptr<rulebase::ShieldHolder> holder;
+  std::unique_ptr<LeakAccountant> leaks;
 };
 
 // Checks the ppo-rs inputs and parses --rules before anything is written.
@@ -313,6 +314,11 @@ ShieldParts MakeRuleShield(const TrainOptions& o, std::vector<rulebase::Rule> ru
       holder != nullptr ? std::move(holder) : RuleShield::MakeHolder(schema, std::move(rules));
   p.shield = std::make_unique<RuleShield>(schema, p.holder, p.analyst.get(), p.safe_log.get());
   p.shield->SetStore(p.store.get(), [env = o.env](int task) { return TaskName(env, task); });
+  p.leaks = std::make_unique<LeakAccountant>(
+      o.env, CounterfactualOptions{.horizon = o.synth_horizon,
+                                   .max_rollout_steps = o.synth_budget},
+      [env = o.env](int task) { return TaskName(env, task); });
+  p.shield->SetLeakAccountant(p.leaks.get());
   return p;
 }
 
@@ -329,6 +335,7 @@ void ShieldSummary(ShieldParts* parts, TrainSummary* sum) {
   sum->first_refusal = rs.first_refusal;
   sum->accepted_by_class = rs.accepted_by_class;
   sum->rejected_by_class = rs.rejected_by_class;
+  sum->leak = parts->leaks->Table(sum->steps);
   for (const rl::RuleBlockCount& b : parts->shield->BlockCounts()) {
     sum->block_counts.emplace_back(b.rule, b.count);
   }
@@ -365,6 +372,10 @@ std::string RunText(const TrainOptions& o, const std::string& started, const Tra
       << "\nshield.fallbacks = " << sum.shield_fallbacks
       << "\nshield.refused = " << sum.shield_refused << "\n";
   if (!sum.first_refusal.empty()) run << "shield.first_refusal = " << sum.first_refusal << "\n";
+  if (sum.leak) {
+    run << LeakTableRunText(*sum.leak)
+        << "leak.share = " << (sum.seconds > 0 ? sum.leak->seconds / sum.seconds : 0) << "\n";
+  }
   // Times each rule forbade an action (rbs plot's figure 3).
   for (const auto& [rule, count] : sum.block_counts) {
     run << "rule_blocks." << rule << " = " << count << "\n";

@@ -44,9 +44,11 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "loop/leak_accounting.h"
 #include "loop/rule_shield.h"
 #include "loop/training_store.h"
 #include "rulebase/schema.h"
@@ -152,6 +154,8 @@ struct TrainSummary {
   std::int64_t shield_refused = 0;
   std::string first_refusal;  // which feature and value, "" when none
   std::vector<std::pair<std::string, std::int64_t>> block_counts;  // rule -> times it fired
+  // ppo-rs: every crash classified by cause (loop/leak_accounting.h), with the time it took.
+  std::optional<LeakTable> leak;
   std::string out_dir, db_path, audit_path;
   bool mae_log = false;  // <out>/mae.log was written (library analyst); audit_path "" when no
                          // audit was written

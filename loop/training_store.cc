@@ -89,6 +89,15 @@ std::int64_t TrainingStore::AddIncident(const rl::Incident& incident, const std:
   r.root_cause_step = root_cause_step;
   r.mistake_class = mistake_class;
   r.note = "task " + task + ", env " + std::to_string(incident.env_index);
+  r.train_step = incident.train_step;
+  if (annotation_ && annotation_->env_index == incident.env_index &&
+      annotation_->episode == incident.episode &&
+      annotation_->episode_seed == incident.episode_seed) {
+    r.ruleset_id = annotation_->ruleset_id;
+    r.leak_class = annotation_->leak_class;
+    r.leak_step = annotation_->leak_step;
+    annotation_.reset();
+  }
   return store_->AddIncident(r);
 }
 

@@ -6,6 +6,7 @@
 // file: Changed() tells when another one committed.
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -41,6 +42,21 @@ class TrainingStore {
   std::int64_t AddIncident(const rl::Incident& incident, const std::string& scenario,
                            const std::string& task,
                            int root_cause_step, const std::string& mistake_class);
+  // What the rule shield learned about the crash it is handing to the analyst (leak accounting,
+  // issue 22): the next AddIncident of that incident (same environment, episode and seed)
+  // stores it with the incident, and clears it.
+  struct IncidentAnnotation {
+    int env_index = 0, episode = 0;
+    std::uint64_t episode_seed = 0;
+    std::optional<std::int64_t> ruleset_id;  // the snapshot in force at the crash
+    std::string leak_class;                  // "" when not classified
+    std::int64_t leak_step = -1;
+  };
+  void Annotate(IncidentAnnotation annotation) { annotation_ = std::move(annotation); }
+  // True while the annotation waits for its incident (the analyst did not store it).
+  bool annotation_pending() const { return annotation_.has_value(); }
+  void ClearAnnotation() { annotation_.reset(); }
+
   // Commits rules (one transaction). Returns false (nothing changed) when the store refuses,
   // e.g. because another process committed the same rule first.
   bool Commit(const std::vector<rulebase::NewRule>& rules, const std::string& note);
@@ -63,6 +79,7 @@ class TrainingStore {
   std::string run_id_;
   std::vector<rulebase::TransitionRows> pending_;  // per task name
   std::int64_t pending_rows_ = 0, safe_written_ = 0;
+  std::optional<IncidentAnnotation> annotation_;
 };
 
 }  // namespace rbs::loop

@@ -258,7 +258,7 @@ void PpoTrainer::StepEnv(int e, int t, std::uint32_t allowed, bool policy_sample
     const auto c0 = Clock::now();
     Incident incident{.env_index = e, .episode = static_cast<int>(s.episode),
                       .episode_seed = s.episode_seed, .task = r.task, .actions = s.actions,
-                      .observations = s.observations};
+                      .observations = s.observations, .train_step = stats_.steps};
     stats_.rules_taken += shield_->OnIncident(incident);
     stats_.seconds_incident += Seconds(c0, Clock::now());
   }

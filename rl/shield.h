@@ -17,6 +17,7 @@ struct Incident {
   int task = 0;
   std::vector<int> actions;           // every action of the episode, the last one crashed
   std::vector<std::vector<double>> observations;  // observation before each action
+  std::int64_t train_step = 0;        // the trainer's steps (all environments) at the crash
 };
 
 // How often one rule forbade a task-valid action (paper figure 3, "how often each rule

@@ -100,8 +100,26 @@ ALTER TABLE run ADD COLUMN finished_at TEXT;
 ALTER TABLE run ADD COLUMN summary TEXT NOT NULL DEFAULT '{}';
 )sql";
 
+// Version 3 (issue 22): an incident records the rule-set snapshot in force at the crash, the
+// trainer's step and its leak class. An incident of an older file gets the snapshot that was
+// the head when it was recorded (the last head_moved before its incident_recorded in the audit
+// log, or the initial empty set): the analysts record an incident before they commit the rules
+// it gives, so for one process that is the set the shield masked with.
+const char* const kSchemaV3 = R"sql(
+ALTER TABLE incident ADD COLUMN ruleset_id INTEGER REFERENCES ruleset(id);
+ALTER TABLE incident ADD COLUMN train_step INTEGER NOT NULL DEFAULT -1;
+ALTER TABLE incident ADD COLUMN leak_class TEXT NOT NULL DEFAULT '';
+ALTER TABLE incident ADD COLUMN leak_step INTEGER NOT NULL DEFAULT -1;
+UPDATE incident SET ruleset_id = (
+  SELECT COALESCE((SELECT CAST(json_extract(h.payload, '$.to') AS INTEGER) FROM audit h
+                   WHERE h.event = 'head_moved' AND h.id < r.id ORDER BY h.id DESC LIMIT 1),
+                  (SELECT min(id) FROM ruleset))
+  FROM audit r WHERE r.event = 'incident_recorded' AND json_extract(r.payload, '$.id') = incident.id
+  ORDER BY r.id LIMIT 1);
+)sql";
+
 // Migrations: kMigrations[k] takes the layout from version k to k + 1.
-const char* const kMigrations[] = {kSchemaV1, kSchemaV2};
+const char* const kMigrations[] = {kSchemaV1, kSchemaV2, kSchemaV3};
 static_assert(sizeof(kMigrations) / sizeof(kMigrations[0]) == kStoreVersion);
 
 std::string DigestHex(std::uint64_t d) {
@@ -455,6 +473,33 @@ RuleSetRecord SqliteStore::HeadRuleSet() const {
   return rs;
 }
 
+std::optional<std::vector<RuleRecord>> SqliteStore::RuleSetRules(std::int64_t ruleset_id) const {
+  Stmt& st = Prepared("SELECT count(*) FROM ruleset WHERE id = ?");
+  st.Bind(1, ruleset_id);
+  const bool exists = st.Step() && st.Int(0) > 0;
+  st.Reset();
+  if (!exists) return std::nullopt;
+  return QueryRules("v.id IN (SELECT rule_version_id FROM ruleset_member WHERE ruleset_id = ?1)",
+                    std::to_string(ruleset_id));
+}
+
+std::string SqliteStore::RuleSetDigest(std::vector<std::string> keys) {
+  std::sort(keys.begin(), keys.end());
+  std::string all;
+  for (const std::string& k : keys) all += k + "\n";
+  return sqlite::HashHex(all);
+}
+
+std::optional<std::int64_t> SqliteStore::FindRuleSet(const std::vector<std::string>& keys) const {
+  Stmt& st = Prepared("SELECT id FROM ruleset WHERE digest = ? "
+                      "ORDER BY id = (SELECT ruleset_id FROM head) DESC, id DESC LIMIT 1");
+  st.Bind(1, RuleSetDigest(keys));
+  std::optional<std::int64_t> id;
+  if (st.Step()) id = st.Int(0);
+  st.Reset();
+  return id;
+}
+
 std::int64_t SqliteStore::NewRuleSet(const std::vector<std::int64_t>& members,
                                      const std::string& note) {
   const RuleSetRecord head = HeadRuleSet();
@@ -465,12 +510,9 @@ std::int64_t SqliteStore::NewRuleSet(const std::vector<std::int64_t>& members,
     if (k.Step()) keys.push_back(k.Text(0));
     k.Reset();
   }
-  std::sort(keys.begin(), keys.end());
-  std::string all;
-  for (const std::string& k : keys) all += k + "\n";
   Prepared("INSERT INTO ruleset(parent_id, digest, created_at, created_by, note) "
            "VALUES (?, ?, ?, ?, ?)")
-      .Bind(1, head.id).Bind(2, sqlite::HashHex(all)).Bind(3, sqlite::NowUtc())
+      .Bind(1, head.id).Bind(2, RuleSetDigest(std::move(keys))).Bind(3, sqlite::NowUtc())
       .Bind(4, options_.actor).Bind(5, note).Run();
   const std::int64_t id = sqlite3_last_insert_rowid(db_);
   for (std::int64_t m : members) {

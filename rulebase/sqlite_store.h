@@ -22,6 +22,8 @@ class SqliteStore final : public Store {
   std::optional<RuleRecord> FindRule(const std::string& name) const override;
   std::vector<RuleRecord> ActiveRules() const override;
   RuleSetRecord HeadRuleSet() const override;
+  std::optional<std::vector<RuleRecord>> RuleSetRules(std::int64_t ruleset_id) const override;
+  std::optional<std::int64_t> FindRuleSet(const std::vector<std::string>& keys) const override;
 
   std::int64_t RecordCheck(const CheckRecord& check) override;
   std::vector<CheckRecord> Checks(std::int64_t rule_version_id) const override;
@@ -58,6 +60,8 @@ class SqliteStore final : public Store {
   sqlite::Stmt& Prepared(const std::string& sql) const;  // cached prepared statement
   void Audit(const std::string& event, const std::string& payload_json);
   std::int64_t NewRuleSet(const std::vector<std::int64_t>& members, const std::string& note);
+  // The digest of a rule set with these member keys (RuleSetRecord::digest).
+  static std::string RuleSetDigest(std::vector<std::string> keys);
   std::vector<RuleRecord> QueryRules(const std::string& where, const std::string& arg) const;
   std::int64_t InsertCheck(const CheckRecord& check, std::int64_t version_id);
   void ValidateTransitions(const TransitionRows& rows) const;

@@ -32,8 +32,8 @@ std::int64_t SqliteStore::AddIncident(const IncidentRecord& in) {
   Transaction txn(db_);
   Stmt& st = Prepared(
       "INSERT INTO incident(run_id, scenario, seed, episode, step, actions, obs, obs_rows, "
-      "root_cause_step, mistake_class, note, occurred_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, "
-      "?, ?)");
+      "root_cause_step, mistake_class, note, occurred_at, ruleset_id, train_step, leak_class, "
+      "leak_step) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
   const std::string actions = EncodeActions(in.actions);
   const std::string obs = sqlite::EncodeFloat64(flat);
   st.Bind(1, in.run_id).Bind(2, in.scenario).Bind(3, static_cast<std::int64_t>(in.seed))
@@ -41,7 +41,9 @@ std::int64_t SqliteStore::AddIncident(const IncidentRecord& in) {
       .BindBlob(7, obs.data(), obs.size())
       .Bind(8, static_cast<std::int64_t>(in.observations.size())).Bind(9, in.root_cause_step)
       .Bind(10, in.mistake_class).Bind(11, in.note)
-      .Bind(12, in.occurred_at.empty() ? sqlite::NowUtc() : in.occurred_at).Run();
+      .Bind(12, in.occurred_at.empty() ? sqlite::NowUtc() : in.occurred_at);
+  if (in.ruleset_id) st.Bind(13, *in.ruleset_id); else st.BindNull(13);
+  st.Bind(14, in.train_step).Bind(15, in.leak_class).Bind(16, in.leak_step).Run();
   const std::int64_t id = sqlite3_last_insert_rowid(db_);
   Audit("incident_recorded", "{\"id\": " + std::to_string(id) + ", \"scenario\": " +
                                  json::Quote(in.scenario) + ", \"class\": " +
@@ -54,7 +56,9 @@ namespace {
 
 // The incident columns both queries select first, in this order.
 constexpr const char* kIncidentColumns =
-    "id, run_id, scenario, seed, episode, step, root_cause_step, mistake_class, note, occurred_at";
+    "id, run_id, scenario, seed, episode, step, root_cause_step, mistake_class, note, occurred_at, "
+    "ruleset_id, train_step, leak_class, leak_step";
+constexpr int kIncidentColumnCount = 14;
 
 IncidentRecord ReadIncidentColumns(Stmt& st) {
   IncidentRecord r;
@@ -68,6 +72,10 @@ IncidentRecord ReadIncidentColumns(Stmt& st) {
   r.mistake_class = st.Text(7);
   r.note = st.Text(8);
   r.occurred_at = st.Text(9);
+  if (!st.IsNull(10)) r.ruleset_id = st.Int(10);
+  r.train_step = st.Int(11);
+  r.leak_class = st.Text(12);
+  r.leak_step = st.Int(13);
   return r;
 }
 
@@ -82,9 +90,9 @@ std::optional<IncidentRecord> SqliteStore::GetIncident(std::int64_t id) const {
     return std::nullopt;
   }
   IncidentRecord r = ReadIncidentColumns(st);
-  r.actions = DecodeActions(st.Blob(10));
-  const std::vector<double> flat = sqlite::DecodeFloat64(st.Blob(11));
-  const std::int64_t rows = st.Int(12);
+  r.actions = DecodeActions(st.Blob(kIncidentColumnCount));
+  const std::vector<double> flat = sqlite::DecodeFloat64(st.Blob(kIncidentColumnCount + 1));
+  const std::int64_t rows = st.Int(kIncidentColumnCount + 2);
   const std::size_t n = static_cast<std::size_t>(schema_.size());
   for (std::int64_t k = 0; k < rows; ++k) {
     r.observations.emplace_back(flat.begin() + static_cast<std::ptrdiff_t>(k * n),

@@ -46,7 +46,9 @@ struct StoreOptions {
 
 // The version of the database layout this build writes (PRAGMA user_version).
 // 2: runs record when they finished (run.finished_at, run.summary).
-inline constexpr int kStoreVersion = 2;
+// 3: incidents record the rule-set snapshot in force, the training step and the leak class
+//    (issue 22); incidents of older files get their snapshot from the audit log on migration.
+inline constexpr int kStoreVersion = 3;
 
 // One stored rule version.
 struct RuleRecord {
@@ -114,6 +116,14 @@ struct IncidentRecord {
   std::string mistake_class;
   std::string note;
   std::string occurred_at;
+  // The rule-set snapshot the shield masked with when the crash happened (RuleSetRecord::id);
+  // nullopt when unknown (not recorded, and not resolvable from the audit log on migration).
+  std::optional<std::int64_t> ruleset_id;
+  std::int64_t train_step = -1;      // trainer steps (all environments) at the crash; -1 unknown
+  // Leak accounting (loop/leak_accounting.h): "fallback-resolvable", "fallback-inevitable",
+  // "gap", "unavoidable", "undecided"; "" when not classified. leak_step: the step judged.
+  std::string leak_class;
+  std::int64_t leak_step = -1;
 };
 
 // Logged safe transitions, as appended by a trainer or `rbs log import`.
@@ -191,6 +201,12 @@ class Store {
   virtual std::optional<RuleRecord> FindRule(const std::string& name) const = 0;
   virtual std::vector<RuleRecord> ActiveRules() const = 0;
   virtual RuleSetRecord HeadRuleSet() const = 0;
+  // The rule versions of snapshot `ruleset_id` (as ActiveRules() lists the head's; `active`
+  // still tells membership of the head); nullopt when there is no such snapshot.
+  virtual std::optional<std::vector<RuleRecord>> RuleSetRules(std::int64_t ruleset_id) const = 0;
+  // The snapshot whose members have exactly these RuleKey()s (in any order): the head when it
+  // matches, else the latest such; nullopt when none does.
+  virtual std::optional<std::int64_t> FindRuleSet(const std::vector<std::string>& keys) const = 0;
 
   // --- checks and decisions ---
   virtual std::int64_t RecordCheck(const CheckRecord& check) = 0;

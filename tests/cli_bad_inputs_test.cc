@@ -291,7 +291,7 @@ TEST_CASE("bad input: database files", "[bad-input]") {
        "from a backup"},
       {"newer.db", newer,
        "'newer.db' was written by a newer rbs (store version 99; this rbs reads versions up to "
-       "2)"},
+       "3)"},
       {"text.db", Repeat("hello, this is text and not a database at all\n", 40),
        "'text.db' is not an rbs database (file is not a database)"},
   };

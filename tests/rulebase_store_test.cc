@@ -227,7 +227,7 @@ TEST_CASE("store: foreign, newer, other-schema and missing databases are refused
   REQUIRE(RawExec(newer, "PRAGMA user_version = 7") == SQLITE_OK);
   CHECK_THROWS_WITH(Store::Open(newer, HighwaySchema()),
                     "'" + newer + "' was written by a newer rbs (store version 7; this rbs reads "
-                    "versions up to 2)");
+                    "versions up to 3)");
   const std::string other = FreshDb("other_schema");
   Store::Open(other, HighwaySchema());
   CHECK_THROWS_WITH(Store::Open(other, ToySchema()),
