@@ -10,18 +10,25 @@
 namespace rbs::loop {
 namespace {
 
-// The run's total steps from its recorded config (total_steps, stored as a string); 0 unknown.
-std::int64_t RunTotalSteps(const rulebase::RunRecord& run) {
+// `key` of a JSON object text as an integer (a number or a string of digits); 0 when absent.
+std::int64_t IntField(const std::string& text, const char* key) {
   std::string error;
-  const std::optional<json::Json> config = json::Parse(run.config_json, &error);
-  if (!config || !config->is_object() || !config->contains("total_steps")) return 0;
-  const json::Json& v = (*config)["total_steps"];
+  const std::optional<json::Json> doc = json::Parse(text, &error);
+  if (!doc || !doc->is_object() || !doc->contains(key)) return 0;
+  const json::Json& v = (*doc)[key];
   try {
     if (v.is_string()) return std::stoll(v.get<std::string>());
     if (v.is_number_integer()) return v.get<std::int64_t>();
   } catch (const std::exception&) {
   }
   return 0;
+}
+
+// The steps a run took (its summary, as the training summary's last fifth counts them), or for
+// an unfinished run the steps it was configured for; 0 unknown.
+std::int64_t RunTotalSteps(const rulebase::RunRecord& run) {
+  const std::int64_t steps = IntField(run.summary_json, "steps");
+  return steps > 0 ? steps : IntField(run.config_json, "total_steps");
 }
 
 }  // namespace

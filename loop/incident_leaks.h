@@ -49,7 +49,7 @@ LeakJudgement ClassifyIncident(const rulebase::Store& store,
 // The leak table of each run's stored incidents, in the order the runs were recorded (runs
 // without incidents are left out). An incident without a stored class is classified now (not
 // stored), or counted undecided when it records no snapshot. The last fifth needs the run's
-// total steps (its config's total_steps).
+// total steps (its summary's steps, or for an unfinished run its config's total_steps).
 struct RunLeaks {
   std::string run_id;
   LeakTable table;

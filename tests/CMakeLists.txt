@@ -75,8 +75,9 @@ rbs_add_test_binary(tests_audit rbs_audit
 )
 target_link_libraries(tests_audit PRIVATE rbs_json)
 
-# The synth analyst (loop/): counterfactual root causes on scenes, synthesis on their incidents.
-rbs_add_test_binary(tests_loop rbs_loop loop_synth_test.cc)
+# The synth analyst (loop/): counterfactual root causes on scenes, synthesis on their incidents;
+# leak accounting (the classes on scenes and on a short training run).
+rbs_add_test_binary(tests_loop rbs_loop loop_synth_test.cc loop_leak_test.cc)
 
 # Experiment grids and their statistics (rbs experiment, rbs plot).
 rbs_add_test_binary(tests_experiment rbs_experiment experiment_test.cc)

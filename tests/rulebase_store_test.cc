@@ -375,3 +375,79 @@ TEST_CASE("store: incidents, runs, firing counts and checks round trip") {
   CHECK_THROWS_WITH(store->RecordCheck(c), Catch::Contains("evidence and limits must be JSON"));
   CHECK(store->AuditLog(1).back().event == "check_run");
 }
+
+TEST_CASE("store: rule-set snapshots by id and by their rules' keys (issue 22)") {
+  const std::string path = FreshDb("snapshots");
+  auto store = Store::Open(path, HighwaySchema());
+  const NewRule a = New(kRuleA), b = New(kRuleB);
+  const std::string key_a = RuleKey(a.rule, HighwaySchema());
+  const std::string key_b = RuleKey(b.rule, HighwaySchema());
+  CHECK(store->FindRuleSet({}) == 1);  // the initial empty base
+  store->AddRules({a}, "a");
+  const std::int64_t only_a = store->HeadRuleSet().id;
+  store->AddRules({b}, "b");
+  const std::int64_t both = store->HeadRuleSet().id;
+  CHECK(store->FindRuleSet({key_a}) == only_a);
+  CHECK(store->FindRuleSet({key_b, key_a}) == both);  // any order
+  CHECK_FALSE(store->FindRuleSet({key_b}));
+  // An old snapshot keeps its members; retiring makes a new one with the same keys as only_a:
+  // the head is preferred.
+  const auto old = store->RuleSetRules(only_a);
+  REQUIRE(old);
+  REQUIRE(old->size() == 1);
+  CHECK(old->at(0).name == "a.one");
+  CHECK(store->RuleSetRules(both)->size() == 2);
+  CHECK(store->RuleSetRules(1)->empty());
+  CHECK_FALSE(store->RuleSetRules(999));
+  store->RetireRule("b", "test");
+  CHECK(store->FindRuleSet({key_a}) == store->HeadRuleSet().id);
+  CHECK(store->HeadRuleSet().id != only_a);
+}
+
+TEST_CASE("store: incidents keep their snapshot, step and leak class; a v2 file gets the "
+          "snapshot from its audit log") {
+  const std::string path = FreshDb("incident_snapshots");
+  IncidentRecord in;
+  in.run_id = "r1";
+  in.scenario = "highway";
+  in.actions = {1};
+  in.observations.emplace_back(static_cast<std::size_t>(HighwaySchema().size()), 0.0);
+  std::int64_t before = 0, after = 0, head = 0;
+  {
+    auto store = Store::Open(path, HighwaySchema());
+    IncidentRecord first = in;
+    first.ruleset_id = 1;
+    first.train_step = 1234;
+    first.leak_class = "gap";
+    first.leak_step = 0;
+    before = store->AddIncident(first);
+    store->AddRules({New(kRuleA)}, "a");
+    head = store->HeadRuleSet().id;
+    after = store->AddIncident(in);  // recorded without a snapshot
+    const auto back = store->GetIncident(before);
+    REQUIRE(back);
+    CHECK(back->ruleset_id == 1);
+    CHECK(back->train_step == 1234);
+    CHECK(back->leak_class == "gap");
+    CHECK(back->leak_step == 0);
+    const auto listed = store->ListIncidents();
+    REQUIRE(listed.size() == 2);
+    CHECK(listed[0].leak_class == "gap");
+    CHECK_FALSE(listed[1].ruleset_id);
+    CHECK(listed[1].train_step == -1);
+    CHECK(listed[1].leak_class.empty());
+  }
+  // Back to layout 2 (as an older rbs wrote it), then opened again: the migration gives each
+  // incident the head at the time it was recorded.
+  std::string err;
+  REQUIRE(RawExec(path, "ALTER TABLE incident DROP COLUMN ruleset_id; "
+                        "ALTER TABLE incident DROP COLUMN train_step; "
+                        "ALTER TABLE incident DROP COLUMN leak_class; "
+                        "ALTER TABLE incident DROP COLUMN leak_step; PRAGMA user_version = 2",
+                  &err) == SQLITE_OK);
+  INFO(err);
+  auto store = Store::Open(path, HighwaySchema());
+  CHECK(store->GetIncident(before)->ruleset_id == 1);
+  CHECK(store->GetIncident(after)->ruleset_id == head);
+  CHECK(store->GetIncident(after)->leak_class.empty());
+}
