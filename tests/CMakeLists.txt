@@ -95,6 +95,7 @@ rbs_add_test_binary(tests_cli rbs_sim
   cli_rulebase_test.cc
   cli_audit_test.cc
   cli_synth_test.cc
+  cli_leak_test.cc
   cli_run.cc
 )
 target_link_libraries(tests_cli PRIVATE rbs_json)
