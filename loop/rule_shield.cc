@@ -1,9 +1,9 @@
 #include "loop/rule_shield.h"
 
 #include <mutex>
+#include <set>
 
 #include "loop/incident_leaks.h"
-#include <set>
 
 namespace rbs::loop {
 namespace {

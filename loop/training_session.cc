@@ -232,9 +232,9 @@ struct ShieldParts {
   std::unique_ptr<TrainingStore> store;
   std::unique_ptr<SafeTransitionLog> safe_log;
   std::unique_ptr<MistakeAnalyst> analyst;
+  std::unique_ptr<LeakAccountant> leaks;  // before the shield that points at it
   std::unique_ptr<RuleShield> shield;
   std::shared_ptr<rulebase::ShieldHolder> holder;
-  std::unique_ptr<LeakAccountant> leaks;
 };
 
 // Checks the ppo-rs inputs and parses --rules before anything is written.
