@@ -64,10 +64,8 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
                      (add ? "added" : "checked"));
   }
   std::unique_ptr<rulebase::Store> store;
-  std::vector<rulebase::RuleRecord> active;
   if (add || StoreExists(opts)) {
     store = OpenStore(opts, schema, /*read_only=*/!add, /*must_exist=*/false);
-    active = store->ActiveRules();
   }
   std::optional<std::int64_t> incident;
   if (add && opts.Has("incident")) {
@@ -82,26 +80,27 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
   audit::FalsePositivePolicy fp;
   fp.max_rate = opts.GetDouble("fp-max-rate", 0.0, 1.0);
   fp.min_sample = opts.GetInt("fp-min-sample", 1, INT64_MAX);
-  const RuleVerification verification =
-      VerifyRules(schema, store.get(), active, rules, incident, limits, fp);
-  const std::vector<RuleReview>& reviews = verification.reviews;
-  bool all_accepted = true;
-  for (const RuleReview& r : reviews) all_accepted = all_accepted && r.verdict == "accept";
-  int committed = 0;
+  loop::CommitResult result;
+  result.verification = VerifyRules(schema, store.get(), rules, incident, limits, fp);
   if (add) {
     const char* user = std::getenv("USER");
     loop::CommitOptions commit;
     commit.force = opts.Has("force");
     commit.author = opts.Has("author") ? opts.Get("author")
                     : (user != nullptr && *user != '\0') ? user : "rbs";
-    commit.incident = incident;
     commit.note = opts.Has("note") ? opts.Get("note") : "rbs rule add " + opts.Positional(0);
-    committed = loop::CommitReviews(store.get(), reviews, commit);
+    result = loop::CommitReviews(store.get(), schema, result.verification, commit);
   }
+  const RuleVerification& verification = result.verification;
+  const std::vector<RuleReview>& reviews = verification.reviews;
+  bool all_accepted = true;
+  for (const RuleReview& r : reviews) all_accepted = all_accepted && r.verdict == "accept";
+  const int committed = result.committed;
   if (opts.Has("json")) {
     std::fputs(verification.json.c_str(), stdout);
   } else {
     std::fputs(verification.text.c_str(), stdout);
+    if (result.base_changed) std::printf("%s\n", result.recheck.c_str());
     if (add) {
       std::printf("committed %d of %zu rules to %s\n", committed, reviews.size(),
                   store->path().c_str());

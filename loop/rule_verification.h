@@ -8,7 +8,9 @@
 //      (audit::CheckSubmission); each rule is checked against the active rules and the
 //      accepted rules before it in the submission; the report as text and as JSON;
 //   3. CommitReviews (`add` only): records a decision for every rule not accepted and commits
-//      the accepted ones (with `force` also the forceable others) in one transaction.
+//      the accepted ones (with `force` also the forceable others) in one transaction; if the
+//      head moved since step 2, the rules are checked again against the new head first, in
+//      that transaction (rulebase::CommitGuard).
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -41,13 +43,22 @@ struct RuleVerification {
   audit::SubmissionReport report;    // the full report (evidence), same order
   std::string text;                  // audit::ReportText
   std::string json;                  // audit::ReportJson (what `rbs rule check --json` prints)
+  // What the checks saw, so that CommitReviews can tell whether the base moved since: the head
+  // rule set (read before the active rules; empty without a store) and the transitions offered
+  // to the log so far.
+  std::optional<std::int64_t> ruleset_id;
+  std::int64_t log_seen = 0;
+  // The inputs, so that a commit-time re-check runs the same checks.
+  std::optional<std::int64_t> incident;
+  solver::VerifierOptions limits;
+  audit::FalsePositivePolicy false_positives;
 };
 
-// `store` may be null (a check without a database: no active rules, no log). `limits` bound
-// the solver (its timeout also sets the worker's watchdog, with slack). Throws InputError for
-// an unknown incident.
+// `store` may be null (a check without a database: no active rules, no log); with a store the
+// rules are checked against its head rule set (read once, in one go). `limits` bound the
+// solver (its timeout also sets the worker's watchdog, with slack). Throws InputError for an
+// unknown incident.
 RuleVerification VerifyRules(const rulebase::Schema& schema, const rulebase::Store* store,
-                             const std::vector<rulebase::RuleRecord>& active,
                              const std::vector<rulebase::Rule>& candidates,
                              std::optional<std::int64_t> incident,
                              const solver::VerifierOptions& limits = {},
@@ -62,16 +73,40 @@ bool Forceable(const RuleReview& review);
 struct CommitOptions {
   bool force = false;
   std::string author = "rbs";
-  std::optional<std::int64_t> incident;
   std::string note;
+  // When the base moved and the re-check sends a rule that was to be committed to review or
+  // rejects it: false (rbs rule add) commits the others and records the decision, as a run
+  // after the other writer would have; true (rbs train --rules) commits nothing and throws.
+  bool all_or_nothing = false;
+};
+
+struct CommitResult {
+  int committed = 0;
+  // The verification as it stands after the commit: when the base moved, the rules that were
+  // to be committed carry the re-check's verdicts and evidence (text and json rebuilt).
+  RuleVerification verification;
+  bool base_changed = false;
+  // When the base changed: "the base changed (rule set 3, now 5); checked again: ...", one line.
+  std::string recheck;
 };
 
 // Records a decision (rule_forced, rule_rejected or rule_needs_review) for every rule not
 // accepted, then commits the accepted rules (with force: also the forceable others) in one
-// transaction. Returns the number of rules committed. Throws InputError when the store refuses
-// the commit (nothing of it is written then).
-int CommitReviews(rulebase::Store* store, const std::vector<RuleReview>& reviews,
-                  const CommitOptions& options);
+// transaction. When another writer moved the head since `verification` was made, the rules to
+// be committed are verified again against the new head inside the commit's transaction
+// (rulebase::CommitGuard), and only what passes again (or is forced) is committed; the
+// decisions on the others are written in the same transaction. Throws InputError when the
+// store refuses the commit (nothing of it is written then).
+CommitResult CommitReviews(rulebase::Store* store, const rulebase::Schema& schema,
+                           const RuleVerification& verification, const CommitOptions& options);
+
+// One way in: VerifyRules, then CommitReviews, as `rbs rule add`, `rbs train --rules` and the
+// Python RuleBase.add do it.
+CommitResult SubmitRules(rulebase::Store* store, const rulebase::Schema& schema,
+                         const std::vector<rulebase::Rule>& candidates,
+                         std::optional<std::int64_t> incident, const solver::VerifierOptions& limits,
+                         const audit::FalsePositivePolicy& false_positives,
+                         const CommitOptions& options);
 
 // The rules as `rbs rule list --json` prints them: one JSON array, one line.
 std::string RuleListJson(const std::vector<rulebase::RuleRecord>& rules);

@@ -183,6 +183,9 @@ std::string FileUri(const std::string& path) {
 }  // namespace
 
 void SqliteStore::OpenFile() {
+  if (std::error_code ec; std::filesystem::is_directory(path_, ec)) {
+    throw StoreError("'" + path_ + "' is a directory, not a database file");
+  }
   // A writer needs the file and its directory writable (the WAL and its index live beside it):
   // say so before SQLite's generic "unable to open database file".
   if (!options_.read_only) {
@@ -485,10 +488,37 @@ std::int64_t SqliteStore::NewRuleSet(const std::vector<std::int64_t>& members,
   return id;
 }
 
-std::vector<std::int64_t> SqliteStore::AddRules(const std::vector<NewRule>& rules,
-                                                const std::string& note) {
+std::vector<std::int64_t> SqliteStore::AddRules(const std::vector<NewRule>& submitted,
+                                                const std::string& note,
+                                                const CommitGuard& guard) {
   if (options_.read_only) throw StoreError("'" + path_ + "' is open read-only");
-  Transaction txn(db_);
+  Transaction txn(db_);  // BEGIN IMMEDIATE: no other writer until it ends
+  std::optional<Recheck> recheck;
+  if (guard.checked_against) {
+    const RuleSetRecord head = HeadRuleSet();
+    if (head.id != *guard.checked_against) {
+      if (!guard.recheck) {
+        throw StoreError("the base changed since the rules were checked (rule set " +
+                         std::to_string(*guard.checked_against) + ", now " +
+                         std::to_string(head.id) + "); nothing was committed: check them again");
+      }
+      recheck = guard.recheck(head);  // may read through this connection, inside the txn
+    }
+  }
+  const std::vector<NewRule>& rules = recheck ? recheck->rules : submitted;
+  if (recheck) {
+    for (const auto& [event, payload] : recheck->audit) {
+      std::string error;
+      if (!json::Parse(payload, &error)) {
+        throw StoreError("audit payload for '" + event + "' is not JSON: " + error);
+      }
+      Audit(event, payload);
+    }
+    if (rules.empty()) {
+      txn.Commit();
+      return {};
+    }
+  }
   const std::vector<RuleRecord> active = ActiveRules();
   std::vector<std::string> keys;
   std::set<std::string> names;

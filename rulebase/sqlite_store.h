@@ -15,8 +15,9 @@ class SqliteStore final : public Store {
   const std::string& path() const override { return path_; }
   const Schema& schema() const override { return schema_; }
 
-  std::vector<std::int64_t> AddRules(const std::vector<NewRule>& rules,
-                                     const std::string& note) override;
+  using Store::AddRules;
+  std::vector<std::int64_t> AddRules(const std::vector<NewRule>& rules, const std::string& note,
+                                     const CommitGuard& guard) override;
   void RetireRule(const std::string& name, const std::string& why) override;
   std::vector<RuleRecord> ListRules(bool include_retired) const override;
   std::optional<RuleRecord> FindRule(const std::string& name) const override;

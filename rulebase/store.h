@@ -101,6 +101,29 @@ struct RuleSetRecord {
   std::vector<std::int64_t> members; // rule version ids
 };
 
+// What a commit-time re-check returns: the rules to commit now (fewer than submitted, or the
+// same with fresh check records) and the audit events (event, JSON payload) to write in the
+// same transaction, e.g. rule_needs_review for a rule the new head sends to review.
+struct Recheck {
+  std::vector<NewRule> rules;
+  std::vector<std::pair<std::string, std::string>> audit;
+};
+
+// Commit-time re-verification (issue 28): a submission is verified against one head rule set;
+// if another writer moved the head meanwhile, the checks that depend on the base must be run
+// again against the new head, in the same transaction as the commit, before anything is
+// written. AddRules takes the store's write lock (SQLite: BEGIN IMMEDIATE; a server database:
+// a transaction that locks the head row), reads the head, and when its id differs from
+// `checked_against` calls `recheck` with it while still holding the lock. The callback may read
+// the store (active rules, logged transitions, incidents) through the same Store object; it
+// must not write. Without a callback, a moved head is refused with a StoreError that begins
+// "the base changed". With `checked_against` empty nothing is compared (a caller that does not
+// verify, e.g. tests of the store itself).
+struct CommitGuard {
+  std::optional<std::int64_t> checked_against;  // RuleSetRecord::id the rules were checked on
+  std::function<Recheck(const RuleSetRecord& head)> recheck;
+};
+
 struct IncidentRecord {
   std::int64_t id = 0;
   std::string run_id;
@@ -182,8 +205,17 @@ class Store {
   // Commits new rule versions, a new rule set (head + them) and the audit events in one
   // transaction; returns the new version ids. Throws StoreError (nothing changed) when a name
   // is already active or appears twice, or a key equals an active rule's or another's.
+  //
+  // With a guard (CommitGuard above) the rules are re-checked when the head moved since
+  // `guard.checked_against`; the rules and events the re-check returns are what is committed
+  // (none: only the events are written, no new rule set). A re-check that throws leaves the
+  // store unchanged.
   virtual std::vector<std::int64_t> AddRules(const std::vector<NewRule>& rules,
-                                             const std::string& note) = 0;
+                                             const std::string& note,
+                                             const CommitGuard& guard) = 0;
+  std::vector<std::int64_t> AddRules(const std::vector<NewRule>& rules, const std::string& note) {
+    return AddRules(rules, note, CommitGuard{});
+  }
   // Removes an active rule from the head rule set (new snapshot), records why.
   virtual void RetireRule(const std::string& name, const std::string& why) = 0;
   virtual std::vector<RuleRecord> ListRules(bool include_retired) const = 0;

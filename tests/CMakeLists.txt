@@ -134,6 +134,7 @@ target_compile_definitions(store_stress PRIVATE RBS_SOURCE_DIR="${PROJECT_SOURCE
 rbs_add_test_binary(tests_safety rbs_loop
   rulebase_crash_safety_test.cc
   rulebase_concurrency_test.cc
+  loop_commit_race_test.cc
   loop_refused_steps_test.cc
   cli_bad_inputs_test.cc
   safety_util.cc
