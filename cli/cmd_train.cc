@@ -34,7 +34,11 @@ int RunTrain(int argc, char** argv) {
             "--mae library/synth, verdict review: force (expert) | skip; synth never forces "
             "false positives");
   opts.Flag("verify-timeout", "10000", "--mae library/synth: Z3 timeout per check, ms");
-  opts.Flag("rules", "", "ppo-rs: a .rules file added to the base before training");
+  opts.Flag("rules", "",
+            "ppo-rs: a .rules file submitted to the base before training, checked as by rbs "
+            "rule add (a rule not accepted refuses the run)");
+  opts.Switch("force", "--rules: also commit rules that need review or were rejected "
+                       "(recorded as forced)");
   opts.Flag("out", "runs/latest", "output directory");
   opts.Flag("config", "", "file of \"key = value\" PPO settings (see <out>/config.txt)");
   opts.Flag("agents", "1", "agents trained in parallel threads; agent k uses seed + k");
@@ -69,6 +73,10 @@ int RunTrain(int argc, char** argv) {
   o.steps = opts.GetInt("steps", 1, INT64_MAX);
   o.seed = opts.GetSeed("seed");
   o.envs = static_cast<int>(opts.GetInt("envs", 1, 4096));
+  // A --config file may set these as well; a flag not given leaves them to it.
+  o.steps_chosen = opts.Has("steps");
+  o.seed_chosen = opts.Has("seed");
+  o.envs_chosen = opts.Has("envs");
   o.db = opts.Get("db");
   o.mae = opts.GetChoice("mae", {"library", "synth", "library+synth", "human", "none"});
   o.synth_horizon = static_cast<int>(opts.GetInt("synth-horizon", 1, 100));
@@ -77,6 +85,10 @@ int RunTrain(int argc, char** argv) {
   o.out = opts.Get("out");
   o.config_file = opts.Get("config");
   o.rules_file = opts.Get("rules");
+  o.force_rules = opts.Has("force");
+  if (o.force_rules && o.rules_file.empty()) {
+    throw UsageError("--force needs --rules FILE (it forces that file's rules)");
+  }
   o.review = opts.GetChoice("review", {"force", "skip"});
   o.verify_timeout_ms = static_cast<unsigned>(opts.GetInt("verify-timeout", 100, 600000));
   if (o.algo == "ppo-rs" && (o.mae == "library" || o.mae == "library+synth")) {

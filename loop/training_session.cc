@@ -1,16 +1,22 @@
 #include "loop/training_session.h"
 
+#include <fcntl.h>
+#include <sys/file.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <atomic>
 #include <memory>
+#include <set>
+#include <type_traits>
 #include <thread>
 #include <sstream>
 
@@ -18,6 +24,7 @@
 #include "loop/library_mae.h"
 #include "loop/synth_mae.h"
 #include "loop/rule_shield.h"
+#include "loop/rule_verification.h"
 #include "loop/sim_env.h"
 #include "rl/episode_log.h"
 #include "rl/learned_shield.h"
@@ -177,6 +184,53 @@ rl::PpoConfig BuildConfig(const TrainOptions& o) {
   return c;
 }
 
+// The keys a "key = value" text sets (as rl::ApplyConfigText reads it).
+std::set<std::string> ConfigKeys(const std::string& text) {
+  std::set<std::string> keys;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) {
+    if (const auto hash = line.find('#'); hash != std::string::npos) line.resize(hash);
+    const auto eq = line.find('=');
+    if (eq == std::string::npos) continue;
+    std::string key = line.substr(0, eq);
+    key.erase(0, key.find_first_not_of(" \t\r"));
+    key.erase(key.find_last_not_of(" \t\r") + 1);
+    keys.insert(key);
+  }
+  return keys;
+}
+
+// Folds the --config file's total_steps, seed and num_envs into `o` (TrainOptions::
+// steps_chosen): taken when the caller did not choose them, an error when it chose another.
+TrainOptions ResolveConfigRunKeys(TrainOptions o) {
+  if (o.config_file.empty()) return o;
+  std::ifstream f(o.config_file);
+  if (!f) throw InputError("--config: cannot read \"" + o.config_file + "\"");
+  std::stringstream text;
+  text << f.rdbuf();
+  rl::PpoConfig file;
+  const auto bad = rl::ApplyConfigText(text.str(), &file);
+  if (!bad.empty()) throw InputError("--config " + o.config_file + ": " + bad[0]);
+  const std::set<std::string> keys = ConfigKeys(text.str());
+  auto fold = [&](const char* key, const char* flag, bool chosen, auto file_value, auto* value) {
+    if (keys.count(key) == 0) return;
+    if (chosen && file_value != static_cast<decltype(file_value)>(*value)) {
+      throw InputError("--config " + o.config_file + ": " + key + " = " +
+                       std::to_string(file_value) + " differs from " + flag + " " +
+                       std::to_string(*value) + " (give it in one place)");
+    }
+    *value = static_cast<std::remove_pointer_t<decltype(value)>>(file_value);
+  };
+  fold("total_steps", "--steps", o.steps_chosen, file.total_steps, &o.steps);
+  fold("seed", "--seed", o.seed_chosen, file.seed, &o.seed);
+  fold("num_envs", "--envs", o.envs_chosen, file.num_envs, &o.envs);
+  if (keys.count("num_envs") != 0 && (o.envs < 1 || o.envs > 4096)) {
+    throw InputError("--config " + o.config_file + ": num_envs = " + std::to_string(o.envs) +
+                     " is not in [1, 4096]");
+  }
+  return o;
+}
+
 rl::LearnedShieldConfig BuildLearnedShieldConfig(const TrainOptions& o) {
   rl::LearnedShieldConfig c;
   if (o.preset == "authors") {
@@ -236,27 +290,99 @@ struct ShieldParts {
   std::shared_ptr<rulebase::ShieldHolder> holder;
 };
 
-// Checks the ppo-rs inputs and parses --rules before anything is written.
-std::vector<rulebase::Rule> LoadRulesOption(const TrainOptions& o) {
+// --rules, checked before anything is written: the file's rules that the base does not hold
+// yet, verified against the base as it is now (an empty one when the database does not exist).
+struct RulesOption {
+  std::optional<RuleVerification> verification;  // empty: nothing to commit
+  bool fresh_db = false;  // verified without a database (it did not exist)
+};
+
+std::string OneLine(const std::string& text) {
+  std::string out;
+  bool space = false;
+  for (char c : text) {
+    if (c == '\n' || c == '\t' || c == ' ' || c == '\r') {
+      space = !out.empty();
+      continue;
+    }
+    if (space) out += ' ';
+    space = false;
+    out += c;
+  }
+  return out.size() > 180 ? out.substr(0, 177) + "..." : out;
+}
+
+// A stored rule's canonical text without the consts and defs printed before it.
+std::string RulePart(const std::string& canonical, const std::string& name) {
+  const std::size_t at = canonical.find("rule " + name);
+  return at == std::string::npos ? canonical : canonical.substr(at);
+}
+
+std::string DbPath(const TrainOptions& o) { return o.db.empty() ? o.out + "/rbs.db" : o.db; }
+
+// Checks the ppo-rs inputs, parses --rules and verifies its rules before anything is written.
+RulesOption LoadRulesOption(const TrainOptions& o) {
   if (o.env == "cartpole") {
     throw InputError("--algo ppo-rs needs a highway environment (rules are written over the "
                      "highway schema); got --env cartpole");
   }
+  RulesOption out;
+  if (o.rules_file.empty()) return out;
   const rulebase::Schema& schema = HighwaySchema();
-  std::vector<rulebase::Rule> rules;
-  if (!o.rules_file.empty()) {
-    std::string error;
-    const std::optional<std::string> text = rulebase::ReadTextFile(o.rules_file, &error);
-    if (!text) throw InputError("--rules: " + error);
-    rulebase::RuleParseResult parsed = rulebase::ParseRules(*text, o.rules_file, schema);
-    if (!parsed.ok()) throw InputError(parsed.diagnostics.front().ToString());
-    rules = std::move(parsed.rules);
+  std::string error;
+  const std::optional<std::string> text = rulebase::ReadTextFile(o.rules_file, &error);
+  if (!text) throw InputError("--rules: " + error);
+  rulebase::RuleParseResult parsed = rulebase::ParseRules(*text, o.rules_file, schema);
+  if (!parsed.ok()) throw InputError(parsed.diagnostics.front().ToString());
+  std::unique_ptr<rulebase::Store> store;
+  const std::string db = DbPath(o);
+  if (std::filesystem::exists(db)) {
+    rulebase::StoreOptions so;
+    so.read_only = true;
+    try {
+      store = rulebase::Store::Open(db, schema, so);
+    } catch (const rulebase::StoreError& e) {
+      throw InputError("--db " + db + ": " + e.what());
+    }
   }
-  return rules;
+  const std::vector<rulebase::RuleRecord> active =
+      store ? store->ActiveRules() : std::vector<rulebase::RuleRecord>{};
+  std::vector<rulebase::Rule> fresh;
+  for (rulebase::Rule& r : parsed.rules) {
+    const rulebase::RuleRecord* same = nullptr;
+    for (const auto& a : active) same = a.name == r.name ? &a : same;
+    if (same == nullptr) {
+      fresh.push_back(std::move(r));
+    } else if (same->key != rulebase::RuleKey(r, schema)) {
+      throw InputError("--rules " + o.rules_file + ": rule '" + r.name + "' is active in " + db +
+                       " with another text (base: \"" + OneLine(RulePart(same->canonical, r.name)) +
+                       "\"; file: \"" + OneLine(r.canonical) +
+                       "\"); retire it or rename the file's rule");
+    }
+  }
+  if (fresh.empty()) return out;
+  out.verification = VerifyRules(schema, store.get(), fresh, std::nullopt,
+                                 solver::VerifierOptions{.timeout_ms = o.verify_timeout_ms}, {});
+  out.fresh_db = store == nullptr;
+  for (const RuleReview& r : out.verification->reviews) {
+    if (r.verdict == "accept") continue;
+    const std::string why = r.reasons.empty() ? r.verdict : r.reasons.front();
+    if (!Forceable(r)) {
+      throw InputError("--rules " + o.rules_file + ": rule '" + r.rule.name + "' was rejected (" +
+                       why + "); nothing was trained");
+    }
+    if (!o.force_rules) {
+      throw InputError("--rules " + o.rules_file + ": rule '" + r.rule.name + "' " +
+                       (r.verdict == "reject" ? "was rejected" : "needs review") + " (" + why +
+                       "); nothing was trained (rbs rule check prints the report; --force "
+                       "commits it, recorded as forced)");
+    }
+  }
+  return out;
 }
 
 // `holder`: the in-memory rule set shared with other agents of this process (null: a new one).
-ShieldParts MakeRuleShield(const TrainOptions& o, std::vector<rulebase::Rule> rules,
+ShieldParts MakeRuleShield(const TrainOptions& o, RulesOption rules_option,
                            std::shared_ptr<rulebase::ShieldHolder> holder = nullptr) {
   const rulebase::Schema& schema = HighwaySchema();
 
@@ -264,27 +390,24 @@ ShieldParts MakeRuleShield(const TrainOptions& o, std::vector<rulebase::Rule> ru
   // Unique among processes sharing a database: time and process id.
   const std::string run_id = o.algo + "-" + o.env + "-seed" + std::to_string(o.seed) + "-" +
                              Timestamp() + "-" + std::to_string(getpid());
-  p.store = std::make_unique<TrainingStore>(o.db.empty() ? o.out + "/rbs.db" : o.db, schema,
-                                            run_id, o.seed);
-  {
-    // --rules: commit the file's rules that the base does not have yet (by name).
-    std::vector<rulebase::NewRule> fresh;
-    const std::vector<rulebase::Rule> active = p.store->ActiveRules();
-    for (rulebase::Rule& r : rules) {
-      bool known = false;
-      for (const auto& a : active) known |= a.name == r.name;
-      if (known) continue;
-      rulebase::NewRule n;
-      n.rule = std::move(r);
-      n.author = "rbs train --rules";
-      fresh.push_back(std::move(n));
+  p.store = std::make_unique<TrainingStore>(DbPath(o), schema, run_id, o.seed);
+  if (rules_option.verification) {
+    // --rules: commit what LoadRulesOption verified, through the same commit as `rbs rule add`
+    // (re-checked in the commit's transaction when the base moved since).
+    RuleVerification& v = *rules_option.verification;
+    if (rules_option.fresh_db) {
+      // Verified against an empty base: right while the new database's head is empty.
+      const rulebase::RuleSetRecord head = p.store->store().HeadRuleSet();
+      v.ruleset_id = head.members.empty() ? head.id : -1;
     }
-    if (!p.store->Commit(fresh, "rbs train --rules " + o.rules_file)) {
-      throw InputError("--rules " + o.rules_file + ": the store refused the rules (a rule "
-                       "with the same condition and actions is already active)");
-    }
-    rules = p.store->ActiveRules();
+    CommitOptions commit;
+    commit.force = o.force_rules;
+    commit.author = "rbs train --rules";
+    commit.note = "rbs train --rules " + o.rules_file;
+    commit.all_or_nothing = true;
+    CommitReviews(&p.store->store(), schema, v, commit);
   }
+  std::vector<rulebase::Rule> rules = p.store->ActiveRules();
   if (o.make_analyst) {
     p.analyst = o.make_analyst({.schema = schema, .env = o.env, .out = o.out,
                                 .store = p.store.get()});
@@ -379,19 +502,57 @@ std::string RunText(const TrainOptions& o, const std::string& started, const Tra
   return run.str();
 }
 
+// <dir>/.lock, held (flock) for the life of the object, as `rbs experiment` holds its grid's:
+// two runs writing into one folder would overwrite each other's files and interleave mae.log.
+// The holder's pid is written into the file so the refusal can name it.
+class OutputLock {
+ public:
+  explicit OutputLock(const std::string& dir) {
+    const std::string path = dir + "/.lock";
+    fd_ = open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (fd_ < 0) {
+      throw InputError("--out " + dir + ": cannot create " + path + " (" +
+                       std::strerror(errno) + ")");
+    }
+    if (flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+      char buf[64] = {};
+      const ssize_t n = pread(fd_, buf, sizeof buf - 1, 0);
+      std::string holder = n > 0 ? std::string(buf, static_cast<std::size_t>(n)) : "";
+      while (!holder.empty() && (holder.back() == '\n' || holder.back() == ' ')) holder.pop_back();
+      close(fd_);
+      throw InputError("--out " + dir + ": another rbs process (" +
+                       (holder.empty() ? std::string("pid unknown") : holder) +
+                       ") is writing into this folder; wait for it or choose another --out");
+    }
+    const std::string me = "pid " + std::to_string(getpid()) + "\n";
+    if (ftruncate(fd_, 0) != 0 || pwrite(fd_, me.data(), me.size(), 0) < 0) {
+      // The lock holds without the pid; a refused run then says "pid unknown".
+    }
+  }
+  ~OutputLock() {
+    if (fd_ >= 0) close(fd_);  // releases the lock
+  }
+  OutputLock(const OutputLock&) = delete;
+  OutputLock& operator=(const OutputLock&) = delete;
+
+ private:
+  int fd_ = -1;
+};
+
 // One agent's run: set up (files, rule base, analyst), trained, then summarized.
 class AgentRun {
  public:
   // Checks the options and sets everything up; writes config.txt. `holder`: see MakeRuleShield.
   AgentRun(const TrainOptions& o, std::shared_ptr<rulebase::ShieldHolder> holder = nullptr)
       : o_(o), config_(BuildConfig(o)) {
-    std::vector<rulebase::Rule> initial_rules;
+    RulesOption initial_rules;
     if (o.algo == "ppo-rs") initial_rules = LoadRulesOption(o);
     owned_ = MakeEnvs(o.env, o.envs);
     for (auto& e : owned_) envs_.push_back(e.get());
     std::error_code ec;
     std::filesystem::create_directories(o.out, ec);
     if (ec) throw InputError("--out: cannot create \"" + o.out + "\": " + ec.message());
+    lock_ = std::make_unique<OutputLock>(o.out);
     if (o.algo == "ppo-rs") parts_ = MakeRuleShield(o, std::move(initial_rules), std::move(holder));
     if (o.algo == "shield-ppo-tabular") {
       tabular_ = std::make_shared<rl::TabularShield>();
@@ -471,6 +632,7 @@ class AgentRun {
  private:
   TrainOptions o_;
   rl::PpoConfig config_;
+  std::unique_ptr<OutputLock> lock_;  // first: released after every file is closed
   std::vector<std::unique_ptr<rl::Env>> owned_;
   std::vector<rl::Env*> envs_;
   ShieldParts parts_;
@@ -541,14 +703,16 @@ std::string AuthorsPresetText(const std::string& algo) {
   return "";
 }
 
-TrainSummary RunTraining(const TrainOptions& o) {
+TrainSummary RunTraining(const TrainOptions& options) {
+  const TrainOptions o = ResolveConfigRunKeys(options);
   CheckAlgo(o);
   AgentRun run(o);
   run.Train();
   return run.Finish();
 }
 
-MultiSummary RunMultiAgentTraining(const TrainOptions& o) {
+MultiSummary RunMultiAgentTraining(const TrainOptions& options) {
+  const TrainOptions o = ResolveConfigRunKeys(options);
   CheckAlgo(o);
   if (o.agents < 2) {
     throw InputError("--agents must be at least 2 here; got " + std::to_string(o.agents));

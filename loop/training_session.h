@@ -107,7 +107,17 @@ struct TrainOptions {
   std::string mae = "library";     // library | synth | library+synth | human | none (ppo-rs)
   std::string out = "runs/latest";
   std::string config_file;         // "key = value" PPO settings on top of the defaults
-  std::string rules_file;          // ppo-rs: a .rules file loaded into the base before training
+  // Whether the caller chose `steps`, `seed` and `envs` (rbs train: the flag was given). The
+  // config file may set them too (total_steps, seed, num_envs, as config.txt writes them): a
+  // value the caller did not choose is taken from the file, one it chose differently is an
+  // error. Nothing is silently replaced.
+  bool steps_chosen = true, seed_chosen = true, envs_chosen = true;
+  // ppo-rs: a .rules file submitted to the base before training, as `rbs rule add` does it
+  // (loop/rule_verification.h): its rules that the base holds already (same name and
+  // condition) are skipped, one whose name is active with another condition is an error, and
+  // the run is refused (nothing written) unless every other rule is accepted or `force_rules`.
+  std::string rules_file;
+  bool force_rules = false;        // commit rules_file's review/reject verdicts, recorded forced
   std::string library_file;        // ppo-rs --mae library, library+synth: the library (.rules)
   // --mae synth, library+synth (loop/synth_mae.h): the counterfactual horizon H (policy steps
   // an alternative action must stay safe) and the search budget (simulated policy steps per

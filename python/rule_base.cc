@@ -67,19 +67,23 @@ class RuleBase {
     loop::CommitOptions commit;
     commit.force = force;
     commit.author = author.value_or(User());
-    commit.incident = incident;
     commit.note = note.value_or("rbs.RuleBase.add " + file);
-    loop::CommitReviews(store.get(), v.reviews, commit);
-    return v.json;
+    const loop::CommitResult result = loop::CommitReviews(store.get(), schema_, v, commit);
+    return result.verification.json;
   }
 
   std::string Rules(bool all) { return loop::RuleListJson(Open(true)->ListRules(all)); }
 
-  std::string Audit(bool use_log, unsigned watchdog_ms) {
+  std::string Audit(bool use_log, std::int64_t watchdog_ms) {
+    // As `rbs audit --watchdog-ms`: below 100 ms every check would be cut off as unknown.
+    if (watchdog_ms < 100 || watchdog_ms > 3'600'000) {
+      throw loop::InputError("watchdog_ms must be in [100, 3600000], got " +
+                             std::to_string(watchdog_ms));
+    }
     std::unique_ptr<rulebase::Store> store = Open(true);
     loop::StoreAuditOptions options;
     options.use_log = use_log;
-    options.watchdog_ms = watchdog_ms;
+    options.watchdog_ms = static_cast<unsigned>(watchdog_ms);
     return audit::AuditJson(loop::AuditStore(*store, schema_, options), schema_);
   }
 
@@ -159,7 +163,7 @@ class RuleBase {
     audit::FalsePositivePolicy fp;
     fp.max_rate = fp_max_rate;
     fp.min_sample = fp_min_sample;
-    return loop::VerifyRules(schema_, &store, store.ActiveRules(), rules, incident, limits, fp);
+    return loop::VerifyRules(schema_, &store, rules, incident, limits, fp);
   }
 
   std::string path_;

@@ -99,7 +99,7 @@ TEST_CASE("rbs train --algo ppo-rs with a fixed rule base logs rules, transition
   const std::string dir = FreshTempDir("cli_rl_ppors");
   const std::string rules = std::string(RBS_SOURCE_DIR) + "/examples/rules/highway.rules";
   const std::string n = std::to_string(rbs::test::CountRules(rules));
-  const auto r = RunRbs("train --algo ppo-rs --mae none --rules '" + rules +
+  const auto r = RunRbs("train --algo ppo-rs --mae none --force --rules '" + rules +
                             "' --env highway --steps 2048 --seed 2 --out run",
                         dir);
   REQUIRE(r.exit_code == 0);
@@ -138,7 +138,7 @@ TEST_CASE("rbs train --algo ppo-rs with a fixed rule base logs rules, transition
   CHECK(stats.exit_code == 0);
   CHECK(stats.out.find("highway") != std::string::npos);
   // A second run on the same database starts from its rules and adds none twice.
-  const auto again = RunRbs("train --algo ppo-rs --mae none --rules '" + rules +
+  const auto again = RunRbs("train --algo ppo-rs --mae none --force --rules '" + rules +
                                 "' --env highway --steps 1024 --db run/rbs.db --out run2 --quiet",
                             dir);
   CHECK(again.exit_code == 0);
@@ -227,7 +227,7 @@ TEST_CASE("rbs train --agents: a shared rule base for all agents, or one each") 
   CHECK(RunRbs("incident replay 99999 --db shared/rbs.db", dir).exit_code == 2);
 
   auto individual = RunRbs(
-      common + "--mae none --rules '" + library + "' --agents 2 --shield individual --out ind",
+      common + "--mae none --force --rules '" + library + "' --agents 2 --shield individual --out ind",
       dir);
   REQUIRE(individual.exit_code == 0);
   CHECK(std::filesystem::exists(dir + "/ind/agent-0/rbs.db"));

@@ -288,7 +288,7 @@ TEST_CASE("rbs train killed midway leaves a usable database and an unfinished ru
   const std::string dir = FreshTempDir("crash_train");
   const std::string db = dir + "/rbs.db";
   const std::vector<std::string> train = {"train", "--algo", "ppo-rs", "--mae", "none",
-                                          "--rules", std::string(RBS_SOURCE_DIR) +
+                                          "--force", "--rules", std::string(RBS_SOURCE_DIR) +
                                               "/examples/rules/highway.rules",
                                           "--env", "highway", "--steps", "65536", "--envs", "2",
                                           "--db", db};
