@@ -1,8 +1,10 @@
 #include "rulebase/obs_csv.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <string_view>
 
 #include "rulebase/rules.h"
 
@@ -61,6 +63,37 @@ struct Row {
   std::int64_t episode = 0, step = 0;
 };
 
+// A cell as it is quoted in a message: at most 40 characters, so that a huge cell keeps the
+// error on one short line.
+std::string Clip(const std::string& v) {
+  constexpr std::size_t kMax = 40;
+  return v.size() <= kMax ? v : v.substr(0, kMax - 3) + "...";
+}
+
+// Decimal numbers only: an optional sign, digits with an optional point, an optional exponent
+// ("5", "-0.5", ".5", "5.", "1e-3"). strtod alone would also read hex ("0x10", "0x1p4"),
+// "inf", "nan" and "infinity".
+bool IsDecimal(const std::string& v) {
+  std::size_t i = 0;
+  const std::size_t n = v.size();
+  if (i < n && (v[i] == '+' || v[i] == '-')) ++i;
+  std::size_t digits = 0;
+  while (i < n && v[i] >= '0' && v[i] <= '9') ++i, ++digits;
+  if (i < n && v[i] == '.') {
+    ++i;
+    while (i < n && v[i] >= '0' && v[i] <= '9') ++i, ++digits;
+  }
+  if (digits == 0) return false;
+  if (i < n && (v[i] == 'e' || v[i] == 'E')) {
+    ++i;
+    if (i < n && (v[i] == '+' || v[i] == '-')) ++i;
+    std::size_t exp_digits = 0;
+    while (i < n && v[i] >= '0' && v[i] <= '9') ++i, ++exp_digits;
+    if (exp_digits == 0) return false;
+  }
+  return i == n;
+}
+
 bool Bad(std::string* message, const std::string& text) {
   *message = text;
   return false;
@@ -77,7 +110,7 @@ bool ParseRow(const std::vector<std::string>& cells, const std::vector<Column>& 
       if (row->action < 0) {
         std::string names;
         for (const std::string& n : schema.actions()) names += (names.empty() ? "" : ", ") + n;
-        return Bad(message, "column 'action': '" + v + "' is not an action (" + names + ")");
+        return Bad(message, "column 'action': '" + Clip(v) + "' is not an action (" + names + ")");
       }
       continue;
     }
@@ -92,21 +125,24 @@ bool ParseRow(const std::vector<std::string>& cells, const std::vector<Column>& 
       const long long n = std::strtoll(v.c_str(), &end, 10);
       if (v.empty() || *end != '\0' || errno != 0 || n < 0) {
         return Bad(message, std::string("column '") + (c.kind == kStepCol ? "step" : "episode") +
-                              "': '" + v + "' is not a non-negative integer");
+                              "': '" + Clip(v) + "' is not a non-negative integer");
       }
       (c.kind == kStepCol ? row->step : row->episode) = n;
       continue;
     }
     const FlatFeature& f = schema.flat()[static_cast<std::size_t>(c.index)];
+    if (!IsDecimal(v)) {
+      return Bad(message, "column '" + f.name + "': '" + Clip(v) + "' is not a number");
+    }
     const double d = std::strtod(v.c_str(), &end);
-    if (v.empty() || *end != '\0' || !std::isfinite(d)) {
-      return Bad(message, "column '" + f.name + "': '" + v + "' is not a number");
+    if (*end != '\0' || !std::isfinite(d)) {
+      return Bad(message, "column '" + f.name + "': '" + Clip(v) + "' is out of range");
     }
     if (f.type == FeatureType::kBool && d != 0.0 && d != 1.0) {
-      return Bad(message, "column '" + f.name + "': " + v + " is not 0 or 1 (a bool feature)");
+      return Bad(message, "column '" + f.name + "': " + Clip(v) + " is not 0 or 1 (a bool feature)");
     }
     if (d < f.lo || d > f.hi) {
-      return Bad(message, "column '" + f.name + "': " + v + " is outside the feature's range " +
+      return Bad(message, "column '" + f.name + "': " + Clip(v) + " is outside the feature's range " +
                             Range(f));
     }
     row->values[c.index] = d;
@@ -121,13 +157,23 @@ std::optional<ObservationTable> ParseObservationCsv(const std::string& text,
                                                     const Schema& schema, bool require_action,
                                                     std::string* error) {
   auto fail = [&](int line, const std::string& message) {
-    if (error != nullptr) *error = file_name + ":" + std::to_string(line) + ": " + message;
+    if (error != nullptr) {
+      *error = file_name + ":" + std::to_string(line) + ": " + message;
+      // One line of at most 400 characters, as the rule parser's errors.
+      if (error->size() > 400) *error = error->substr(0, 397) + "...";
+    }
     return std::nullopt;
   };
+  // A UTF-8 byte-order mark (spreadsheets write one) is not part of the first column's name.
+  const std::size_t start = text.compare(0, 3, "\xEF\xBB\xBF") == 0 ? 3 : 0;
+  if (const std::size_t nul = text.find('\0', start); nul != std::string::npos) {
+    const int line = 1 + static_cast<int>(std::count(text.begin(), text.begin() + nul, '\n'));
+    return fail(line, "unexpected byte 0x00 (NUL); a CSV file is text");
+  }
   std::vector<std::string> lines;
   {
     std::string cur;
-    for (const char c : text) {
+    for (const char c : std::string_view(text).substr(start)) {
       if (c == '\n') {
         lines.push_back(cur);
         cur.clear();
@@ -151,12 +197,12 @@ std::optional<ObservationTable> ParseObservationCsv(const std::string& text,
     else {
       c.index = schema.FlatIndex(name);
       if (c.index < 0) {
-        return fail(1, "unknown column '" + name + "'" + Closest(name, schema) +
+        return fail(1, "unknown column '" + Clip(name) + "'" + Closest(name, schema) +
                            ": columns are the schema's feature names, action, task, episode, "
                            "step");
       }
       if (seen[static_cast<std::size_t>(c.index)]) {
-        return fail(1, "column '" + name + "' appears twice");
+        return fail(1, "column '" + Clip(name) + "' appears twice");
       }
       seen[static_cast<std::size_t>(c.index)] = true;
     }
