@@ -3,6 +3,7 @@
 // its scenario, seed and actions and confirms the crash, an SVG picture of its last steps, and
 // the counterfactual root cause with the rule the synth analyst would propose (issue 16).
 #include <algorithm>
+#include <cerrno>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -24,9 +25,12 @@ rulebase::IncidentRecord LoadIncident(const Options& opts, const rulebase::Schem
   const auto store = OpenStore(opts, schema, /*read_only=*/true, /*must_exist=*/true);
   const std::string text = opts.Positional(0);
   char* end = nullptr;
+  errno = 0;
   const long long id = std::strtoll(text.c_str(), &end, 10);
-  if (text.empty() || *end != '\0' || id < 1) {
-    throw UsageError("incident id N must be a positive integer, got \"" + text + "\"");
+  // ERANGE: strtoll clamps a longer number to INT64_MAX, which would name another id.
+  if (text.empty() || *end != '\0' || id < 1 || errno == ERANGE) {
+    throw UsageError("incident id N must be a positive integer up to " +
+                     std::to_string(INT64_MAX) + ", got \"" + text + "\"");
   }
   std::optional<rulebase::IncidentRecord> incident = store->GetIncident(id);
   if (!incident) {

@@ -1,5 +1,6 @@
 // `rbs sim run | replay | bench`: the driving simulator from the command line (sim/).
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -146,6 +147,25 @@ int SimReplay(int argc, char** argv) {
   sim::Scene scene;
   std::string error;
   if (!sim::ParseScene(ss.str(), &scene, &error)) throw UsageError(path + ": " + error);
+  // The reference is read before anything is written: a bad one is an input error (exit 2),
+  // not a difference (exit 1).
+  std::string reference;
+  if (opts.Has("compare")) {
+    const std::string ref_path = opts.Get("compare");
+    std::error_code ec;
+    if (std::filesystem::is_directory(ref_path, ec)) {
+      throw UsageError("--compare " + ref_path + ": is a directory, not a trace file");
+    }
+    std::ifstream ref(ref_path, std::ios::binary);
+    if (!ref) throw UsageError("cannot read reference trace " + ref_path);
+    std::stringstream rs;
+    rs << ref.rdbuf();
+    reference = rs.str();
+    if (reference.find_first_not_of(" \t\r\n") == std::string::npos) {
+      throw UsageError("--compare " + ref_path + ": the reference trace is empty (expected a "
+                       "header row, then one row per vehicle per step, as --trace writes)");
+    }
+  }
   std::string csv = sim::TraceHeader();
   std::vector<sim::World> frames;
   const bool render = opts.Has("render");
@@ -160,12 +180,8 @@ int SimReplay(int argc, char** argv) {
   if (opts.Has("trace")) WriteFile(opts.Get("trace"), csv);
   if (render) WriteFile(opts.Get("render"), sim::RenderEpisodeSvg(frames));
   if (opts.Has("compare")) {
-    std::ifstream ref(opts.Get("compare"), std::ios::binary);
-    if (!ref) throw UsageError("cannot read reference trace " + opts.Get("compare"));
-    std::stringstream rs;
-    rs << ref.rdbuf();
     const std::string diff =
-        sim::CompareTraces(rs.str(), csv, opts.GetDouble("tolerance", 0.0, 1e9));
+        sim::CompareTraces(reference, csv, opts.GetDouble("tolerance", 0.0, 1e9));
     if (!diff.empty()) throw NoError("trace differs from " + opts.Get("compare") + ": " + diff);
     std::printf("trace agrees with %s\n", opts.Get("compare").c_str());
   }

@@ -329,6 +329,28 @@ PlotReport MakePlots(const std::vector<RunData>& runs, const PlotOptions& o) {
     throw InputError("gnuplot was not found (\"" + o.gnuplot +
                      "\"); install it with scripts/install-deps.sh (Debian: gnuplot-nox)");
   }
+  // A program that is there but is no working gnuplot (--gnuplot /bin/false) is the user's
+  // input, found before anything is written: `PROG --version` must answer "gnuplot ...".
+  {
+    std::string answer;
+    const std::string cmd = ShellQuote(o.gnuplot) + " --version 2>&1";
+    int status = -1;
+    if (std::FILE* p = popen(cmd.c_str(), "r")) {
+      char buf[256];
+      while (std::fgets(buf, sizeof buf, p) != nullptr) {
+        if (answer.size() < 4096) answer += buf;
+      }
+      status = pclose(p);
+    }
+    if (status != 0 || answer.rfind("gnuplot", 0) != 0) {
+      std::string first = answer.substr(0, answer.find('\n'));
+      if (first.size() > 80) first = first.substr(0, 77) + "...";
+      throw InputError("--gnuplot " + o.gnuplot + ": not a working gnuplot (\"" + o.gnuplot +
+                       " --version\" " +
+                       (status != 0 ? "failed" : "answered \"" + first + "\"") +
+                       "; expected \"gnuplot 5...\"); nothing was written");
+    }
+  }
   std::error_code ec;
   fs::create_directories(o.out_dir + "/data", ec);
   if (ec) throw InputError("cannot create \"" + o.out_dir + "/data\": " + ec.message());

@@ -14,6 +14,7 @@
 #include "loop/sim_env.h"
 #include "python/bindings.h"
 #include "python/shield.h"
+#include "rulebase/invariants.h"
 #include "sim/config.h"
 #include "sim/observation.h"
 #include "sim/scene.h"
@@ -21,6 +22,40 @@
 
 namespace rbs::python {
 namespace {
+
+// Python integers (and NumPy's) checked here, so that a bad value is one line of InputError
+// (a ValueError) naming it, not pybind11's TypeError listing the accepted signatures.
+std::string Repr(const py::handle& o) { return py::str(py::repr(o)).cast<std::string>(); }
+
+// None, or an integer in [0, 2**64 - 1].
+std::optional<std::uint64_t> SeedArg(const py::object& o) {
+  if (o.is_none()) return std::nullopt;
+  if (py::isinstance<py::bool_>(o) || !PyIndex_Check(o.ptr())) {
+    throw loop::InputError("seed must be None or an integer in [0, 2**64 - 1], got " + Repr(o));
+  }
+  const py::int_ value = py::reinterpret_steal<py::int_>(PyNumber_Index(o.ptr()));
+  const unsigned long long v = PyLong_AsUnsignedLongLong(value.ptr());
+  if (PyErr_Occurred() != nullptr) {  // negative or too large
+    PyErr_Clear();
+    throw loop::InputError("seed must be None or an integer in [0, 2**64 - 1], got " + Repr(o));
+  }
+  return static_cast<std::uint64_t>(v);
+}
+
+// An action index in [0, kActionCount - 1].
+int ActionArg(const py::object& o) {
+  const std::string range = "[0, " + std::to_string(sim::kActionCount - 1) + "]";
+  if (py::isinstance<py::bool_>(o) || !PyIndex_Check(o.ptr())) {
+    throw loop::InputError("action must be an integer in " + range + ", got " + Repr(o));
+  }
+  const py::int_ value = py::reinterpret_steal<py::int_>(PyNumber_Index(o.ptr()));
+  int overflow = 0;
+  const long long v = PyLong_AsLongLongAndOverflow(value.ptr(), &overflow);
+  if (overflow != 0 || v < 0 || v >= sim::kActionCount) {
+    throw loop::InputError("action must be an integer in " + range + ", got " + Repr(o));
+  }
+  return static_cast<int>(v);
+}
 
 class Env {
  public:
@@ -66,7 +101,8 @@ class Env {
     return env;
   }
 
-  py::tuple Reset(std::optional<std::uint64_t> seed) {
+  py::tuple Reset(const py::object& seed_arg) {
+    const std::optional<std::uint64_t> seed = SeedArg(seed_arg);
     if (scene_) {
       world_.emplace(scene_->world);
     } else {
@@ -80,7 +116,8 @@ class Env {
     return py::make_tuple(Observation(), info);
   }
 
-  py::tuple Step(int action) {
+  py::tuple Step(const py::object& action_arg) {
+    const int action = ActionArg(action_arg);
     if (!started_) throw loop::InputError("call reset() before step()");
     if (done_) throw loop::InputError("the episode has ended; call reset() before step()");
     if (action < 0 || action >= sim::kActionCount) {
@@ -135,23 +172,35 @@ class Env {
   struct MaskInfo {
     std::uint32_t valid = 0, forbidden = 0, allowed = 0;
     bool fallback = false;
+    bool deadlock = false;  // the shield forbade every valid action (observation not refused)
     std::string refused;
   };
 
-  // The valid actions less the shield's forbidden ones. When the shield leaves no valid action
-  // (or refuses the observation), the mask falls back to the valid actions and says so.
+  // The valid actions less the shield's forbidden ones. The mask never allows an action the
+  // shield forbids, except for the fallback: when the shield leaves no valid action, or refuses
+  // the observation (not finite, out of range, or breaking a domain invariant, which the
+  // verifier assumes), exactly one action is allowed, the one `rbs train` falls back to on the
+  // highway tasks (fixed_action: slower, to brake), or the first valid action when braking is
+  // not valid.
   MaskInfo Mask() {
     MaskInfo m;
     m.valid = world_->ValidActions();
     if (shield_) {
       std::vector<rulebase::BadRow> bad;
       shield_->Forbidden(obs_, 1, std::span<std::uint32_t>(&m.forbidden, 1), &bad);
-      if (!bad.empty()) m.refused = bad[0].feature.Describe(shield_->schema());
+      if (!bad.empty()) {
+        m.refused = bad[0].feature.Describe(shield_->schema());
+      } else if (auto why = rulebase::CheckInvariants(shield_->schema(), obs_)) {
+        m.refused = "domain invariant broken: " + *why;
+        m.forbidden = (1u << sim::kActionCount) - 1;
+      }
     }
     m.allowed = m.valid & ~m.forbidden;
-    if (m.allowed == 0) {
-      m.allowed = m.valid;
+    if (m.allowed == 0 && m.valid != 0) {
       m.fallback = true;
+      m.deadlock = m.refused.empty();
+      const std::uint32_t brake = 1u << static_cast<int>(sim::Action::kSlower);
+      m.allowed = (m.valid & brake) != 0 ? brake : m.valid & (~m.valid + 1);  // lowest valid bit
     }
     return m;
   }
@@ -163,6 +212,7 @@ class Env {
     info["valid_actions"] = Bits(m.valid);
     info["shield_forbidden"] = Bits(m.valid & m.forbidden);
     info["shield_fallback"] = m.fallback;
+    info["deadlock"] = m.deadlock;
     if (!m.refused.empty()) info["shield_refused"] = m.refused;
     info["task"] = TaskName();
     info["episode_step"] = world_->episode_step();
@@ -213,9 +263,10 @@ Env(task, seed=None, config=None, shield=None): task is one of rbs.TASKS ("highw
 "ego_merge", "intersection", "two_way", "u_turn", "multi_task"); seed seeds the first reset()
 without a seed (later ones continue with seed+1, seed+2, ...); config maps highway-env's keys
 to values (not for multi_task); shield is an rbs.Shield that masks actions.)doc")
-      .def(py::init([](const std::optional<std::string>& task, std::optional<std::uint64_t> seed,
+      .def(py::init([](const std::optional<std::string>& task, const py::object& seed_arg,
                        const std::map<std::string, std::string>& config,
                        std::shared_ptr<Shield> shield, const std::optional<std::string>& scene) {
+             const std::optional<std::uint64_t> seed = SeedArg(seed_arg);
              if (scene) {
                if (task || seed || !config.empty()) {
                  throw loop::InputError("a scene Env takes no task, seed or config (the scene "

@@ -1,6 +1,7 @@
 // LoadPolicy: reads and validates a checkpoint written by SavePolicy (rl/policy.h).
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <sstream>
@@ -97,6 +98,9 @@ std::string CheckHeader(const Header& h, PolicySpec* spec) {
 
 std::string LoadPolicy(const std::string& path, std::unique_ptr<ActorCritic>* out,
                        std::string* note) {
+  if (std::error_code ec; std::filesystem::is_directory(path, ec)) {
+    return "policy file \"" + path + "\" is a directory, not a file";
+  }
   std::ifstream f(path, std::ios::binary);
   if (!f) return "cannot open policy file \"" + path + "\"";
   const std::string where = "policy file \"" + path + "\": ";

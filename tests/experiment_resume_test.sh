@@ -72,6 +72,14 @@ head -c 8 "$grid/plots/figure5.png" | od -An -c | grep -q "P   N   G" || fail "f
 grep -q "<svg" "$grid/plots/figure5.svg" || fail "figure5.svg is no SVG"
 grep -q "| ppo-rs | 2 |" "$grid/plots/summary.md" || fail "summary.md lacks the ppo-rs row"
 grep -q "| ppo | 2 |" "$grid/plots/summary.md" || fail "summary.md lacks the ppo row"
+# A program that is no gnuplot is an input error (exit 2, docs/bad-inputs.md), and nothing is
+# written (it was an "internal failure", exit 3, after the data files were written).
+code=0
+"$rbs" plot "$grid" --gnuplot /bin/false --out "$tmp/noplots" > "$tmp/false.log" 2>&1 || code=$?
+[[ $code -eq 2 ]] || fail "plot --gnuplot /bin/false exited $code: $(cat "$tmp/false.log")"
+grep -qxF 'error: --gnuplot /bin/false: not a working gnuplot ("/bin/false --version" failed; expected "gnuplot 5..."); nothing was written' \
+  "$tmp/false.log" || fail "plot --gnuplot /bin/false said: $(cat "$tmp/false.log")"
+[[ ! -e "$tmp/noplots" ]] || fail "plot --gnuplot /bin/false wrote $tmp/noplots"
 
 # A failing run is reported with its command and log; the others finish.
 cat > "$tmp/bad.json" <<'EOF'

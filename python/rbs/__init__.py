@@ -89,8 +89,12 @@ class Env(_rbs.Env):
     truncated, info). obs is float32 (88,) in rbs.FEATURE_NAMES order. info holds
     "action_mask" (bool (5,)), "valid_actions", "shield_forbidden" (the valid actions the
     shield removed), "shield_fallback" (True when the shield forbade every valid action or
-    refused the observation: the mask is then the valid actions, the fallback of the paper's
-    shield), "shield_refused" (only then: why the shield refused the observation), "task",
+    refused the observation: the mask then allows one action only, the fallback of `rbs train`
+    on the highway tasks, slower (brake), or the first valid action when braking is not valid;
+    it never allows an action the shield forbids otherwise), "deadlock" (True when the shield
+    forbade every valid action of an observation it accepted), "shield_refused" (only when the
+    shield refused the observation: why, e.g. a feature out of range or a broken domain
+    invariant), "task",
     "episode_step"; step() adds "crashed" and "cost" (1.0 on a crash). Episodes are truncated
     after 500 steps, as in `rbs train`.
     """
@@ -118,7 +122,18 @@ class Env(_rbs.Env):
         pass
 
 
-def _log_csv(data):
+def _action_name(a, action_names, line):
+    """An action given by name or by index (int or NumPy integer) as its name; anything else is
+    refused here with the message `rbs log import` gives for it."""
+    if isinstance(a, str):
+        return a
+    if not isinstance(a, bool) and hasattr(a, "__index__") and 0 <= a.__index__() < len(action_names):
+        return action_names[a.__index__()]
+    raise InputError(f"<columns>:{line}: column 'action': '{a!r}' is not an action "
+                     f"({', '.join(action_names)})")
+
+
+def _log_csv(data, action_names=ACTION_NAMES):
     """CSV text of a log given as a path, a DataFrame-like object (to_csv) or a mapping from
     column name to a sequence of values."""
     if isinstance(data, (str, bytes, _os.PathLike)):
@@ -134,10 +149,10 @@ def _log_csv(data):
         columns = list(data.keys())
         values = [list(data[c].tolist() if hasattr(data[c], "tolist") else data[c])
                   for c in columns]
-        if "action" in columns:  # action indices as names
+        if "action" in columns:  # action indices of the base's schema as names
             k = columns.index("action")
-            values[k] = [ACTION_NAMES[a] if isinstance(a, int) and 0 <= a < len(ACTION_NAMES)
-                         else a for a in values[k]]
+            values[k] = [_action_name(a, action_names, row + 2)  # line 1 is the header
+                         for row, a in enumerate(values[k])]
         lengths = {len(v) for v in values}
         if len(lengths) > 1:
             raise InputError("import_log: the columns have different lengths: " +
@@ -193,7 +208,7 @@ class RuleBase:
         `rbs log import` (header action,<feature>,..., optional task, episode, step; missing
         features are 0), a DataFrame-like object or a mapping of columns. The whole table is
         checked first. Returns {task: {"read": n, "kept": k}}."""
-        text, name = _log_csv(data)
+        text, name = _log_csv(data, self._base.action_names)
         return {task: {"read": read, "kept": kept}
                 for task, read, kept in self._base.import_log(text, name, run)}
 

@@ -120,14 +120,27 @@ def test_shield_masks_actions_in_the_env():
     assert info["action_mask"].tolist() == [False, True, True, False, True]
 
 
-def test_shield_that_forbids_every_valid_action_falls_back_to_the_valid_ones():
+def test_shield_that_forbids_every_valid_action_allows_only_the_fallback():
     shield = rbs.Shield("rule all: forbid lane_left, idle, lane_right, faster, slower "
                         "when ego.vx > -100\n")
     env = rbs.Env("intersection", seed=2, shield=shield)
     _, info = env.reset()
     assert info["shield_fallback"]
-    assert info["action_mask"].tolist() == [False, True, False, True, True]
+    assert info["deadlock"]
+    assert "shield_refused" not in info
+    # Never all valid actions (a masking agent would be unshielded): only the fallback, brake.
+    assert info["action_mask"].tolist() == [False, False, False, False, True]
     assert info["shield_forbidden"].tolist() == [False, True, False, True, True]
+    assert env.action_masks().tolist() == info["action_mask"].tolist()
+
+
+def test_an_observation_that_breaks_an_invariant_is_refused_and_masked_to_the_fallback():
+    # Negative speeds give observations whose vehicles drive backwards (the forward invariant).
+    shield = rbs.Shield("rule never: forbid faster when ego.vx > 1000\n")
+    env = rbs.Env("highway", seed=2, shield=shield)
+    _, info = env.reset()
+    assert not info["deadlock"] and "shield_refused" not in info
+    assert info["action_mask"].sum() > 1
 
 
 @pytest.mark.parametrize("scene", SCENES, ids=[p.stem for p in SCENES])
