@@ -11,8 +11,10 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <thread>
 
 #include "tests/cli_run.h"
+#include "tests/safety_util.h"
 
 namespace rbs::test {
 namespace {
@@ -225,12 +227,33 @@ TEST_CASE("bad input: CSV files for rbs log import and rbs shield eval", "[bad-i
       {"action.csv", "action,ego.vx\n0,3\n",
        "action.csv:2: column 'action': '0' is not an action (lane_left, idle, lane_right, "
        "faster, slower)"},
+      // Decimal numbers only (issue 28): strtod alone read these as 16.
+      {"hex.csv", "action,ego.vx\nfaster,0x10\n",
+       "hex.csv:2: column 'ego.vx': '0x10' is not a number"},
+      {"hexfloat.csv", "action,ego.vx\nfaster,0x1p4\n",
+       "hexfloat.csv:2: column 'ego.vx': '0x1p4' is not a number"},
+      {"nul.csv", std::string("action,ego.vx\nfaster,1\0" "2\n", 25),
+       "nul.csv:2: unexpected byte 0x00 (NUL); a CSV file is text"},
+      {"long_cell.csv", "action,ego.vx\nfaster," + std::string(1000000, '1') + "\n",
+       "long_cell.csv:2: column 'ego.vx': '1111111111111111111111111111111111111...' is out of "
+       "range"},
+      {"long_name.csv", "action," + std::string(1000000, 'x') + "\nfaster,1\n",
+       "long_name.csv:1: unknown column 'xxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxx...': columns are "
+       "the schema's feature names, action, task, episode, step"},
   };
   for (const Case& c : cases) {
     WriteFile(f.dir + "/" + c.file, c.text);
     ExpectRefused(f, std::string("log import --db rbs.db ") + c.file,
                   "error: " + c.message + "\n");
   }
+  // A UTF-8 byte-order mark (spreadsheets write one) is skipped, not part of 'action'.
+  WriteFile(f.dir + "/bom.csv", "\xEF\xBB\xBF" "action,ego.vx\nfaster,3\n");
+  const CliResult bom = RunRbs("log import --db rbs.db bom.csv", f.dir);
+  CHECK(bom.exit_code == 0);
+  CHECK(bom.out.find("imported 1 transitions") != std::string::npos);
+  WriteFile(f.dir + "/obs_hex.csv", "ego.vx,vehicles.0.present,vehicles.0.x\n0x10,1,10\n");
+  ExpectRefused(f, "shield eval --db rbs.db obs_hex.csv",
+                "error: obs_hex.csv:2: column 'ego.vx': '0x10' is not a number\n");
   // The shield is never given a NaN or an infinity from a file: the CSV reader refuses it.
   WriteFile(f.dir + "/obs_nan.csv", "ego.vx,vehicles.0.present,vehicles.0.x\nnan,1,10\n");
   ExpectRefused(f, "shield eval --db rbs.db obs_nan.csv",
@@ -266,6 +289,82 @@ TEST_CASE("bad input: command-line flags", "[bad-input]") {
                 "error: --episodes must be an integer in [1, 1000000], got "
                 "\"99999999999999999999\"\n");
   CHECK_FALSE(std::filesystem::exists(f.dir + "/run"));
+}
+
+// Issue 28: training inputs, locks, ids, paths that are directories, references.
+TEST_CASE("bad input: rbs train --rules, --config, --out; ids, directories, references",
+          "[bad-input]") {
+  const Fixture f = MakeFixture("bad_issue28");
+  const auto no_run = [&] { return !std::filesystem::exists(f.dir + "/run"); };
+  // --rules goes through the checks of rbs rule add: a tautology is refused, nothing trained.
+  WriteFile(f.dir + "/taut.rules",
+            "rule taut: forbid lane_left, idle, lane_right, faster, slower when true\n");
+  ExpectRefused(f, "train --algo ppo-rs --mae none --rules taut.rules --db rbs.db "
+                   "--env highway --steps 1024 --out run",
+                "error: --rules taut.rules: rule 'taut' was rejected (tautology: the condition "
+                "holds in every state of the schema's domain, so it forbids lane_left, idle, "
+                "lane_right, faster, slower everywhere); nothing was trained (rbs rule check "
+                "prints the report; --force commits it, recorded as forced)\n");
+  CHECK(no_run());
+  // A name that is active with another condition: both texts.
+  WriteFile(f.dir + "/clash.rules", "rule good.one: forbid faster when ego.vx > 3\n");
+  ExpectRefused(f, "train --algo ppo-rs --mae none --rules clash.rules --db rbs.db "
+                   "--env highway --steps 1024 --out run",
+                "error: --rules clash.rules: rule 'good.one' is active in rbs.db with another "
+                "text (base: \"rule good.one: forbid faster when ego.vx > 39\"; file: \"rule "
+                "good.one: forbid faster when ego.vx > 3\"); retire it or rename the file's "
+                "rule\n");
+  CHECK(no_run());
+  ExpectRefused(f, "train --env cartpole --steps 512 --force --out run",
+                "error: --force needs --rules FILE (it forces that file's rules)\n");
+  // --config keys that config.txt writes are honoured or refused, never replaced.
+  WriteFile(f.dir + "/seed.cfg", "seed = 5\n");
+  ExpectRefused(f, "train --env cartpole --steps 512 --seed 7 --config seed.cfg --out run",
+                "error: --config seed.cfg: seed = 5 differs from --seed 7 (give it in one "
+                "place)\n");
+  WriteFile(f.dir + "/envs.cfg", "num_envs = 0\n");
+  ExpectRefused(f, "train --env cartpole --steps 512 --config envs.cfg --out run",
+                "error: --config envs.cfg: num_envs = 0 is not in [1, 4096]\n");
+  CHECK(no_run());
+  // Ids past INT64_MAX are not clamped to it.
+  ExpectRefused(f, "incident show 99999999999999999999 --db rbs.db",
+                "error: incident id N must be a positive integer up to 9223372036854775807, "
+                "got \"99999999999999999999\"\n");
+  // A directory where a file belongs.
+  std::filesystem::create_directories(f.dir + "/adir");
+  ExpectRefused(f, "rule list --db adir", "error: --db: 'adir' is a directory, not a database "
+                                          "file\n");
+  ExpectRefused(f, "eval --policy adir --env cartpole --episodes 1",
+                "error: policy file \"adir\" is a directory, not a file\n");
+  // An empty reference trace is an input error (exit 2), not a difference (exit 1).
+  WriteFile(f.dir + "/empty.csv", "");
+  ExpectRefused(f, "sim replay '" + std::string(RBS_SOURCE_DIR) +
+                       "/examples/scenes/straight.json' --trace t.csv --compare empty.csv",
+                "error: --compare empty.csv: the reference trace is empty (expected a header "
+                "row, then one row per vehicle per step, as --trace writes)\n");
+  CHECK_FALSE(std::filesystem::exists(f.dir + "/t.csv"));
+}
+
+TEST_CASE("bad input: a second rbs train into the same --out is refused, naming the first",
+          "[bad-input]") {
+  const std::string dir = FreshTempDir("bad_train_lock");
+  Child first = SpawnRbs({"train", "--env", "cartpole", "--steps", "5000000", "--quiet",
+                          "--out", "run"}, dir + "/first.log", dir);
+  // Wait until the first holds the lock (it writes its pid into run/.lock).
+  const std::string pid = "pid " + std::to_string(first.pid) + "\n";
+  for (int i = 0; i < 400 && (Slurp(dir + "/run/.lock") != pid ||
+                              Slurp(dir + "/run/progress.csv").empty()); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  REQUIRE(Slurp(dir + "/run/.lock") == pid);
+  const std::string config = Slurp(dir + "/run/config.txt");
+  const CliResult second = RunRbs("train --env cartpole --steps 512 --seed 9 --out run", dir);
+  CHECK(second.exit_code == 2);
+  CHECK(second.err == "error: --out run: another rbs process (pid " +
+                          std::to_string(first.pid) +
+                          ") is writing into this folder; wait for it or choose another --out\n");
+  CHECK(Slurp(dir + "/run/config.txt") == config);  // the first run's files are its own
+  Kill(&first);
 }
 
 TEST_CASE("bad input: database files", "[bad-input]") {

@@ -1,4 +1,6 @@
 """rbs.Env: Gymnasium signatures, masks, seeds, configs, and traces equal to `rbs sim replay`."""
+import json
+
 import numpy as np
 import pytest
 
@@ -134,13 +136,32 @@ def test_shield_that_forbids_every_valid_action_allows_only_the_fallback():
     assert env.action_masks().tolist() == info["action_mask"].tolist()
 
 
-def test_an_observation_that_breaks_an_invariant_is_refused_and_masked_to_the_fallback():
-    # Negative speeds give observations whose vehicles drive backwards (the forward invariant).
+def test_an_observation_that_breaks_an_invariant_is_refused_and_masked_to_the_fallback(tmp_path):
     shield = rbs.Shield("rule never: forbid faster when ego.vx > 1000\n")
-    env = rbs.Env("highway", seed=2, shield=shield)
-    _, info = env.reset()
+    _, info = rbs.Env("highway", seed=2, shield=shield).reset()
     assert not info["deadlock"] and "shield_refused" not in info
     assert info["action_mask"].sum() > 1
+    # The ego driving backwards (negative speed) breaks the schema's `forward` invariant, which
+    # the verifier assumes: the shield refuses the observation and the mask is the fallback.
+    scene = json.loads((SCENES[0].parent / "straight.json").read_text())
+    scene["vehicles"][0]["speed"] = -5.0  # the ego
+    (tmp_path / "back.json").write_text(json.dumps(scene))
+    _, info = rbs.Env.from_scene(tmp_path / "back.json", shield=shield).reset()
+    assert info["shield_refused"].startswith("domain invariant broken: ")
+    assert info["shield_fallback"] and not info["deadlock"]
+    assert info["action_mask"].tolist() == [False, False, False, False, True]
+
+
+def test_bad_seeds_and_actions_are_one_line_input_errors():
+    env = rbs.Env("highway", seed=2)
+    with pytest.raises(rbs.InputError, match=r"^seed must be None or an integer in \[0, 2\*\*64 - 1\], got -1$"):
+        env.reset(seed=-1)
+    env.reset(seed=np.uint64(3))
+    with pytest.raises(rbs.InputError, match=r"^action must be an integer in \[0, 4\], got 2147483648$"):
+        env.step(2**31)
+    with pytest.raises(rbs.InputError, match=r"^action must be an integer in \[0, 4\], got True$"):
+        env.step(True)
+    env.step(np.int64(1))
 
 
 @pytest.mark.parametrize("scene", SCENES, ids=[p.stem for p in SCENES])

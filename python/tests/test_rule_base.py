@@ -129,6 +129,23 @@ class FakeFrame:
         return self.text
 
 
+def test_audit_watchdog_and_import_log_actions_are_checked_like_the_cli(tmp_path):
+    base = rbs.RuleBase(tmp_path / "r.db")
+    # rbs audit --watchdog-ms takes at least 100: below it every check would end unknown.
+    with pytest.raises(rbs.InputError, match=r"^watchdog_ms must be in \[100, 3600000\], got 0$"):
+        base.audit(watchdog_ms=0)
+    cols = {"action": [True], "ego.present": [1], "ego.vx": [3.0]}
+    with pytest.raises(rbs.InputError, match=r"^<columns>:2: column 'action': 'True' is not an "
+                                             r"action \(lane_left, idle"):
+        base.import_log(cols)
+    cols["action"] = [np.int64(3)]  # NumPy integers are indices too, as Python ints
+    assert base.import_log(cols) == {"imported": {"read": 1, "kept": 1}}
+    cols["action"] = [7]
+    with pytest.raises(rbs.InputError, match=r"^<columns>:2: column 'action': '7' is not an action"):
+        base.import_log(cols)
+    assert base.log_stats()["tasks"][0]["stored"] == 1  # only the good import
+
+
 def test_import_log_takes_a_dataframe_like(tmp_path):
     base = rbs.RuleBase(tmp_path / "r.db")
     frame = FakeFrame("action,ego.present,ego.vx\nfaster,1,3\nidle,1,4\n")
