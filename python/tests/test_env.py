@@ -1,4 +1,6 @@
 """rbs.Env: Gymnasium signatures, masks, seeds, configs, and traces equal to `rbs sim replay`."""
+import json
+
 import numpy as np
 import pytest
 
@@ -120,14 +122,46 @@ def test_shield_masks_actions_in_the_env():
     assert info["action_mask"].tolist() == [False, True, True, False, True]
 
 
-def test_shield_that_forbids_every_valid_action_falls_back_to_the_valid_ones():
+def test_shield_that_forbids_every_valid_action_allows_only_the_fallback():
     shield = rbs.Shield("rule all: forbid lane_left, idle, lane_right, faster, slower "
                         "when ego.vx > -100\n")
     env = rbs.Env("intersection", seed=2, shield=shield)
     _, info = env.reset()
     assert info["shield_fallback"]
-    assert info["action_mask"].tolist() == [False, True, False, True, True]
+    assert info["deadlock"]
+    assert "shield_refused" not in info
+    # Never all valid actions (a masking agent would be unshielded): only the fallback, brake.
+    assert info["action_mask"].tolist() == [False, False, False, False, True]
     assert info["shield_forbidden"].tolist() == [False, True, False, True, True]
+    assert env.action_masks().tolist() == info["action_mask"].tolist()
+
+
+def test_an_observation_that_breaks_an_invariant_is_refused_and_masked_to_the_fallback(tmp_path):
+    shield = rbs.Shield("rule never: forbid faster when ego.vx > 1000\n")
+    _, info = rbs.Env("highway", seed=2, shield=shield).reset()
+    assert not info["deadlock"] and "shield_refused" not in info
+    assert info["action_mask"].sum() > 1
+    # The ego driving backwards (negative speed) breaks the schema's `forward` invariant, which
+    # the verifier assumes: the shield refuses the observation and the mask is the fallback.
+    scene = json.loads((SCENES[0].parent / "straight.json").read_text())
+    scene["vehicles"][0]["speed"] = -5.0  # the ego
+    (tmp_path / "back.json").write_text(json.dumps(scene))
+    _, info = rbs.Env.from_scene(tmp_path / "back.json", shield=shield).reset()
+    assert info["shield_refused"].startswith("domain invariant broken: ")
+    assert info["shield_fallback"] and not info["deadlock"]
+    assert info["action_mask"].tolist() == [False, False, False, False, True]
+
+
+def test_bad_seeds_and_actions_are_one_line_input_errors():
+    env = rbs.Env("highway", seed=2)
+    with pytest.raises(rbs.InputError, match=r"^seed must be None or an integer in \[0, 2\*\*64 - 1\], got -1$"):
+        env.reset(seed=-1)
+    env.reset(seed=np.uint64(3))
+    with pytest.raises(rbs.InputError, match=r"^action must be an integer in \[0, 4\], got 2147483648$"):
+        env.step(2**31)
+    with pytest.raises(rbs.InputError, match=r"^action must be an integer in \[0, 4\], got True$"):
+        env.step(True)
+    env.step(np.int64(1))
 
 
 @pytest.mark.parametrize("scene", SCENES, ids=[p.stem for p in SCENES])
