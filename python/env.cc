@@ -14,6 +14,7 @@
 #include "loop/sim_env.h"
 #include "python/bindings.h"
 #include "python/shield.h"
+#include "rulebase/deadlock.h"
 #include "rulebase/invariants.h"
 #include "sim/config.h"
 #include "sim/observation.h"
@@ -179,9 +180,9 @@ class Env {
   // The valid actions less the shield's forbidden ones. The mask never allows an action the
   // shield forbids, except for the fallback: when the shield leaves no valid action, or refuses
   // the observation (not finite, out of range, or breaking a domain invariant, which the
-  // verifier assumes), exactly one action is allowed, the one `rbs train` falls back to on the
-  // highway tasks (fixed_action: slower, to brake), or the first valid action when braking is
-  // not valid.
+  // verifier assumes): in a deadlock, the declared semantics' choice (slower when among it),
+  // and for a refused observation slower, or the first valid action when braking is not
+  // valid.
   MaskInfo Mask() {
     MaskInfo m;
     m.valid = world_->ValidActions();
@@ -200,7 +201,20 @@ class Env {
       m.fallback = true;
       m.deadlock = m.refused.empty();
       const std::uint32_t brake = 1u << static_cast<int>(sim::Action::kSlower);
-      m.allowed = (m.valid & brake) != 0 ? brake : m.valid & (~m.valid + 1);  // lowest valid bit
+      // A deadlock on a judged observation: the base's declared semantics (rulebase/deadlock.h,
+      // as rbs train's default `declared`), braking when that is among the least severe
+      // actions, else all of them for the agent to choose from. A refused observation cannot
+      // be judged: brake.
+      std::uint32_t choice = m.valid;
+      if (m.deadlock) {
+        const rulebase::ShieldResult fired = shield_->Evaluate(obs_);
+        choice = rulebase::ChooseInDeadlock(shield_->rules(), fired.fired, m.valid).allowed;
+        if (choice == 0) choice = m.valid;
+      }
+      m.allowed = (choice & brake) != 0 ? brake : choice;
+      if (!m.deadlock) {
+        m.allowed = (m.valid & brake) != 0 ? brake : m.valid & (~m.valid + 1);  // lowest valid
+      }
     }
     return m;
   }

@@ -16,6 +16,7 @@ DeadlockChoice ChooseInDeadlock(const std::vector<Rule>& rules, std::span<const 
     }
   }
   DeadlockChoice c;
+  c.valid = valid;
   for (int a = 0; a < 32; ++a) {
     if ((valid >> a & 1u) == 0) continue;
     const int s = worst[static_cast<std::size_t>(a)];

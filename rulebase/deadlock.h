@@ -23,7 +23,12 @@ struct DeadlockChoice {
   std::uint32_t allowed = 0;  // the chosen valid actions (empty when `valid` is)
   int severity = -1;          // the severity they share: the least, over valid actions, of
                               // the most severe rule forbidding each
-  bool resolved() const { return allowed != 0 && severity < kUnresolvedSeverity; }
+  std::uint32_t valid = 0;    // the actions chosen from
+  // The base declares a way out: some valid actions are less severe than others (a tie over
+  // every valid action declares nothing), and the chosen ones are below kUnresolvedSeverity.
+  bool resolved() const {
+    return allowed != 0 && allowed != valid && severity < kUnresolvedSeverity;
+  }
 };
 
 // `fired`: indices into `rules` of the rules that fire on the observation (every one of them,

@@ -85,7 +85,8 @@ rbs_add_test_binary(tests_loop rbs_loop loop_synth_test.cc loop_leak_test.cc)
 rbs_add_test_binary(tests_experiment rbs_experiment experiment_test.cc)
 
 # The highway schema's domain invariants hold on simulated observations (sim + rulebase).
-rbs_add_test_binary(tests_domain "rbs_sim;rbs_rulebase" domain_invariants_test.cc)
+rbs_add_test_binary(tests_domain "rbs_sim;rbs_rulebase" domain_invariants_test.cc
+  domain_chain_test.cc)
 set_tests_properties(tests_domain PROPERTIES LABELS domain)
 
 # End-to-end tests of the command line: they run the built `rbs`.

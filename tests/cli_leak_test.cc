@@ -72,7 +72,7 @@ TEST_CASE("a rule set that forbids every action: every crash is a fallback crash
             "rule all: forbid lane_left, idle, lane_right, faster, slower when true\n");
   WriteFile(dir + "/faster.cfg", "fallback_action = 3\n");
   const auto r = RunRbs("train --algo ppo-rs --env multi_task --steps 1024 --seed 2 --mae none "
-                        "--rules all.rules --config faster.cfg --out run --quiet",
+                        "--rules all.rules --force --config faster.cfg --out run --quiet",
                         dir);
   REQUIRE(r.exit_code == 0);
   const std::string run = Slurp(dir + "/run/run.txt");
