@@ -287,9 +287,11 @@ TEST_CASE("rbs log import killed at random moments imports all of the file or no
 TEST_CASE("rbs train killed midway leaves a usable database and an unfinished run", "[crash]") {
   const std::string dir = FreshTempDir("crash_train");
   const std::string db = dir + "/rbs.db";
+  // The library goes in first: `--rules` verifies every rule before it writes anything, which
+  // can take longer than the kill delays below on a loaded machine.
+  REQUIRE(RunRbs("rule add '" + std::string(RBS_SOURCE_DIR) +
+                 "/examples/rules/highway.rules' --force --db '" + db + "'").exit_code == 0);
   const std::vector<std::string> train = {"train", "--algo", "ppo-rs", "--mae", "none",
-                                          "--force", "--rules", std::string(RBS_SOURCE_DIR) +
-                                              "/examples/rules/highway.rules",
                                           "--env", "highway", "--steps", "65536", "--envs", "2",
                                           "--db", db};
   std::mt19937 rng(19);

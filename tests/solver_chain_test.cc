@@ -95,7 +95,7 @@ Brute BruteForce(const std::vector<rulebase::Rule>& base, const rulebase::Rule& 
 TEST_CASE("chained rules: the verifier's answers agree with brute force on the grid") {
   std::mt19937_64 rng(7);
   int chained_candidates = 0, deadlocks = 0, redundant = 0, unknown_deadlock = 0;
-  const int trials = rbs::test::Scaled(120);
+  const int trials = rbs::test::Scaled(120, 60);  // 60 in a sanitized build
   for (int trial = 0; trial < trials; ++trial) {
     std::string text;
     const int n = 2 + static_cast<int>(rng() % 4);
