@@ -14,6 +14,7 @@
 
 #include "fuzz/fuzz_util.h"
 #include "rulebase/rules.h"
+#include "rulebase/strata.h"
 #include "solver/encoding_check.h"
 
 using rbs::fuzz::Violated;
@@ -27,7 +28,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (!r.ok() || r.rules.empty()) return 0;
   static const std::vector<std::vector<double>> observations =
       rbs::fuzz::FixedObservations(schema, 2);
-  const int bad = rbs::solver::EncodingDisagreement(schema, r.rules, observations);
+  // Chained rules (forbidden/allowed) mean what they mean in the file's set: every consumer
+  // that takes one rule at a time, the encoder included, gets them flattened (strata.h); the
+  // file's stratification and flattened size were checked by ParseRules.
+  const std::vector<Rule> flat = FlattenRules(r.rules);
+  const int bad = rbs::solver::EncodingDisagreement(schema, flat, observations);
   if (bad >= 0) {
     Violated("rule_encode_fuzz", "the Z3 encoding disagrees with the exact evaluator",
              r.rules[static_cast<std::size_t>(bad)].canonical);
