@@ -147,17 +147,20 @@ void ApplyText(const std::string& text, const std::string& where, rl::PpoConfig*
   if (!bad.empty()) throw InputError(where + ": " + bad[0]);
 }
 
-// Whether the "key = value" file at `path` has a line setting `key`.
-bool SetsKey(const std::string& path, const std::string& key) {
-  std::ifstream f(path);
-  std::string line;
-  while (std::getline(f, line)) {
-    const std::size_t b = line.find_first_not_of(" \t");
-    if (b == std::string::npos || line.compare(b, key.size(), key) != 0) continue;
-    const std::size_t e = line.find_first_not_of(" \t", b + key.size());
-    if (e != std::string::npos && line[e] == '=') return true;
+// The keys a "key = value" text sets (as rl::ApplyConfigText reads it).
+std::set<std::string> ConfigKeys(const std::string& text) {
+  std::set<std::string> keys;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) {
+    if (const auto hash = line.find('#'); hash != std::string::npos) line.resize(hash);
+    const auto eq = line.find('=');
+    if (eq == std::string::npos) continue;
+    std::string key = line.substr(0, eq);
+    key.erase(0, key.find_first_not_of(" \t\r"));
+    key.erase(key.find_last_not_of(" \t\r") + 1);
+    keys.insert(key);
   }
-  return false;
+  return keys;
 }
 
 rl::PpoConfig BuildConfig(const TrainOptions& o) {
@@ -178,6 +181,7 @@ rl::PpoConfig BuildConfig(const TrainOptions& o) {
     c.num_steps = 512;  // a trust-region step wants a larger batch (authors: 2000)
   }
   if (o.preset == "authors") ApplyText(AuthorsPresetText(o.algo), "--preset authors", &c);
+  bool file_sets_fallback = false;
   if (!o.config_file.empty()) {
     std::ifstream f(o.config_file);
     if (!f) throw InputError("--config: cannot read \"" + o.config_file + "\"");
@@ -185,10 +189,11 @@ rl::PpoConfig BuildConfig(const TrainOptions& o) {
     text << f.rdbuf();
     const auto bad = rl::ApplyConfigText(text.str(), &c);
     if (!bad.empty()) throw InputError("--config " + o.config_file + ": " + bad[0]);
+    file_sets_fallback = ConfigKeys(text.str()).count("fallback") != 0;
   }
   if (o.fallback) {
     // A file that sets another fallback and --fallback cannot both be meant.
-    if (!o.config_file.empty() && c.fallback != *o.fallback && SetsKey(o.config_file, "fallback")) {
+    if (file_sets_fallback && c.fallback != *o.fallback) {
       throw InputError(std::string("--fallback ") + rl::FallbackName(*o.fallback) +
                        " contradicts --config " + o.config_file + " (fallback = " +
                        rl::FallbackName(c.fallback) + "); give one of them");
@@ -206,22 +211,6 @@ rl::PpoConfig BuildConfig(const TrainOptions& o) {
     throw InputError("invalid training config: " + all);
   }
   return c;
-}
-
-// The keys a "key = value" text sets (as rl::ApplyConfigText reads it).
-std::set<std::string> ConfigKeys(const std::string& text) {
-  std::set<std::string> keys;
-  std::istringstream in(text);
-  for (std::string line; std::getline(in, line);) {
-    if (const auto hash = line.find('#'); hash != std::string::npos) line.resize(hash);
-    const auto eq = line.find('=');
-    if (eq == std::string::npos) continue;
-    std::string key = line.substr(0, eq);
-    key.erase(0, key.find_first_not_of(" \t\r"));
-    key.erase(key.find_last_not_of(" \t\r") + 1);
-    keys.insert(key);
-  }
-  return keys;
 }
 
 // Folds the --config file's total_steps, seed and num_envs into `o` (TrainOptions::

@@ -250,3 +250,23 @@ TEST_CASE("rbs train --agents: a shared rule base for all agents, or one each") 
   CHECK(bad.exit_code == 2);
   CHECK(bad.err.find("both") != std::string::npos);
 }
+
+TEST_CASE("rbs train --fallback: a choice, refused when the config file sets another") {
+  const std::string dir = FreshTempDir("cli_rl_fallback");
+  rbs::test::WriteFile(dir + "/fb.cfg", "fallback = uniform_valid\n");
+  auto r = RunRbs("train --algo ppo-rs --mae none --env highway --steps 256 --fallback "
+                  "fixed_action --config fb.cfg --out run --quiet", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "error: --fallback fixed_action contradicts --config fb.cfg (fallback = "
+                 "uniform_valid); give one of them\n");
+  r = RunRbs("train --algo ppo-rs --mae none --env highway --steps 256 --fallback bogus --out "
+             "run --quiet", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err.find("--fallback must be one of declared, fixed_action, uniform_valid, "
+                   "policy_valid") != std::string::npos);
+  r = RunRbs("train --algo ppo-rs --mae none --env highway --steps 512 --fallback "
+             "uniform_valid --config fb.cfg --out run --quiet", dir);
+  CHECK(r.exit_code == 0);
+  CHECK(rbs::test::Slurp(dir + "/run/config.txt").find("fallback = uniform_valid") !=
+        std::string::npos);
+}
