@@ -85,11 +85,12 @@ std::vector<int> FindCycle(const std::vector<Rule>& rules) {
   const auto by = ForbiddersByAction(rules);
   // Iterative DFS colouring: 0 new, 1 on the stack, 2 done.
   std::vector<int> colour(rules.size(), 0);
+  // Per rule, the rules it depends on, then a -1 sentinel (computed once, on first visit).
+  std::vector<std::vector<int>> succ_cache(rules.size());
   for (std::size_t root = 0; root < rules.size(); ++root) {
     if (colour[root] != 0 || rules[root].tests == 0) continue;
-    // Stack of (rule, next successor position) over the flattened successor list.
+    // Stack of (rule, next successor position) over its successor list.
     std::vector<std::pair<int, std::size_t>> stack;
-    std::vector<std::vector<int>> succ_cache(rules.size());
     auto successors = [&](int r) -> const std::vector<int>& {
       auto& s = succ_cache[static_cast<std::size_t>(r)];
       if (s.empty()) {
@@ -97,7 +98,7 @@ std::vector<int> FindCycle(const std::vector<Rule>& rules) {
           if ((rules[static_cast<std::size_t>(r)].tests >> a & 1u) == 0) continue;
           for (int d : by[static_cast<std::size_t>(a)]) s.push_back(d);
         }
-        s.push_back(-1);  // sentinel: computed
+        s.push_back(-1);
       }
       return s;
     };

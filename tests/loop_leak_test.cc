@@ -14,20 +14,13 @@
 #include "loop/training_session.h"
 #include "rulebase/rules.h"
 #include "sim/scene.h"
+#include "tests/loop_test_util.h"
 #include "tests/test_scale.h"
 
 namespace rbs::loop::leak_test {
 namespace {
 
-sim::Scene LoadScene(const std::string& name) {
-  std::ifstream in(std::string(RBS_SOURCE_DIR) + "/examples/scenes/" + name);
-  std::stringstream text;
-  text << in.rdbuf();
-  sim::Scene scene;
-  std::string error;
-  REQUIRE(sim::ParseScene(text.str(), &scene, &error));
-  return scene;
-}
+using rbs::test::LoadScene;
 
 // The scene's actions up to the crash, and the observation before each.
 struct Episode {

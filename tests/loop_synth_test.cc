@@ -14,19 +14,12 @@
 #include "loop/training_session.h"
 #include "rulebase/eval_exact.h"
 #include "sim/scene.h"
+#include "tests/loop_test_util.h"
 
 namespace rbs::loop {
 namespace {
 
-sim::Scene LoadScene(const std::string& name) {
-  std::ifstream in(std::string(RBS_SOURCE_DIR) + "/examples/scenes/" + name);
-  std::stringstream text;
-  text << in.rdbuf();
-  sim::Scene scene;
-  std::string error;
-  REQUIRE(sim::ParseScene(text.str(), &scene, &error));
-  return scene;
-}
+using rbs::test::LoadScene;
 
 // The scene's actions up to and including the one after which the ego crashed.
 std::vector<int> ActionsToCrash(const sim::Scene& scene) {
