@@ -11,6 +11,7 @@ add_library(rbs_rulebase STATIC
   obs_csv.cc
   parser.cc
   printer.cc
+  ranges.cc
   rule_gen.cc
   schema.cc
   schema_json.cc

@@ -1,6 +1,7 @@
 // Name and type checking of a parsed rule file against a schema; produces expr.h Rules.
 // The expression checks are in checker_expr.cc.
 #include "rulebase/checker_impl.h"
+#include "rulebase/ranges.h"
 
 namespace rbs::rulebase {
 
@@ -73,6 +74,11 @@ Rule Checker::CheckRule(const SynRule& r) {
   std::vector<Binding> env;
   rule.when = Want(*r.when, env, ExprType::kCondition, "'when'");
   if (bad) throw Failed{};
+  // The compiled shield computes in doubles: a condition whose values overflow, or whose
+  // comparisons rounding decides, would not be the rule the verifier proves (ranges.h).
+  if (std::optional<RangeProblem> p = FindRangeProblem(schema_, *rule.when)) {
+    Fail(r.when->loc, "rule '" + r.name + "': '" + p->expr + "' " + p->message);
+  }
   rule.var_count = next_var_;
   rule.tests = tested_;
   std::sort(rule.actions.begin(), rule.actions.end());

@@ -10,13 +10,13 @@
 #include "rulebase/compiled.h"
 
 #include "rulebase/exact.h"
+#include "rulebase/ranges.h"
 #include "rulebase/strata.h"
 
 namespace rbs::rulebase {
 
 namespace {
 
-constexpr double kU = DBL_EPSILON / 2;  // unit roundoff 2^-53
 
 bool IsComparison(Op op) {
   return op == Op::kLt || op == Op::kLe || op == Op::kGt || op == Op::kGe || op == Op::kEq ||
@@ -29,30 +29,7 @@ bool IsCondition(Op op) {
          op == Op::kExists || op == Op::kForall;
 }
 
-// Range of a number over the schema's box and a bound on its double evaluation error.
-struct Bound {
-  double lo = 0, hi = 0, err = 0;
-  double Mag() const { return std::fmax(std::fabs(lo), std::fabs(hi)); }
-};
-
-Bound AddBound(const Bound& a, const Bound& b, bool sub) {
-  Bound r;
-  r.lo = sub ? a.lo - b.hi : a.lo + b.lo;
-  r.hi = sub ? a.hi - b.lo : a.hi + b.hi;
-  const double e = a.err + b.err;
-  r.err = e + 2 * kU * (r.Mag() + e);
-  return r;
-}
-
-Bound MulBound(const Bound& a, const Bound& b) {
-  const double p[4] = {a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi};
-  Bound r;
-  r.lo = *std::min_element(p, p + 4);
-  r.hi = *std::max_element(p, p + 4);
-  const double e = a.Mag() * b.err + b.Mag() * a.err + a.err * b.err;
-  r.err = e + 2 * kU * (r.Mag() + e);
-  return r;
-}
+using Bound = ValueBound;  // ranges.h
 
 // Free slot variables of every sub-expression: the fast path needs at most one per node.
 bool SingleVariable(const Expr& e, std::uint64_t* vars) {
@@ -174,11 +151,7 @@ class ShieldCompiler {
     return {f.lo, f.hi, 0};
   }
 
-  static Bound ConstBound(const Rational& r) {
-    const double v = r.value;
-    const bool exact = Compare(BigRational::FromDouble(v), BigRational::FromRational(r)) == 0;
-    return {v, v, exact ? 0.0 : 8 * kU * std::fabs(v) + 1e-300};
-  }
+  static Bound ConstBound(const Rational& r) { return ConstValueBound(r); }
 
   int Intern(CompiledShield::Node n, const Bound& b) {
     std::string key(reinterpret_cast<const char*>(&n.op), sizeof n.op);
@@ -219,55 +192,13 @@ class ShieldCompiler {
   std::vector<Bound> bounds_;
 };
 
-static double Margin(const Bound& a, const Bound& b) {
-  const double e = a.err + b.err;
-  if (e == 0) return 0;
-  return 2 * e + 4 * kU * (a.Mag() + b.Mag() + e);
-}
+static double Margin(const Bound& a, const Bound& b) { return ComparisonMargin(a, b); }
 
 Bound ShieldCompiler::NumberBound(Op op, const std::vector<int>& args, int exponent) const {
-  auto arg = [&](std::size_t i) { return BoundOf(args[i]); };
-  switch (op) {
-    case Op::kNeg: return {-arg(0).hi, -arg(0).lo, arg(0).err};
-    case Op::kAdd: return AddBound(arg(0), arg(1), false);
-    case Op::kSub: return AddBound(arg(0), arg(1), true);
-    case Op::kMul: return MulBound(arg(0), arg(1));
-    case Op::kDiv: {
-      const Bound a = arg(0), c = arg(1);
-      const double cv = std::fabs(c.lo);
-      const double g = c.err / cv;
-      Bound r;
-      const double q1 = a.lo / c.lo, q2 = a.hi / c.lo;
-      r.lo = std::fmin(q1, q2);
-      r.hi = std::fmax(q1, q2);
-      const double e = (a.err + a.Mag() * g) / cv * 1.01;
-      r.err = e + 2 * kU * (r.Mag() + e);
-      return r;
-    }
-    case Op::kPow: {
-      Bound r{1, 1, 0};
-      if (exponent >= 1) r = arg(0);
-      for (int k = 1; k < exponent; ++k) r = MulBound(r, arg(0));
-      if (exponent % 2 == 0 && arg(0).lo < 0 && arg(0).hi > 0) r.lo = std::fmin(r.lo, 0.0);
-      return r;
-    }
-    case Op::kAbs: {
-      const Bound a = arg(0);
-      const double lo = (a.lo <= 0 && a.hi >= 0) ? 0 : std::fmin(std::fabs(a.lo), std::fabs(a.hi));
-      return {lo, a.Mag(), a.err};
-    }
-    case Op::kMin: case Op::kMax: {
-      Bound r = arg(0);
-      for (std::size_t i = 1; i < args.size(); ++i) {
-        const Bound x = arg(i);
-        r.lo = op == Op::kMin ? std::fmin(r.lo, x.lo) : std::fmax(r.lo, x.lo);
-        r.hi = op == Op::kMin ? std::fmin(r.hi, x.hi) : std::fmax(r.hi, x.hi);
-        r.err = std::fmax(r.err, x.err);
-      }
-      return r;
-    }
-    default: return {};
-  }
+  std::vector<Bound> b;
+  b.reserve(args.size());
+  for (int a : args) b.push_back(BoundOf(a));
+  return OpValueBound(op, b, exponent);
 }
 
 int ShieldCompiler::Lower(const Expr& e, bool relax) {

@@ -46,29 +46,32 @@ inline std::uint32_t Bits(const double* a, int wa, const double* b, int wb, int 
 }
 
 // a OP b with the node's margin: relax over-approximates (true whenever the exact comparison
-// could be true), !relax under-approximates.
+// could be true), !relax under-approximates. A NaN operand (which in-range observations cannot
+// produce for a rule the checker accepted, ranges.h) answers "could be true" when relaxed and
+// "not surely true" otherwise, so that a NaN makes the rule fire rather than go quiet: each
+// relaxed predicate is the negation of a comparison that is false on NaN.
 template <class Sink>
 inline auto Compare(Op op, double eps, bool relax, Sink sink) {
   const double t = relax ? eps : -eps;
   switch (op) {
     case Op::kLt:
-      if (eps == 0) return sink([](double x, double y) { return x < y; });
+      if (relax) return sink([t](double x, double y) { return !(x - y >= t); });
       return sink([t](double x, double y) { return x - y < t; });
     case Op::kLe:
-      if (eps == 0) return sink([](double x, double y) { return x <= y; });
+      if (relax) return sink([t](double x, double y) { return !(x - y > t); });
       return sink([t](double x, double y) { return x - y <= t; });
     case Op::kGt:
-      if (eps == 0) return sink([](double x, double y) { return x > y; });
+      if (relax) return sink([t](double x, double y) { return !(y - x >= t); });
       return sink([t](double x, double y) { return y - x < t; });
     case Op::kGe:
-      if (eps == 0) return sink([](double x, double y) { return x >= y; });
+      if (relax) return sink([t](double x, double y) { return !(y - x > t); });
       return sink([t](double x, double y) { return y - x <= t; });
     case Op::kEq:
+      if (relax) return sink([eps](double x, double y) { return !(std::fabs(x - y) > eps); });
       if (eps == 0) return sink([](double x, double y) { return x == y; });
-      if (relax) return sink([eps](double x, double y) { return std::fabs(x - y) <= eps; });
       return sink([](double, double) { return false; });
     default:  // kNe
-      if (eps == 0) return sink([](double x, double y) { return x != y; });
+      if (relax && eps == 0) return sink([](double x, double y) { return !(x == y); });
       if (relax) return sink([](double, double) { return true; });
       return sink([eps](double x, double y) { return std::fabs(x - y) > eps; });
   }

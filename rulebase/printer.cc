@@ -2,6 +2,8 @@
 // resolved-form printer for checked expressions.
 #include "rulebase/printer.h"
 
+#include <cmath>
+#include <cstdio>
 #include <algorithm>
 #include <map>
 #include <set>
@@ -257,7 +259,7 @@ const char* OpText(Op op) {
   }
 }
 
-void Resolved(const Expr& e, const Schema& s, std::string* out, int depth) {
+void Resolved(const Expr& e, const Schema& s, std::string* out, int depth, bool brief) {
   if (++depth > kMaxExprDepth) {
     throw std::invalid_argument("ExprToString: the condition nests more than " +
                                 std::to_string(kMaxExprDepth) + " levels deep");
@@ -268,9 +270,23 @@ void Resolved(const Expr& e, const Schema& s, std::string* out, int depth) {
     out->append(row.fields.at(static_cast<std::size_t>(e.field)).name);
   };
   switch (e.op) {
-    case Op::kConst:
-      *out += e.value.den == "1" ? e.value.num : e.value.num + "/" + e.value.den;
+    case Op::kConst: {
+      std::string exact = e.value.den == "1" ? e.value.num : e.value.num + "/" + e.value.den;
+      if (brief && exact.size() > 16) {
+        char buf[32];
+        std::snprintf(buf, sizeof buf, "%.6g", e.value.value);
+        exact = buf;
+        if (!std::isfinite(e.value.value)) {  // past double: its leading digit and exponent
+          const bool neg = e.value.num[0] == '-';
+          const std::string digits = e.value.num.substr(neg ? 1 : 0);
+          const long exp10 = static_cast<long>(digits.size()) - 1;
+          exact = std::string(neg ? "-" : "") + (e.value.den == "1" ? "" : "~") + digits[0] +
+                  "e+" + std::to_string(exp10 - static_cast<long>(e.value.den.size()) + 1);
+        }
+      }
+      *out += exact;
       return;
+    }
     case Op::kFeature: case Op::kBoolFeature:
       *out += s.flat().at(static_cast<std::size_t>(e.offset)).name;
       return;
@@ -282,19 +298,19 @@ void Resolved(const Expr& e, const Schema& s, std::string* out, int depth) {
       return;
     case Op::kNeg: case Op::kNot:
       *out += e.op == Op::kNeg ? "(-" : "(not ";
-      Resolved(*e.args[0], s, out, depth);
+      Resolved(*e.args[0], s, out, depth, brief);
       *out += ")";
       return;
     case Op::kPow:
       *out += "(";
-      Resolved(*e.args[0], s, out, depth);
+      Resolved(*e.args[0], s, out, depth, brief);
       out->append("^").append(std::to_string(e.exponent)).append(")");
       return;
     case Op::kAbs: case Op::kMin: case Op::kMax:
       *out += std::string(OpText(e.op)) + "(";
       for (std::size_t i = 0; i < e.args.size(); ++i) {
         if (i > 0) *out += ", ";
-        Resolved(*e.args[i], s, out, depth);
+        Resolved(*e.args[i], s, out, depth, brief);
       }
       *out += ")";
       return;
@@ -305,14 +321,14 @@ void Resolved(const Expr& e, const Schema& s, std::string* out, int depth) {
     case Op::kExists: case Op::kForall:
       out->append(e.op == Op::kExists ? "(exists v" : "(forall v").append(std::to_string(e.var));
       out->append(" in ").append(s.rows().at(static_cast<std::size_t>(e.row)).name).append(": ");
-      Resolved(*e.args[0], s, out, depth);
+      Resolved(*e.args[0], s, out, depth, brief);
       *out += ")";
       return;
     default:
       *out += "(";
       for (std::size_t i = 0; i < e.args.size(); ++i) {
         if (i > 0) *out += std::string(" ") + OpText(e.op) + " ";
-        Resolved(*e.args[i], s, out, depth);
+        Resolved(*e.args[i], s, out, depth, brief);
       }
       *out += ")";
       return;
@@ -323,7 +339,13 @@ void Resolved(const Expr& e, const Schema& s, std::string* out, int depth) {
 
 std::string ExprToString(const Expr& e, const Schema& schema) {
   std::string out;
-  Resolved(e, schema, &out, 0);
+  Resolved(e, schema, &out, 0, false);
+  return out;
+}
+
+std::string ExprToBriefString(const Expr& e, const Schema& schema) {
+  std::string out;
+  Resolved(e, schema, &out, 0, true);
   return out;
 }
 

@@ -44,6 +44,8 @@ std::string PrintFileCanonical(const SynFile& file);
 // condition iff these strings are equal; used for duplicate detection. Throws
 // std::invalid_argument for an expression deeper than kMaxExprDepth (never one from ParseRules).
 std::string ExprToString(const Expr& e, const Schema& schema);
+// The same with long constants as their nearest double in 6 digits ("1e+200"), for reports.
+std::string ExprToBriefString(const Expr& e, const Schema& schema);
 
 // Key for duplicate detection: the sorted action names and ExprToString(when).
 std::string RuleKey(const Rule& rule, const Schema& schema);

@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdlib>
 #include <exception>
 #include <stdexcept>
@@ -115,6 +116,11 @@ std::string Dispatch(Verifier& v, const std::string& request) {
     while (wire::ReceiveFrame(fd, -1, &request, &timed_out)) {
       if (!wire::SendFrame(fd, Dispatch(v, request))) break;
     }
+    // Out without destroying the verifier: freeing its memory is work for nothing in a process
+    // that ends here, and the allocator of a child forked from a multi-threaded parent may hold a
+    // lock that another parent thread had taken at the fork (seen under ASan: a worker stuck in
+    // free() in ~Verifier, its parent in waitpid, for ever).
+    ::_exit(0);
   } catch (...) {
     code = 3;
   }
@@ -163,14 +169,34 @@ struct SupervisedVerifier::Impl {
     fd = fds[0];
   }
 
+  // Ends the worker. A healthy one sees EOF and exits at once; one that has not exited within
+  // kStopGraceMs (stuck: a child forked from a multi-threaded process can inherit a lock that
+  // another thread held) is killed, so that no destructor waits on a worker for ever.
   void Stop(bool kill_it) {
     if (pid <= 0) return;
+    constexpr int kStopGraceMs = 2000;
     if (kill_it) ::kill(pid, SIGKILL);
-    ::close(fd);  // a healthy worker sees EOF and exits
-    int status = 0;
-    ::waitpid(pid, &status, 0);
+    ::close(fd);
+    if (!kill_it && !ReapedWithin(pid, kStopGraceMs)) {
+      ::kill(pid, SIGKILL);
+      kill_it = true;
+    }
+    if (kill_it) {
+      int status = 0;
+      ::waitpid(pid, &status, 0);
+    }
     pid = -1;
     fd = -1;
+  }
+
+  // Whether `child` exited (and was reaped) within `ms` milliseconds.
+  static bool ReapedWithin(pid_t child, int ms) {
+    for (int waited = 0; waited <= ms; ++waited) {
+      int status = 0;
+      if (::waitpid(child, &status, WNOHANG) == child) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    return false;
   }
 
   // Sends one request; returns the answer, or an empty optional with *why set.

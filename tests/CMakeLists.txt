@@ -41,6 +41,7 @@ rbs_add_test_binary(tests_rulebase rbs_rulebase
   rulebase_info_test.cc
   rulebase_compiled_test.cc
   rulebase_bounds_test.cc
+  rulebase_ranges_test.cc
   rulebase_bad_input_test.cc
   rulebase_csv_test.cc
   rulebase_lang_test.cc

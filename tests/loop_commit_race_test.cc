@@ -74,7 +74,7 @@ TEST_CASE("8 submitters racing through the submission API commit no unreviewed d
   const rulebase::Schema& schema = loop::HighwaySchema();
   const std::string dir = FreshTempDir("commit_race_api");
   const int trials = Scaled(100, 5);
-  int raced = 0, refused_after_recheck = 0;
+  int raced = 0, refused_after_recheck = 0, watchdog = 0;
   for (int trial = 0; trial < trials; ++trial) {
     const std::string db = dir + "/race" + std::to_string(trial) + ".db";
     rulebase::Store::Open(db, schema);  // created before the race
@@ -101,6 +101,13 @@ TEST_CASE("8 submitters racing through the submission API commit no unreviewed d
     for (std::size_t k = 0; k < kRaceRules.size(); ++k) {
       INFO("submitter " << k);
       CHECK(errors[k].empty());
+      // A check the worker's watchdog cut off is unknown (fail safe: the rule goes to review,
+      // nothing is committed, so there is no commit to find the head moved). A worker forked
+      // from this 8-thread process can inherit a lock another thread held (seen under ASan,
+      // whose allocator clang 14 does not lock around fork), hang, and be killed.
+      if (results[k].verification.text.find("gave no answer within") != std::string::npos) {
+        ++watchdog;
+      }
       if (results[k].base_changed) {
         ++raced;
         CHECK(results[k].recheck.rfind("the base changed (rule set ", 0) == 0);
@@ -110,7 +117,9 @@ TEST_CASE("8 submitters racing through the submission API commit no unreviewed d
     CheckSerializable(db, schema);
   }
   // Every submitter saw the empty base, so all but the first commit found the head moved.
-  CHECK(raced >= trials * (static_cast<int>(kRaceRules.size()) - 1));
+  INFO("submitters whose check the watchdog cut off: " << watchdog);
+  CHECK(raced >= trials * (static_cast<int>(kRaceRules.size()) - 1) - watchdog);
+  CHECK(watchdog <= trials * static_cast<int>(kRaceRules.size()) / 4);
   CHECK(refused_after_recheck >= trials);
 }
 

@@ -161,8 +161,9 @@ TEST_CASE("bounds: defs that square their argument 40 times are refused, not exp
   CHECK(err == "t.rules:41:" + std::to_string(kHead.size() + 1) +
                  ": error: the condition has more than 100000 nodes once defs are inlined (a "
                  "def used twice counts twice); simplify it");
-  // s15 has 2^16 - 1 nodes: within the bound.
-  const std::vector<Rule> ok = MustParse(defs + kHead + "s15(ego.vx) > 0\n", HighwaySchema());
+  // s15 has 2^16 - 1 nodes: within the bound (of a feature in [-1, 1], so that its value stays
+  // finite too: ego.vx^32768 overflows double and is refused, see rulebase_ranges_test.cc).
+  const std::vector<Rule> ok = MustParse(defs + kHead + "s15(ego.cos_h) > 0\n", HighwaySchema());
   CHECK(MeasureExpr(*ok[0].when).nodes == 65535 + 2);
   // Parameter kinds are cached: defs that pass a number parameter twice per level stay fast.
   std::string twice = "def t1(u) = u\n";
