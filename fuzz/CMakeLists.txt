@@ -19,6 +19,9 @@ rbs_add_fuzzer(rule_parser_fuzz rule_parser_fuzz.cc rbs_rulebase)
 # Checked rules through the solver's Z3 encoding (solver/encoding_check.h) against exact
 # evaluation.
 rbs_add_fuzzer(rule_encode_fuzz rule_encode_fuzz.cc rbs_solver rbs_rulebase)
+# Range-sound compilation: generated rules with huge and tiny constants and powers, compiled
+# against exact evaluation on in-range observations (rulebase/ranges.h).
+rbs_add_fuzzer(compiled_exact_fuzz compiled_exact_fuzz.cc rbs_rulebase)
 # The JSON reader every JSON input goes through (json/).
 rbs_add_fuzzer(json_fuzz json_fuzz.cc rbs_json)
 # Schema files (rulebase/schema_json.cc), and rules checked against the fuzzed schema.
@@ -31,5 +34,5 @@ rbs_add_fuzzer(scene_fuzz scene_fuzz.cc rbs_sim rbs_json)
 rbs_add_fuzzer(config_fuzz config_fuzz.cc rbs_rl rbs_sim rbs_json rbs_rulebase)
 
 # Every fuzz target, for `cmake --build --target rbs_fuzzers` (scripts/fuzz.sh).
-add_custom_target(rbs_fuzzers DEPENDS rule_parser_fuzz rule_encode_fuzz json_fuzz schema_fuzz obs_csv_fuzz
+add_custom_target(rbs_fuzzers DEPENDS rule_parser_fuzz rule_encode_fuzz compiled_exact_fuzz json_fuzz schema_fuzz obs_csv_fuzz
                                       scene_fuzz config_fuzz)

@@ -69,9 +69,9 @@ ExprPtr Checker::CheckNode(const SynExpr& e, std::vector<Binding>& env) {
     case SynKind::kName: return CheckName(e, env);
     case SynKind::kField: return CheckField(e, env);
     case SynKind::kCall: return CheckCall(e, env);
-    case SynKind::kNeg: return Fold(Op::kNeg, {Want(*e.args[0], env, ExprType::kNumber, "'-'")});
+    case SynKind::kNeg: return Fold(e.loc, Op::kNeg, {Want(*e.args[0], env, ExprType::kNumber, "'-'")});
     case SynKind::kPow:
-      return Fold(Op::kPow, {Want(*e.args[0], env, ExprType::kNumber, "'^'")}, e.exponent);
+      return Fold(e.loc, Op::kPow, {Want(*e.args[0], env, ExprType::kNumber, "'^'")}, e.exponent);
     case SynKind::kNot:
       return MakeNode(Op::kNot, ExprType::kCondition,
                       {Want(*e.args[0], env, ExprType::kCondition, "'not'")});
@@ -230,7 +230,7 @@ ExprPtr Checker::CheckCall(const SynExpr& e, std::vector<Binding>& env) {
     for (const SynPtr& a : e.args) {
       args.push_back(Want(*a, env, ExprType::kNumber, "'" + e.text + "'"));
     }
-    return Fold(is_abs ? Op::kAbs : e.text == "min" ? Op::kMin : Op::kMax, args);
+    return Fold(e.loc, is_abs ? Op::kAbs : e.text == "min" ? Op::kMin : Op::kMax, args);
   }
   if (!defs_.count(e.text)) {
     std::vector<std::string> candidates{"abs", "min", "max", "forbidden", "allowed"};
@@ -298,9 +298,9 @@ ExprPtr Checker::CheckBinary(const SynExpr& e, std::vector<Binding>& env) {
   const std::string ctx = "'" + t + "'";
   ExprPtr a = Want(*e.args[0], env, ExprType::kNumber, ctx);
   ExprPtr b = Want(*e.args[1], env, ExprType::kNumber, ctx);
-  if (t == "+") return Fold(Op::kAdd, {a, b});
-  if (t == "-") return Fold(Op::kSub, {a, b});
-  if (t == "*") return Fold(Op::kMul, {a, b});
+  if (t == "+") return Fold(e.loc, Op::kAdd, {a, b});
+  if (t == "-") return Fold(e.loc, Op::kSub, {a, b});
+  if (t == "*") return Fold(e.loc, Op::kMul, {a, b});
   if (t == "/") {
     if (b->op != Op::kConst) {
       Fail(e.args[1]->loc, "division by a feature: the divisor '" + PrintSynExpr(*e.args[1]) +
@@ -308,7 +308,7 @@ ExprPtr Checker::CheckBinary(const SynExpr& e, std::vector<Binding>& env) {
                                "(write 'a < b * c' for 'a / c < b', minding the sign of c)");
     }
     if (b->value.num == "0") Fail(e.args[1]->loc, "division by zero");
-    return Fold(Op::kDiv, {a, b});
+    return Fold(e.loc, Op::kDiv, {a, b});
   }
   const Op op = t == "<" ? Op::kLt : t == "<=" ? Op::kLe : t == ">" ? Op::kGt
               : t == ">=" ? Op::kGe : t == "==" ? Op::kEq : Op::kNe;

@@ -239,12 +239,36 @@ class Checker {
   }
   static BigRational R(const ExprPtr& e) { return BigRational::FromRational(e->value); }
 
-  // Folds a numeric node whose arguments are all constants.
-  static ExprPtr Fold(Op op, std::vector<ExprPtr> args, int exponent = 0) {
+  // Folds a numeric node whose arguments are all constants. A folded constant of more than
+  // kMaxFoldDigits digits (numerator or denominator) is refused before it is computed: exact
+  // powers of powers grow without bound ((1e300 ^ 64) ^ 64 has 1.2 million digits, and
+  // computing it hung the checker; found by compiled_exact_fuzz).
+  static constexpr std::size_t kMaxFoldDigits = 2000;
+  ExprPtr Fold(const SourceLoc& loc, Op op, std::vector<ExprPtr> args, int exponent = 0) {
     if (!AllConst(args)) {
       ExprPtr n = MakeNode(op, ExprType::kNumber, std::move(args));
       const_cast<Expr&>(*n).exponent = exponent;
       return n;
+    }
+    auto digits = [](const std::string& d) { return d.size() - (d[0] == '-' ? 1 : 0); };
+    std::size_t num = 0, den = 0;
+    for (const ExprPtr& a : args) {
+      const std::size_t n = digits(a->value.num), d = digits(a->value.den);
+      switch (op) {
+        case Op::kMul: num += n; den += d; break;
+        case Op::kDiv: num += a == args[0] ? n : d; den += a == args[0] ? d : n; break;
+        case Op::kAdd: case Op::kSub: num = std::max(num, n) + d + 1; den += d; break;
+        case Op::kPow:
+          num = n * static_cast<std::size_t>(exponent);
+          den = d * static_cast<std::size_t>(exponent);
+          break;
+        default: num = std::max(num, n); den = std::max(den, d); break;
+      }
+    }
+    if (num > kMaxFoldDigits || den > kMaxFoldDigits) {
+      Fail(loc, "this constant expression would have more than " +
+                    std::to_string(kMaxFoldDigits) +
+                    " digits when computed exactly (far past the double range); simplify it");
     }
     BigRational v;
     switch (op) {

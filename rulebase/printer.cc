@@ -276,12 +276,14 @@ void Resolved(const Expr& e, const Schema& s, std::string* out, int depth, bool 
         char buf[32];
         std::snprintf(buf, sizeof buf, "%.6g", e.value.value);
         exact = buf;
-        if (!std::isfinite(e.value.value)) {  // past double: its leading digit and exponent
+        if (!std::isfinite(e.value.value) || (e.value.value == 0 && e.value.num != "0")) {
+          // Past double or below its subnormals: the leading digit and the decimal exponent.
           const bool neg = e.value.num[0] == '-';
           const std::string digits = e.value.num.substr(neg ? 1 : 0);
-          const long exp10 = static_cast<long>(digits.size()) - 1;
+          const long exp10 = static_cast<long>(digits.size()) -
+                             static_cast<long>(e.value.den.size());
           exact = std::string(neg ? "-" : "") + (e.value.den == "1" ? "" : "~") + digits[0] +
-                  "e+" + std::to_string(exp10 - static_cast<long>(e.value.den.size()) + 1);
+                  (exp10 >= 0 ? "e+" : "e") + std::to_string(exp10);
         }
       }
       *out += exact;

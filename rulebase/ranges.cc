@@ -66,16 +66,17 @@ class RangeWalk {
   void Condition(const Expr& e) {
     if (problem_) return;
     if (IsComparisonOp(e.op)) {
-      const ValueBound a = Number(*e.args[0]);
+      long da = 0, db = 0;
+      const ValueBound a = Number(*e.args[0], &da);
       if (problem_) return;
-      const ValueBound b = Number(*e.args[1]);
+      const ValueBound b = Number(*e.args[1], &db);
       if (problem_) return;
       const double eps = ComparisonMargin(a, b);
       const double scale = a.Mag() + b.Mag();
       if (!std::isfinite(eps) || eps > kMaxRelativeMargin * scale) {
         problem_ = RangeProblem{
             Shown(e, schema_),
-            "its double evaluation is uncertain by up to " + Short(eps) +
+            "is decided by rounding: its double evaluation is uncertain by up to " + Short(eps) +
                 ", not small against the values compared (at most " + Short(scale) +
                 " for features in their ranges): cancellation or underflow leaves rounding "
                 "as the answer; write it without the huge or tiny intermediate values"};
@@ -87,33 +88,50 @@ class RangeWalk {
     }
   }
 
-  ValueBound Number(const Expr& e) {
+  // The bound of number `e`; *degree receives its polynomial degree in the features
+  // (saturating above kMaxDegree).
+  ValueBound Number(const Expr& e, long* degree) {
     ValueBound r;
     std::vector<ValueBound> args;
+    long d = 0;
     switch (e.op) {
       case Op::kConst: r = ConstValueBound(e.value); break;
       case Op::kFeature: {
         const FlatFeature& f = schema_.flat().at(static_cast<std::size_t>(e.offset));
         r = FeatureValueBound(f.lo, f.hi);
+        d = 1;
         break;
       }
       case Op::kSlotField: {
         const FieldSpec& f = schema_.rows()[static_cast<std::size_t>(e.row)]
                                  .fields[static_cast<std::size_t>(e.field)];
         r = FeatureValueBound(f.lo, f.hi);
+        d = 1;
         break;
       }
       default: {
         args.reserve(e.args.size());
         for (const ExprPtr& a : e.args) {
-          args.push_back(Number(*a));
+          long da = 0;
+          args.push_back(Number(*a, &da));
           if (problem_) return {};
+          d = e.op == Op::kMul ? d + da : std::max(d, da);
         }
+        if (e.op == Op::kPow) d *= e.exponent;
         r = OpValueBound(e.op, args, e.exponent);
         break;
       }
     }
+    d = std::min(d, kMaxDegree + 1);
+    *degree = d;
     if (!r.finite()) problem_ = RangeProblem{Shown(e, schema_), Overflow(e, r, args)};
+    if (!problem_ && d > kMaxDegree) {
+      problem_ = RangeProblem{
+          Shown(e, schema_),
+          "has degree more than " + std::to_string(kMaxDegree) +
+              " in the features: its exact value needs numbers of thousands of digits, which "
+              "exact evaluation and the solver cannot afford; simplify it"};
+    }
     return r;
   }
 

@@ -9,7 +9,8 @@
 //    a power of a position, or a constant past about 1.8e308);
 //  * a comparison whose margin is not small against the values it compares (kMaxRelativeMargin):
 //    catastrophic cancellation ((ego.vx + 1e20) - 1e20 > 10, which the doubles see as 0 > 10),
-//    or values that underflow to a scale where rounding is all there is (ego.vx * 1e-320).
+//    or values that underflow to a scale where rounding is all there is (ego.vx * 1e-320);
+//  * a number of polynomial degree above kMaxDegree in the features.
 // The bounds assume IEEE double arithmetic with round to nearest, gradual underflow and no
 // fused multiply-add (the project compiles with -ffp-contract=off).
 #include <optional>
@@ -31,6 +32,10 @@ struct ValueBound {
 // A comparison's margin larger than this fraction of the magnitudes it compares separates
 // nothing: the rule is refused. The expert library's largest is below 1e-13.
 inline constexpr double kMaxRelativeMargin = 1e-6;
+
+// A number of higher polynomial degree in the features is refused (x ^ 64 is the most one
+// power gives; (x ^ 64) ^ 64 would need exact numbers of 200,000 bits per observation).
+inline constexpr long kMaxDegree = 64;
 
 // Bounds of a feature (its schema range) and of a constant.
 ValueBound FeatureValueBound(double lo, double hi);

@@ -24,7 +24,7 @@ while [[ $# -gt 0 ]]; do
     *) targets+=("$1"); shift ;;
   esac
 done
-all=(rule_parser_fuzz rule_encode_fuzz json_fuzz schema_fuzz obs_csv_fuzz scene_fuzz config_fuzz)
+all=(rule_parser_fuzz rule_encode_fuzz compiled_exact_fuzz json_fuzz schema_fuzz obs_csv_fuzz scene_fuzz config_fuzz)
 [[ ${#targets[@]} -gt 0 ]] || targets=("${all[@]}")
 
 # Seeds besides the committed corpus, and the dictionary, per target.

@@ -40,8 +40,12 @@ std::vector<std::string> Config::Validate() const {
        "lanes_count must be in [1, 8], got " + std::to_string(lanes_count));
   need(vehicles_count >= 0 && vehicles_count <= 200,
        "vehicles_count must be in [0, 200], got " + std::to_string(vehicles_count));
-  need(vehicles_density > 0, "vehicles_density must be > 0, got " + Num(vehicles_density));
-  need(ego_spacing > 0, "ego_spacing must be > 0, got " + Num(ego_spacing));
+  // Spacing and density place vehicles along the road (Road::CreateRandom): beyond these, the
+  // positions leave the road and the observation's ranges (ego.x at most 20 km).
+  need(vehicles_density >= 0.05 && vehicles_density <= 20,
+       "vehicles_density must be in [0.05, 20], got " + Num(vehicles_density));
+  need(ego_spacing > 0 && ego_spacing <= 10,
+       "ego_spacing must be in (0, 10], got " + Num(ego_spacing));
   need(initial_lane_id >= -1 && initial_lane_id < lanes_count,
        "initial_lane_id must be -1 (random) or in [0, lanes_count), got " +
            std::to_string(initial_lane_id));

@@ -9,6 +9,8 @@
 
 #include "json/json.h"
 #include "sim/config_json.h"
+#include "sim/observation.h"
+#include "sim/text_util.h"
 
 namespace rbs::sim {
 namespace {
@@ -95,6 +97,24 @@ LaneIndex ParseLane(const Json& v, const std::string& path, const RoadNetwork& n
   return li;
 }
 
+// A position `s` along `lane` must be on the lane, and its world point inside the
+// observation's declared ranges (FeatureSchema: ego.x, ego.y), or the first observation would
+// leave the domain the shield can judge.
+void CheckOnRoad(const Lane& lane, double s, const std::string& path) {
+  if (s < 0 || s > lane.length()) {
+    Fail(path, "must be on the lane, in [0, " + detail::Num(lane.length()) + "] m, got " + detail::Num(s));
+  }
+  const Vec2 p = lane.Position(s, 0.0);
+  for (const Feature& f : FeatureSchema()) {
+    const double value = f.name == "ego.x" ? p.x : f.name == "ego.y" ? p.y : 0.0;
+    if ((f.name == "ego.x" || f.name == "ego.y") && !(value >= f.lo && value <= f.hi)) {
+      Fail(path, "puts the vehicle at " + f.name.substr(4) + " = " + detail::Num(value) +
+                     " m, outside the observation's range [" + detail::Num(f.lo) + ", " +
+                     detail::Num(f.hi) + "]");
+    }
+  }
+}
+
 Vehicle ParseVehicle(const Json& v, const std::string& path, const Road& road,
                      const Config& config, const std::string& scenario) {
   if (!v.is_object()) Fail(path, "must be an object, " + Got(v));
@@ -114,10 +134,17 @@ Vehicle ParseVehicle(const Json& v, const std::string& path, const Road& road,
   const LaneIndex li = ParseLane(*lane_v, path + ".lane", net, scenario);
   const Lane& lane = net.GetLane(li);
   const double s = json::Find(v, "s") ? Number(*json::Find(v, "s"), path + ".s") : 0.0;
+  CheckOnRoad(lane, s, path + ".s");
   if (r == "obstacle") return road.MakeObstacle(lane.Position(s, 0.0));
   const Json* speed_v = json::Find(v, "speed");
   if (speed_v == nullptr) Fail(path, "missing key \"speed\"");
   const double speed = Number(*speed_v, path + ".speed");
+  if (speed < 0 || speed > Vehicle::kMaxSpeed) {
+    // Vehicles do not reverse (the observation's `forward` invariant); kMaxSpeed is the
+    // dynamics' clip.
+    Fail(path + ".speed", "must be in [0, " + detail::Num(Vehicle::kMaxSpeed) + "] m/s, got " +
+                              detail::Num(speed));
+  }
   double heading = lane.HeadingAt(s);
   if (const Json* h = json::Find(v, "heading"); h != nullptr && !h->is_null()) {
     heading = Number(*h, path + ".heading");

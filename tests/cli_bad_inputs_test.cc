@@ -134,21 +134,65 @@ TEST_CASE("bad input: rule files", "[bad-input]") {
 TEST_CASE("bad input: a huge or tiny number that is in range is a value, not an error",
           "[bad-input]") {
   const Fixture f = MakeFixture("bad_rule_numbers");
-  // 1e400 is far above ego.vx's range: the rule can never fire (vacuous: rejected, exit 1).
-  WriteFile(f.dir + "/huge.rules", "rule a: forbid faster when ego.vx > 1e400\n");
-  const std::string before = f.Bytes();
-  const CliResult huge = RunRbs("rule add --db rbs.db huge.rules", f.dir);
-  CHECK(huge.exit_code == 1);
-  CHECK(huge.out.find("rule a (forbid faster): reject") != std::string::npos);
-  CHECK(huge.out.find("committed 0 of 1 rules") != std::string::npos);
-  // 1e-400 is an exact rational just above 0: a valid rule.
+  // 1e-400 is an exact rational just above 0: a valid rule (its double is 0, within margin).
   WriteFile(f.dir + "/tiny.rules", "rule b: forbid faster when ego.vx > 1e-400\n");
   const CliResult tiny = RunRbs("rule check --db rbs.db tiny.rules", f.dir);
   CHECK(tiny.exit_code == 0);
   CHECK(tiny.out.find("rule b (forbid faster): accept") != std::string::npos);
-  // `check` writes nothing; the rejected add wrote only its decision to the audit log.
+  // (ego.vx + 1e6) - 1e6 loses a few bits to rounding, not the answer: a valid rule.
+  WriteFile(f.dir + "/mild.rules", "rule c: forbid faster when (ego.vx + 1e6) - 1e6 > 10\n");
+  CHECK(RunRbs("rule check --db rbs.db mild.rules", f.dir).exit_code == 0);
   const CliResult list = RunRbs("rule list --db rbs.db", f.dir);
   CHECK(list.out.find("1 rule\n") != std::string::npos);
+}
+
+TEST_CASE("bad input: rules the compiled shield cannot evaluate in doubles are refused",
+          "[bad-input]") {
+  // Issue 28, finding 1: the verifier reasons in exact rationals, the shield in doubles. A
+  // constant past double, a value that overflows for features in range, or a comparison that
+  // rounding decides would make the shield that runs differ from the one proven.
+  const Fixture f = MakeFixture("bad_rule_ranges");
+  struct Case {
+    const char* file;
+    const char* when;
+    std::string message;
+  };
+  const std::vector<Case> cases = {
+      {"huge.rules", "ego.vx > 1e400",
+       "huge.rules:1:28: error: rule 'a': '1e+400' is past the double range (about 1.8e308): "
+       "the compiled shield cannot hold it\n"},
+      {"huge390.rules", "ego.vx > 1e390",
+       "huge390.rules:1:28: error: rule 'a': '1e+390' is past the double range (about "
+       "1.8e308): the compiled shield cannot hold it\n"},
+      {"overflow.rules", "(ego.vx * 1e200) * 1e200 > 1",
+       "overflow.rules:1:29: error: rule 'a': '((ego.vx * 1e+200) * 1e+200)' overflows "
+       "double: its operands reach 4e+201 and 1e+200 for features in their ranges, and the "
+       "result is past the double range (about 1.8e308), where the compiled shield would "
+       "compute inf or nan\n"},
+      {"powers.rules", "ego.x ^ 40 * ego.x ^ 40 - ego.y ^ 40 * ego.y ^ 40 > 0",
+       "powers.rules:1:28: error: rule 'a': '((ego.x^40) * (ego.x^40))' overflows double: its "
+       "operands reach 1.1e+172 and 1.1e+172 for features in their ranges, and the result is "
+       "past the double range (about 1.8e308), where the compiled shield would compute inf or "
+       "nan\n"},
+      {"cancel.rules", "(ego.vx + 1e20) - 1e20 > 10",
+       "cancel.rules:1:29: error: rule 'a': '(((ego.vx + 1e+20) - 1e+20) > 10)' is decided by "
+       "rounding: its double evaluation is uncertain by up to 4.44e+04, not small against the "
+       "values compared (at most 10 for features in their ranges): cancellation or underflow "
+       "leaves rounding as the answer; write it without the huge or tiny intermediate "
+       "values\n"},
+      {"underflow.rules", "ego.vx * 1e-320 > 1e-321",
+       "underflow.rules:1:28: error: rule 'a': '((ego.vx * ~1e-320) > ~1e-321)' is decided by "
+       "rounding: its double evaluation is uncertain by up to 8.2e-299, not small against the "
+       "values compared (at most 0 for features in their ranges): cancellation or underflow "
+       "leaves rounding as the answer; write it without the huge or tiny intermediate "
+       "values\n"},
+  };
+  for (const Case& c : cases) {
+    WriteFile(f.dir + "/" + c.file, std::string("rule a: forbid faster when ") + c.when + "\n");
+    ExpectRefused(f, "rule add --db rbs.db " + std::string(c.file), c.message);
+    ExpectRefused(f, "rule add --force --db rbs.db " + std::string(c.file), c.message);
+    ExpectRefused(f, "rule check --db rbs.db " + std::string(c.file), c.message);
+  }
 }
 
 TEST_CASE("bad input: scenes", "[bad-input]") {

@@ -161,9 +161,13 @@ TEST_CASE("bounds: defs that square their argument 40 times are refused, not exp
   CHECK(err == "t.rules:41:" + std::to_string(kHead.size() + 1) +
                  ": error: the condition has more than 100000 nodes once defs are inlined (a "
                  "def used twice counts twice); simplify it");
-  // s15 has 2^16 - 1 nodes: within the bound (of a feature in [-1, 1], so that its value stays
-  // finite too: ego.vx^32768 overflows double and is refused, see rulebase_ranges_test.cc).
-  const std::vector<Rule> ok = MustParse(defs + kHead + "s15(ego.cos_h) > 0\n", HighwaySchema());
+  // a15 has 2^16 - 1 nodes: within the bound (sums, not products: s15 would be of degree
+  // 32768, refused by the range analysis, see rulebase_ranges_test.cc).
+  std::string sums = "def a1(u) = u + u\n";
+  for (int k = 2; k <= 15; ++k) {
+    sums += "def a" + std::to_string(k) + "(u) = a1(a" + std::to_string(k - 1) + "(u))\n";
+  }
+  const std::vector<Rule> ok = MustParse(sums + kHead + "a15(ego.vx) > 0\n", HighwaySchema());
   CHECK(MeasureExpr(*ok[0].when).nodes == 65535 + 2);
   // Parameter kinds are cached: defs that pass a number parameter twice per level stay fast.
   std::string twice = "def t1(u) = u\n";

@@ -39,8 +39,8 @@ TEST_CASE("ranges: a value that overflows double is refused, naming it and its b
   // A power of a position: x in its range, x^80 is past 1.8e308.
   CHECK(ErrorOf("ego.x ^ 40 * ego.x ^ 40 - ego.y ^ 40 * ego.y ^ 40 > 0").find("past the double range") !=
         std::string::npos);
-  // The same power of a bounded feature is a value.
-  CHECK(ErrorOf("ego.cos_h ^ 64 * ego.cos_h ^ 64 > 0.5").empty());
+  // The same power of a bounded feature is a value, up to degree 64.
+  CHECK(ErrorOf("ego.cos_h ^ 64 > 0.5").empty());
 }
 
 TEST_CASE("ranges: a constant past the double range is an error at the rule, not a failure") {
@@ -68,6 +68,19 @@ TEST_CASE("ranges: comparisons that rounding decides are refused") {
   CHECK(ErrorOf("ego.vx * 1e-400 > 0").find("uncertain by up to") != std::string::npos);
   // Milder cancellation is a value: the margin is 1e-9 against 10s.
   CHECK(ErrorOf("(ego.vx + 1e6) - 1e6 > 10").empty());
+}
+
+TEST_CASE("ranges: exact folding and degrees are bounded (powers of powers)") {
+  // Folding (1e300 ^ 64) ^ 64 exactly would build a 1.2-million-digit number (it hung the
+  // checker, found by compiled_exact_fuzz); it is refused before it is computed.
+  const std::string fold = ErrorOf("ego.vx > (1e300 ^ 64) ^ 64");
+  INFO(fold);
+  CHECK(fold.find("would have more than 2000 digits when computed exactly") !=
+        std::string::npos);
+  // A bounded feature to a high degree stays finite, but its exact value does not stay small.
+  const std::string degree = ErrorOf("(ego.cos_h ^ 64) ^ 64 > 0.5");
+  CHECK(degree.find("has degree more than 64 in the features") != std::string::npos);
+  CHECK(ErrorOf("ego.cos_h ^ 32 * ego.sin_h ^ 32 > 0.01").empty());  // degree 64
 }
 
 TEST_CASE("ranges: the expert library and its chained rules pass the range analysis") {

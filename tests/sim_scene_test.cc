@@ -168,6 +168,22 @@ TEST_CASE("scene errors name the JSON path, the problem and what is allowed") {
         "$.vehicles[0].speed: must be a finite number in [-1e9, 1e9], got -2000000000");
   CHECK(Error(R"({"scenario": "straight", "vehicles": [], "config": {"duration": 1e400}})") ==
         "line 1, column 65: number 1e400 is out of range (beyond +-1.8e308)");
+  // Issue 28: positions off the lane or outside the observation's ranges, and speeds the
+  // dynamics never produce (a reversing vehicle breaks the forward invariant), are refused.
+  CHECK(Error(scene(R"({"role": "ego", "lane": ["0", "1", 0], "s": 1e9, "speed": 20})"))
+            .rfind("$.vehicles[0].s: must be on the lane, in [0, ", 0) == 0);
+  CHECK(Error(scene(R"({"role": "ego", "lane": ["0", "1", 0], "s": -5, "speed": 20})"))
+            .find("m, got -5") != std::string::npos);
+  CHECK(Error(scene(R"({"role": "obstacle", "lane": ["0", "1", 0], "s": -1})"))
+            .rfind("$.vehicles[0].s: must be on the lane", 0) == 0);
+  CHECK(Error(scene(R"({"role": "ego", "lane": ["0", "1", 0], "speed": -3})")) ==
+        "$.vehicles[0].speed: must be in [0, 40] m/s, got -3");
+  CHECK(Error(scene(R"({"role": "ego", "lane": ["0", "1", 0], "speed": 41})")) ==
+        "$.vehicles[0].speed: must be in [0, 40] m/s, got 41");
+  CHECK(Error(R"({"scenario": "straight", "config": {"ego_spacing": 1e300}, "vehicles": []})") ==
+        "$.config: ego_spacing must be in (0, 10], got 1e+300");
+  CHECK(Error(R"({"scenario": "straight", "config": {"vehicles_density": 1e-9}, "vehicles": []})") ==
+        "$.config: vehicles_density must be in [0.05, 20], got 1e-09");
   for (const std::string& text :
        {scene(R"({"role": "ego", "lane": ["0", "1", 0], "s\n": 0, "speed": 20})"),
         std::string(R"({"scenario": "straight", "config": {"x\ny": 1}, "vehicles": []})")}) {

@@ -107,6 +107,18 @@ def test_rule_error_carries_file_line_and_column(tmp_path):
     assert isinstance(e.value, rbs.InputError)
 
 
+def test_rules_the_shield_cannot_evaluate_in_doubles_raise_rule_error():
+    # A constant past the double range used to raise RuntimeError (BigRational: non-finite
+    # double); an overflowing value or a comparison rounding decides was accepted.
+    for when, says in [("ego.vx > 1e390", "is past the double range"),
+                       ("(ego.vx * 1e200) * 1e200 > 1", "overflows double"),
+                       ("(ego.vx + 1e20) - 1e20 > 10", "is decided by rounding")]:
+        with pytest.raises(rbs.RuleError) as e:
+            rbs.Shield("rule a: forbid faster when " + when + "\n", file="r.rules")
+        assert says in str(e.value)
+        assert str(e.value).startswith("r.rules:1:")
+
+
 def test_allowed_releases_the_gil(library_shield, observations):
     # Threads evaluating at once give the same answers as one thread.
     expected = library_shield.allowed(observations)
