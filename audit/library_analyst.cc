@@ -15,7 +15,8 @@ namespace rbs::audit {
 LibraryAnalyst::LibraryAnalyst(rulebase::Schema schema, std::vector<rulebase::Rule> library)
     : schema_(std::move(schema)),
       library_(std::move(library)),
-      flat_(rulebase::FlattenRules(library_)) {}
+      flat_(rulebase::FlattenRules(library_)),
+      compiled_(rulebase::CompiledShield::Compile(schema_, library_)) {}
 
 std::optional<LibraryAnalyst> LibraryAnalyst::Load(const rulebase::Schema& schema,
                                                    const std::string& path, std::string* error) {
@@ -48,8 +49,7 @@ RootCause LibraryAnalyst::Analyze(const Trajectory& t) const {
                                 " observations and " + std::to_string(t.actions.size()) +
                                 " actions");
   }
-  RootCause cause;
-  rulebase::ShieldEvaluator eval(rulebase::CompiledShield::Compile(schema_, library_));
+  rulebase::ShieldEvaluator eval(compiled_);
   for (int step = static_cast<int>(t.actions.size()) - 1; step >= 0; --step) {
     const std::vector<double>& obs = t.observations[step];
     const int action = t.actions[step];
@@ -60,24 +60,46 @@ RootCause LibraryAnalyst::Analyze(const Trajectory& t) const {
     }
     if (action < 0 || action >= schema_.action_count()) continue;
     if (!(eval.Forbidden(obs) & (1u << action))) continue;
-    const rulebase::ShieldResult fired = eval.Evaluate(obs, true);
-    for (int i : fired.fired) {
-      const rulebase::Rule& r = flat_[i];  // chained library rules mean what they mean in it
-      if (std::find(r.actions.begin(), r.actions.end(), action) == r.actions.end()) continue;
-      if (!rulebase::EvaluateExact(r, schema_, obs)) continue;  // only within the margin
-      cause.rules.push_back(r.name);
-      if (cause.mistake_class.empty() ||
-          ClassRank(r.mistake_class) < ClassRank(cause.mistake_class)) {
-        cause.mistake_class = r.mistake_class;
-      }
-    }
-    if (cause.rules.empty()) continue;
-    cause.explained = true;
-    cause.step = step;
-    cause.action = action;
-    cause.observation = obs;
-    return cause;
+    RootCause cause = ExplainAt(&eval, obs, step, action, 0);
+    if (cause.explained) return cause;
   }
+  return {};
+}
+
+RootCause LibraryAnalyst::ExplainStep(const std::vector<double>& observation, int step,
+                                      int action, std::uint32_t keep) const {
+  if (static_cast<int>(observation.size()) != schema_.size()) {
+    throw std::invalid_argument("observation has " + std::to_string(observation.size()) +
+                                " features, the schema " + std::to_string(schema_.size()));
+  }
+  if (action < 0 || action >= schema_.action_count()) return {};
+  rulebase::ShieldEvaluator eval(compiled_);
+  return ExplainAt(&eval, observation, step, action, keep);
+}
+
+RootCause LibraryAnalyst::ExplainAt(rulebase::ShieldEvaluator* eval,
+                                    const std::vector<double>& obs, int step, int action,
+                                    std::uint32_t keep) const {
+  RootCause cause;
+  const rulebase::ShieldResult fired = eval->Evaluate(obs, true);
+  for (int i : fired.fired) {
+    const rulebase::Rule& r = flat_[i];  // chained library rules mean what they mean in it
+    if (std::find(r.actions.begin(), r.actions.end(), action) == r.actions.end()) continue;
+    const bool forbids_kept = std::any_of(r.actions.begin(), r.actions.end(),
+                                          [keep](int a) { return (keep >> a & 1u) != 0; });
+    if (forbids_kept) continue;
+    if (!rulebase::EvaluateExact(r, schema_, obs)) continue;  // only within the margin
+    cause.rules.push_back(r.name);
+    if (cause.mistake_class.empty() ||
+        ClassRank(r.mistake_class) < ClassRank(cause.mistake_class)) {
+      cause.mistake_class = r.mistake_class;
+    }
+  }
+  if (cause.rules.empty()) return cause;
+  cause.explained = true;
+  cause.step = step;
+  cause.action = action;
+  cause.observation = obs;
   return cause;
 }
 

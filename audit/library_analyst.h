@@ -11,11 +11,13 @@
 //
 // Library rules are evaluated with the compiled evaluator and each firing is confirmed exactly.
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "audit/report.h"
+#include "rulebase/compiled.h"
 #include "rulebase/expr.h"
 #include "rulebase/schema.h"
 #include "solver/verifier.h"
@@ -58,6 +60,13 @@ class LibraryAnalyst {
   // forbids any of its actions). Precondition: every observation has schema.size() values.
   RootCause Analyze(const Trajectory& trajectory) const;
 
+  // The root cause at one given step (a deadlock entry, loop/deadlock_entry.h): the library
+  // rules that forbid `action` in `observation` and none of the actions of `keep` (bit b:
+  // action b must stay allowed by each of them). Unexplained when there is none.
+  // Precondition: observation has schema.size() values.
+  RootCause ExplainStep(const std::vector<double>& observation, int step, int action,
+                        std::uint32_t keep = 0) const;
+
   // Submits the explaining rules that are not active through `checker` (whose base must be
   // `active`) with the incident as the target of the incident check. Nothing is submitted for
   // an unexplained cause.
@@ -69,9 +78,13 @@ class LibraryAnalyst {
   const rulebase::Schema& schema() const { return schema_; }
 
  private:
+  RootCause ExplainAt(rulebase::ShieldEvaluator* eval, const std::vector<double>& obs, int step,
+                      int action, std::uint32_t keep) const;
+
   rulebase::Schema schema_;
   std::vector<rulebase::Rule> library_;
   std::vector<rulebase::Rule> flat_;  // library_ flattened within itself (strata.h)
+  std::shared_ptr<const rulebase::CompiledShield> compiled_;  // library_, compiled once
 };
 
 }  // namespace rbs::audit

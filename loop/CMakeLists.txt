@@ -3,6 +3,7 @@
 add_library(rbs_loop STATIC
   counterfactual.cc
   data.cc
+  deadlock_entry.cc
   evaluation.cc
   incident_leaks.cc
   incident_replay.cc

@@ -49,6 +49,24 @@ TEST_CASE("the analyst finds the latest step a library rule forbids") {
   CHECK(c.observation == Crash().observations[1]);
 }
 
+TEST_CASE("at a given step, only the library rules that leave the kept actions allowed") {
+  LibraryAnalyst analyst(ToySchema(), Parse(kLibrary));
+  const std::vector<double> close = WithVehicle(10, 0.5);
+  CHECK(analyst.ExplainStep(close, 7, 3).rules ==
+        std::vector<std::string>{"lib.rear", "lib.close"});
+  // idle must stay allowed (a deadlock entry's survivor): lib.rear forbids it too.
+  const RootCause kept = analyst.ExplainStep(close, 7, 3, 1u << 1);
+  REQUIRE(kept.explained);
+  CHECK(kept.step == 7);
+  CHECK(kept.action == 3);
+  CHECK(kept.rules == std::vector<std::string>{"lib.close"});
+  CHECK(kept.mistake_class == "obstacle");
+  CHECK(kept.observation == close);
+  // idle with faster kept: the only rule on idle forbids faster as well.
+  CHECK_FALSE(analyst.ExplainStep(close, 7, 1, 1u << 3).explained);
+  CHECK_FALSE(analyst.ExplainStep(WithVehicle(60, 0), 7, 3).explained);
+}
+
 TEST_CASE("an incident no library rule explains is unexplained and submits nothing") {
   LibraryAnalyst analyst(ToySchema(), Parse(kLibrary));
   Trajectory t;
