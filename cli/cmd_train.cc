@@ -30,6 +30,9 @@ int RunTrain(int argc, char** argv) {
             "--mae synth: simulated policy steps per incident for the root-cause search");
   opts.Flag("synth-max-rules", "60",
             "--mae synth: synthesize no rule once the base holds this many (0: no limit)");
+  opts.Flag("deadlock-entry", "on",
+            "--mae library/synth: on a fallback crash, the rule is for the step that entered "
+            "the all-forbidden state (on | off)");
   opts.Flag("review", "force",
             "--mae library/synth, verdict review: force (expert) | skip; synth never forces "
             "false positives");
@@ -87,6 +90,7 @@ int RunTrain(int argc, char** argv) {
   o.synth_horizon = static_cast<int>(opts.GetInt("synth-horizon", 1, 100));
   o.synth_budget = static_cast<int>(opts.GetInt("synth-budget", 1, 100000000));
   o.synth_max_rules = static_cast<int>(opts.GetInt("synth-max-rules", 0, 100000));
+  o.deadlock_entry = opts.GetChoice("deadlock-entry", {"on", "off"}) == "on";
   o.out = opts.Get("out");
   o.config_file = opts.Get("config");
   if (const std::string f = opts.Get("fallback"); !f.empty()) {

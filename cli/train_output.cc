@@ -169,6 +169,7 @@ std::string FormatSummary(const TrainSummary& s) {
       row("  fired", f("%lld %s", static_cast<long long>(n), rule.c_str()));
     }
     if (s.leak) o << loop::LeakTableText(*s.leak, s.seconds);
+    if (s.deadlock_entry) o << "  " << loop::DeadlockEntryStatsText(*s.deadlock_entry, s.seconds);
   }
   row("files", s.out_dir + "/{episodes.csv,progress.csv,config.txt,run.txt,policy.bin" +
                    (s.mae_log ? ",mae.log}" : "}"));

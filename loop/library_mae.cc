@@ -122,14 +122,49 @@ bool LibraryMae::OpenLog(const std::string& path) {
   return log_ != nullptr;
 }
 
+void LibraryMae::UseDeadlockEntry(EpisodeStart start, DeadlockEntryOptions options) {
+  entry_ = std::make_unique<DeadlockEntrySearch>(std::move(start), std::move(options));
+}
+
+audit::RootCause LibraryMae::ExplainEntry(const DeadlockEntry& e) const {
+  if (e.status != DeadlockEntryStatus::kFound) return {};
+  return analyst_->ExplainStep(e.observation, e.step, e.action, e.survivors);
+}
+
 AnalysisOutcome LibraryMae::Analyze(const rl::Incident& incident,
                                     const std::vector<rulebase::Rule>& active,
                                     const SafeTransitionLog& safe) {
+  audit::Trajectory trajectory{.observations = incident.observations, .actions = incident.actions};
+  if (entry_) {
+    const DeadlockEntry& e = entry_->Find(incident, active);
+    if (e.status != DeadlockEntryStatus::kNotFallback) {
+      const std::string described =
+          "; deadlock " + DescribeDeadlockEntry(e, entry_->options().horizon);
+      audit::RootCause at = ExplainEntry(e);
+      if (at.explained) {
+        AnalysisOutcome out = AnalyzeCause(incident, at, active, safe, described);
+        entry_->stats().rules_submitted += static_cast<int>(out.verdicts.size());
+        return out;
+      }
+      const std::string why =
+          e.status == DeadlockEntryStatus::kFound
+              ? described + "; no library rule forbids " +
+                    std::string(schema_.actions()[e.action]) +
+                    " there and leaves the survivors allowed"
+              : described;
+      return AnalyzeCause(incident, analyst_->Analyze(trajectory), active, safe, why);
+    }
+  }
+  return AnalyzeCause(incident, analyst_->Analyze(trajectory), active, safe);
+}
+
+AnalysisOutcome LibraryMae::AnalyzeCause(const rl::Incident& incident,
+                                         const audit::RootCause& cause,
+                                         const std::vector<rulebase::Rule>& active,
+                                         const SafeTransitionLog& safe, const std::string& note) {
   ++incidents_;
   const auto start = std::chrono::steady_clock::now();
   AnalysisOutcome out;
-  audit::Trajectory trajectory{.observations = incident.observations, .actions = incident.actions};
-  const audit::RootCause cause = analyst_->Analyze(trajectory);
   out.explained = cause.explained;
   out.mistake_class = cause.mistake_class;
   out.root_cause_step = cause.step;
@@ -141,10 +176,10 @@ AnalysisOutcome LibraryMae::Analyze(const rl::Incident& incident,
                                               cause.explained ? cause.mistake_class : "");
   if (!cause.explained) {
     if (log_ != nullptr) {
-      std::fprintf(log_, "incident %lld task %d seed %llu steps %zu: unexplained\n",
+      std::fprintf(log_, "incident %lld task %d seed %llu steps %zu: unexplained%s\n",
                    static_cast<long long>(incidents_), incident.task,
                    static_cast<unsigned long long>(incident.episode_seed),
-                   incident.actions.size());
+                   incident.actions.size(), note.c_str());
       std::fflush(log_);
     }
     return out;
@@ -159,9 +194,9 @@ AnalysisOutcome LibraryMae::Analyze(const rl::Incident& incident,
   if (review_ == ReviewPolicy::kSkip && AllReviewedAgainst(cause, names)) {
     if (log_ != nullptr) {
       std::fprintf(log_, "incident %lld task %d: root cause step %d class %s, rules already "
-                   "sent to review against this base (not resubmitted)\n",
+                   "sent to review against this base (not resubmitted)%s\n",
                    static_cast<long long>(incidents_), incident.task, cause.step,
-                   cause.mistake_class.c_str());
+                   cause.mistake_class.c_str(), note.c_str());
     }
     return out;
   }
@@ -202,7 +237,7 @@ AnalysisOutcome LibraryMae::Analyze(const rl::Incident& incident,
       std::fprintf(log_, " %s=%s", v.rule.c_str(), v.verdict.c_str());
     }
     for (const std::string& a : s.already_active) std::fprintf(log_, " %s=active", a.c_str());
-    std::fprintf(log_, " (%.0f ms)\n", ms);
+    std::fprintf(log_, " (%.0f ms)%s\n", ms, note.c_str());
     if (!s.report.rules.empty()) std::fputs(reports_.back().c_str(), log_);
     std::fflush(log_);
   }

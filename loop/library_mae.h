@@ -12,6 +12,7 @@
 
 #include "audit/library_analyst.h"
 #include "audit/transitions.h"
+#include "loop/deadlock_entry.h"
 #include "loop/rule_shield.h"
 #include "loop/training_store.h"
 #include "solver/supervised.h"
@@ -68,9 +69,31 @@ class LibraryMae : public MistakeAnalyst {
     shared_log_ = true;
   }
 
+  // On a fallback crash (every valid action forbidden at the crash step) the root cause is the
+  // deadlock entry (loop/deadlock_entry.h) once UseDeadlockEntry was called: the library rules
+  // that forbid a_t at the entry step t and none of the surviving alternatives there. When no
+  // library rule does, or the search finds no entry, the cause is the usual one: the latest step
+  // whose action a library rule forbids.
   AnalysisOutcome Analyze(const rl::Incident& incident,
                           const std::vector<rulebase::Rule>& active,
                           const SafeTransitionLog& safe) override;
+  const DeadlockEntryStats* deadlock_entry_stats() const override {
+    return entry_ ? &entry_->stats() : nullptr;
+  }
+
+  // Searches deadlock entries on fallback crashes, replaying incidents from `start`
+  // (ScenarioStart(env) in training; a scene's world in tests). Throws InputError for invalid
+  // options.
+  void UseDeadlockEntry(EpisodeStart start, DeadlockEntryOptions options);
+
+  // The library's root cause at a found deadlock entry (audit::LibraryAnalyst::ExplainStep with
+  // the survivors kept allowed); unexplained when no library rule fits.
+  audit::RootCause ExplainEntry(const DeadlockEntry& entry) const;
+  // Records `incident`, submits the rules of `cause` through the verifier and commits what
+  // enters, as Analyze does after finding its cause. `note`: appended to the mae.log line.
+  AnalysisOutcome AnalyzeCause(const rl::Incident& incident, const audit::RootCause& cause,
+                               const std::vector<rulebase::Rule>& active,
+                               const SafeTransitionLog& safe, const std::string& note = "");
 
   int library_size() const { return static_cast<int>(analyst_->library().size()); }
   // The text reports of every submission, in order (for the run's log).
@@ -96,6 +119,7 @@ class LibraryMae : public MistakeAnalyst {
   bool shared_log_ = false;
   TrainingStore* store_ = nullptr;
   std::string scenario_;
+  std::unique_ptr<DeadlockEntrySearch> entry_;  // UseDeadlockEntry
 };
 
 }  // namespace rbs::loop

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "loop/deadlock_entry.h"
 #include "loop/leak_accounting.h"
 #include "loop/training_store.h"
 #include "rl/shield.h"
@@ -81,6 +82,9 @@ class MistakeAnalyst {
   virtual AnalysisOutcome Analyze(const rl::Incident& incident,
                                   const std::vector<rulebase::Rule>& active,
                                   const SafeTransitionLog& safe) = 0;
+  // The analyst's deadlock-entry searches so far (loop/deadlock_entry.h); null when it runs
+  // none. Read at the end of training for the summary.
+  virtual const DeadlockEntryStats* deadlock_entry_stats() const { return nullptr; }
 };
 
 struct RuleShieldStats {

@@ -27,13 +27,6 @@ std::string ActionName(int a) {
   return std::string(sim::ActionRuleName(static_cast<sim::Action>(a)));
 }
 
-sim::World ScenarioWorld(const std::string& scenario) {
-  std::string error;
-  std::optional<sim::World> w = sim::World::Create(scenario, std::nullopt, &error);
-  if (!w) throw InputError("scenario '" + scenario + "': " + error);
-  return *w;
-}
-
 // True when the compiled `active` rules forbid `action` in `obs`.
 bool Forbids(const rulebase::Schema& schema, const std::vector<rulebase::Rule>& active,
              const std::vector<double>& obs, int action) {
@@ -75,10 +68,11 @@ SynthMae::SynthMae(const rulebase::Schema& schema, std::string scenario, std::st
       task_name_(std::move(task_name)) {
   const std::vector<std::string> problems = options_.counterfactual.Validate();
   if (!problems.empty()) throw InputError("--mae synth: " + problems.front());
-  ScenarioWorld(scenario_);  // names a bad scenario now rather than at the first incident
+  start_ = ScenarioStart(scenario_);  // names a bad scenario now, not at the first incident
   solver::SupervisorOptions supervisor;
   supervisor.watchdog_ms = std::max(30'000u, 3 * options_.verifier.timeout_ms);
   checker_ = std::make_unique<solver::SupervisedVerifier>(schema, options_.verifier, supervisor);
+  SetEpisodeStart(start_);
   if (!options_.library_path.empty()) {
     std::string error;
     library_analyst_ = audit::LibraryAnalyst::Load(schema, options_.library_path, &error);
@@ -92,20 +86,31 @@ SynthMae::SynthMae(const rulebase::Schema& schema, std::string scenario, std::st
 
 SynthMae::~SynthMae() {
   library_.reset();
-  char line[512];
+  char line[768];
   std::snprintf(line, sizeof line,
                 "analyst totals: %d incidents, %d explained by the library, %d avoidable, %d "
                 "unavoidable, %d undecided (budget), %d not reproduced; %d rules synthesized, %d "
                 "without a rule, %d already forbidden (fallback), %d waited for evidence, %d "
-                "dropped, %zu still waiting, %d over the rule budget; ms: counterfactual %.0f, "
-                "synthesis %.0f, verifier %.0f\n",
+                "dropped, %zu still waiting, %d over the rule budget; %d fallback crashes at "
+                "their deadlock entry (%d by the library); ms: counterfactual %.0f, deadlock "
+                "entry %.0f, synthesis %.0f, verifier %.0f\n",
                 stats_.incidents, stats_.library_explained, stats_.avoidable, stats_.unavoidable,
                 stats_.undecided, stats_.not_reproduced, stats_.synthesized, stats_.no_rule,
                 stats_.already_forbidden, stats_.deferred, stats_.dropped, pending_.size(),
-                stats_.over_budget,
-                stats_.counterfactual_ms, stats_.synthesis_ms, stats_.verify_ms);
+                stats_.over_budget, stats_.entries, stats_.library_entries,
+                stats_.counterfactual_ms, entry_ ? 1000 * entry_->stats().seconds : 0.0,
+                stats_.synthesis_ms, stats_.verify_ms);
   Log(line);
   if (log_ != nullptr) std::fclose(log_);
+}
+
+void SynthMae::SetEpisodeStart(EpisodeStart start) {
+  start_ = std::move(start);
+  if (!options_.deadlock_entry) return;
+  entry_ = std::make_unique<DeadlockEntrySearch>(
+      start_, DeadlockEntryOptions{.horizon = options_.counterfactual.horizon,
+                                   .lookback = options_.counterfactual.horizon,
+                                   .max_rollout_steps = options_.counterfactual.max_rollout_steps});
 }
 
 void SynthMae::SetStore(TrainingStore* store) {
@@ -130,6 +135,14 @@ AnalysisOutcome SynthMae::Analyze(const rl::Incident& incident,
                                   const std::vector<rulebase::Rule>& active,
                                   const SafeTransitionLog& safe) {
   ++stats_.incidents;
+  if (entry_) {
+    const DeadlockEntry& e = entry_->Find(incident, active);
+    if (e.status == DeadlockEntryStatus::kFound) return AnalyzeEntry(incident, e, active, safe);
+    if (e.status != DeadlockEntryStatus::kNotFallback) {
+      Log("incident " + std::to_string(stats_.incidents) + ": deadlock " +
+          DescribeDeadlockEntry(e, entry_->options().horizon) + "\n");
+    }
+  }
   if (library_analyst_ && incident.observations.size() == incident.actions.size() &&
       library_analyst_->Analyze({incident.observations, incident.actions}).explained) {
     ++stats_.library_explained;
@@ -151,10 +164,8 @@ AnalysisOutcome SynthMae::Synthesize(const rl::Incident& incident,
                      " seed " + std::to_string(incident.episode_seed) + " steps " +
                      std::to_string(n) + ": ";
 
-  sim::World world = ScenarioWorld(scenario_);
-  world.Reset(incident.episode_seed);
   const CounterfactualCause cause =
-      FindCounterfactualCause(world, incident.actions, options_.counterfactual);
+      FindCounterfactualCause(start_(incident), incident.actions, options_.counterfactual);
   stats_.counterfactual_ms += MsSince(start);
   const std::string described = DescribeCause(cause, options_.counterfactual.horizon);
   auto record_incident = [&](int step, const std::string& klass) -> std::int64_t {
@@ -183,25 +194,79 @@ AnalysisOutcome SynthMae::Synthesize(const rl::Incident& incident,
   p.target = TargetOf(cause, incident.observations, incident.actions);
   p.incident_text = IncidentText(task, cause, n);
   p.head = head + described;
+  SubmitMistake(std::move(p), cause.step, incident, active, safe, &out);
+  return out;
+}
+
+AnalysisOutcome SynthMae::AnalyzeEntry(const rl::Incident& incident, const DeadlockEntry& e,
+                                       const std::vector<rulebase::Rule>& active,
+                                       const SafeTransitionLog& safe) {
+  ++stats_.entries;
+  const std::string described = "deadlock " + DescribeDeadlockEntry(e, entry_->options().horizon);
+  if (library_) {
+    const audit::RootCause at = library_->ExplainEntry(e);
+    if (at.explained) {
+      ++stats_.library_explained;
+      ++stats_.library_entries;
+      AnalysisOutcome out = library_->AnalyzeCause(incident, at, active, safe, "; " + described);
+      entry_->stats().rules_submitted += static_cast<int>(out.verdicts.size());
+      return out;
+    }
+  }
+  AnalysisOutcome out;
+  out.explained = true;
+  out.root_cause_step = e.step;
+  const std::string task = task_name_ ? task_name_(incident.task) : "";
+  const int n = static_cast<int>(incident.actions.size());
+  Pending p;
+  p.target.observation = static_cast<size_t>(e.step) < incident.observations.size()
+                             ? incident.observations[e.step]
+                             : e.observation;
+  p.target.action = e.action;
+  for (int s = e.first_step; s < e.step; ++s) {
+    if (incident.actions[s] == e.action && static_cast<size_t>(s) < incident.observations.size()) {
+      p.target.same_class.push_back(incident.observations[s]);
+    }
+  }
+  p.incident_text = (task.empty() ? "" : task + ", ") + "step " + std::to_string(e.step) +
+                    " of " + std::to_string(n) + ": entered the all-forbidden state; " +
+                    ActionName(e.alternative) + " instead avoids it and the crash";
+  p.head = "incident " + std::to_string(stats_.incidents) + " task " + task + " seed " +
+           std::to_string(incident.episode_seed) + " steps " + std::to_string(n) + ": " +
+           described;
+  const int before = stats_.synthesized;
+  SubmitMistake(std::move(p), e.step, incident, active, safe, &out);
+  entry_->stats().rules_submitted += stats_.synthesized - before;
+  return out;
+}
+
+void SynthMae::SubmitMistake(Pending p, int step, const rl::Incident& incident,
+                             const std::vector<rulebase::Rule>& active,
+                             const SafeTransitionLog& safe, AnalysisOutcome* out) {
+  const std::string task = task_name_ ? task_name_(incident.task) : "";
+  auto record_incident = [&](int at, const std::string& klass) -> std::int64_t {
+    if (store_ == nullptr) return stats_.incidents;
+    return store_->AddIncident(incident, scenario_, task, at, klass);
+  };
   const std::unique_ptr<audit::TransitionLog> log = OpenSafeLog(safe);
   std::vector<rulebase::Rule> base = active;
   if (Forbids(schema_, base, p.target.observation, p.target.action)) {
     // The shield forbade a_t already and fell back to it: nothing new to learn here.
     ++stats_.already_forbidden;
-    record_incident(cause.step, "");
+    record_incident(step, "");
     Log(p.head + "; the active rules forbid it already (a fallback step)\n");
   } else if (options_.max_rules > 0 && static_cast<int>(base.size()) >= options_.max_rules) {
     ++stats_.over_budget;
-    record_incident(cause.step, "");
+    record_incident(step, "");
     Log(p.head + "; the base holds " + std::to_string(base.size()) +
         " rules, the budget: no rule synthesized\n");
   } else {
     p.incident_id = -1;  // TryRule records the incident with the rule's class
     current_ = &incident;
     current_task_ = task;
-    current_step_ = cause.step;
-    if (TryRule(&p, &base, *log, &out) == Attempt::kWait) {
-      p.incident_id = record_incident(cause.step, "");
+    current_step_ = step;
+    if (TryRule(&p, &base, *log, out) == Attempt::kWait) {
+      p.incident_id = record_incident(step, "");
       ++stats_.deferred;
       p.retry_at_rows = log->size() + log->size() / 2 + 1;
       Log(p.head + "; waits for evidence: " + p.why_not + "\n");
@@ -215,8 +280,7 @@ AnalysisOutcome SynthMae::Synthesize(const rl::Incident& incident,
     }
   }
   current_ = nullptr;
-  RetryPending(&base, *log, &out);
-  return out;
+  RetryPending(&base, *log, out);
 }
 
 std::unique_ptr<audit::TransitionLog> SynthMae::OpenSafeLog(const SafeTransitionLog& safe) {
@@ -363,6 +427,7 @@ std::unique_ptr<MistakeAnalyst> MakeSynthMae(const TrainOptions& o,
   so.counterfactual.horizon = o.synth_horizon;
   so.counterfactual.max_rollout_steps = o.synth_budget;
   so.max_rules = o.synth_max_rules;
+  so.deadlock_entry = o.deadlock_entry;
   so.review = o.review == "skip" ? ReviewPolicy::kSkip : ReviewPolicy::kForce;
   so.verifier.timeout_ms = o.verify_timeout_ms;
   if (o.mae == "library+synth") {

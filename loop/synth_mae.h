@@ -13,6 +13,14 @@
 // `library+synth` first asks the expert library (loop/library_mae.h) and synthesizes only for
 // the incidents the library does not explain.
 //
+// Fallback crashes (every valid action forbidden at the crash step: the deadlock fallback chose
+// the last action) have their root cause earlier, where the agent drove into the all-forbidden
+// state: the deadlock entry of loop/deadlock_entry.h, the latest step t from which an allowed
+// alternative avoids both the crash and every all-forbidden state for H steps. The analyst
+// synthesizes its rule for (o_t, a_t) there (library+synth: the library's rules that forbid
+// a_t at o_t and none of the survivors first); when the search finds no entry, the incident
+// goes the usual way (the counterfactual root cause, usually a step the rules forbid already).
+//
 //   SynthMaeOptions o;                       // H = 5, budget 2000 simulated steps
 //   auto mae = std::make_unique<SynthMae>(schema, "multi_task", run_id, o, task_name);
 //   mae->SetStore(store);                    // incidents, rules, decisions, the safe log
@@ -37,6 +45,7 @@
 #include "audit/library_analyst.h"
 #include "audit/rule_synthesis.h"
 #include "loop/counterfactual.h"
+#include "loop/deadlock_entry.h"
 #include "loop/library_mae.h"
 #include "loop/rule_shield.h"
 #include "loop/training_store.h"
@@ -60,6 +69,9 @@ struct SynthMaeOptions {
   // Rule budget: no rule is synthesized once the base holds this many rules (incidents are
   // still analysed, recorded and logged). 0: no budget.
   int max_rules = 60;
+  // The deadlock-entry search on fallback crashes (H and the budget of `counterfactual`, the
+  // lookback H). Off: fallback crashes go the counterfactual way like every other.
+  bool deadlock_entry = true;
 };
 
 struct SynthMaeStats {
@@ -72,6 +84,8 @@ struct SynthMaeStats {
   int dropped = 0;             // waited too long or pushed out of the queue
   int over_budget = 0;         // avoidable, but the base was at max_rules
   int already_forbidden = 0;   // the active rules forbid a_t in o_t already (a fallback step)
+  int entries = 0;             // fallback crashes analysed at their deadlock entry
+  int library_entries = 0;     // library+synth: of them, explained by a library rule
   double counterfactual_ms = 0, synthesis_ms = 0, verify_ms = 0;
 };
 
@@ -86,6 +100,9 @@ class SynthMae : public MistakeAnalyst {
   // Records incidents, rules (author synth) and decisions in `store`, and reads the safe log
   // from it. Not owned; may be null (then the in-memory log given to Analyze is used).
   void SetStore(TrainingStore* store);
+  // Where incidents' episodes start (default: ScenarioStart(scenario), the scenario reset with
+  // the episode seed); a test passes a scene's world. Restarts the deadlock-entry counts.
+  void SetEpisodeStart(EpisodeStart start);
   // One line per incident (root cause, rule, verdict, milliseconds) and every report.
   bool OpenLog(const std::string& path);
 
@@ -94,6 +111,9 @@ class SynthMae : public MistakeAnalyst {
                           const SafeTransitionLog& safe) override;
 
   const SynthMaeStats& stats() const { return stats_; }
+  const DeadlockEntryStats* deadlock_entry_stats() const override {
+    return entry_ ? &entry_->stats() : nullptr;
+  }
 
  private:
   // A mistake waiting for a rule.
@@ -110,6 +130,14 @@ class SynthMae : public MistakeAnalyst {
   AnalysisOutcome Synthesize(const rl::Incident& incident,
                              const std::vector<rulebase::Rule>& active,
                              const SafeTransitionLog& safe);
+  // A fallback crash at its found deadlock entry `e`.
+  AnalysisOutcome AnalyzeEntry(const rl::Incident& incident, const DeadlockEntry& e,
+                               const std::vector<rulebase::Rule>& active,
+                               const SafeTransitionLog& safe);
+  // The mistake `p` of `incident` at `step`: synthesized, verified and committed (or waiting).
+  void SubmitMistake(Pending p, int step, const rl::Incident& incident,
+                     const std::vector<rulebase::Rule>& active, const SafeTransitionLog& safe,
+                     AnalysisOutcome* out);
   // Synthesizes and submits a rule for `p`; rules that enter are appended to `base` and
   // `out->accepted`. kWait when the log holds too little evidence yet.
   Attempt TryRule(Pending* p, std::vector<rulebase::Rule>* base, const audit::TransitionLog& log,
@@ -126,6 +154,8 @@ class SynthMae : public MistakeAnalyst {
   std::function<std::string(int)> task_name_;
   std::unique_ptr<solver::SupervisedVerifier> checker_;
   std::vector<std::string> base_names_;
+  EpisodeStart start_;
+  std::unique_ptr<DeadlockEntrySearch> entry_;            // options_.deadlock_entry
   std::unique_ptr<LibraryMae> library_;                   // library+synth
   std::optional<audit::LibraryAnalyst> library_analyst_;  // to ask whether it explains
   std::map<int, std::vector<std::vector<double>>> known_;  // action -> earlier mistakes

@@ -443,6 +443,11 @@ ShieldParts MakeRuleShield(const TrainOptions& o, RulesOption rules_option,
     std::filesystem::create_directories(o.out, ec);
     if (!mae->OpenLog(o.out + "/mae.log")) throw InputError("--out: cannot write " + o.out);
     mae->SetStore(p.store.get(), o.env);
+    if (o.deadlock_entry) {
+      mae->UseDeadlockEntry(ScenarioStart(o.env), {.horizon = o.synth_horizon,
+                                                   .lookback = o.synth_horizon,
+                                                   .max_rollout_steps = o.synth_budget});
+    }
     p.analyst = std::move(mae);
   }
   p.safe_log = std::make_unique<SafeTransitionLog>(5, 20000, rl::MixSeed(o.seed, 55));
@@ -472,6 +477,11 @@ void ShieldSummary(ShieldParts* parts, TrainSummary* sum) {
   sum->accepted_by_class = rs.accepted_by_class;
   sum->rejected_by_class = rs.rejected_by_class;
   sum->leak = parts->leaks->Table(sum->steps);
+  if (parts->analyst != nullptr) {
+    if (const DeadlockEntryStats* e = parts->analyst->deadlock_entry_stats()) {
+      sum->deadlock_entry = *e;
+    }
+  }
   for (const rl::RuleBlockCount& b : parts->shield->BlockCounts()) {
     sum->block_counts.emplace_back(b.rule, b.count);
   }
@@ -511,6 +521,14 @@ std::string RunText(const TrainOptions& o, const std::string& started, const Tra
   if (sum.leak) {
     run << LeakTableRunText(*sum.leak)
         << "leak.share = " << (sum.seconds > 0 ? sum.leak->seconds / sum.seconds : 0) << "\n";
+  }
+  if (sum.deadlock_entry) {
+    const DeadlockEntryStats& e = *sum.deadlock_entry;
+    run << "entry.fallback_crashes = " << e.fallback_crashes << "\nentry.found = " << e.found
+        << "\nentry.none = " << e.none << "\nentry.undecided = " << e.budget
+        << "\nentry.rules_submitted = " << e.rules_submitted << "\nentry.seconds = " << e.seconds
+        << "\nentry.simulated_steps = " << e.simulated_steps
+        << "\nentry.share = " << (sum.seconds > 0 ? e.seconds / sum.seconds : 0) << "\n";
   }
   // Times each rule forbade an action (rbs plot's figure 3).
   for (const auto& [rule, count] : sum.block_counts) {

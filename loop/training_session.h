@@ -132,6 +132,10 @@ struct TrainOptions {
   int synth_horizon = 5;
   int synth_budget = 2000;
   int synth_max_rules = 60;        // no rule synthesized once the base holds this many (0: none)
+  // --mae library, synth, library+synth: on a fallback crash, submit the rule for the step that
+  // entered the all-forbidden state (loop/deadlock_entry.h; H and the budget are synth_horizon
+  // and synth_budget, the lookback H).
+  bool deadlock_entry = true;
   std::string review = "force";    // --mae library, verdict review: force | skip (library_mae.h)
   unsigned verify_timeout_ms = 10000;  // Z3's soft timeout per solver call (unknown -> review)
   std::string command_line;        // for run.txt
@@ -171,6 +175,8 @@ struct TrainSummary {
   std::vector<std::pair<std::string, std::int64_t>> block_counts;  // rule -> times it fired
   // ppo-rs: every crash classified by cause (loop/leak_accounting.h), with the time it took.
   std::optional<LeakTable> leak;
+  // ppo-rs with an analyst that searches deadlock entries: its searches and their cost.
+  std::optional<DeadlockEntryStats> deadlock_entry;
   std::string out_dir, db_path, audit_path;
   bool mae_log = false;  // <out>/mae.log was written (library analyst); audit_path "" when no
                          // audit was written
