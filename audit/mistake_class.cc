@@ -11,6 +11,7 @@ std::span<const MistakeClass> MistakeClasses() {
       {"obstacle", "ran into a static obstacle"},
       {"braking_rear_end", "braked in front of a close follower and was hit from behind"},
       {"pushed", "a collision ahead pushed a vehicle into the ego's path"},
+      {"deadlock_entry", "drove on into a state where the rules forbid every action"},
   };
   return kClasses;
 }

@@ -6,7 +6,9 @@
 #include <cstdio>
 #include <cstdlib>
 #include <deque>
+#include <functional>
 #include <limits>
+#include <optional>
 #include <span>
 #include <stdexcept>
 
@@ -208,7 +210,26 @@ struct Candidate {
   int culprit = 0;       // slot index
   double threshold = 0;  // once feasible
   int same_class = 0, known = 0;
+  // T3: a second threshold on the same slot (both must hold).
+  bool pair = false;
+  Term term2 = kGap;
+  double value2 = 0, threshold2 = 0;
 };
+
+// True when term `k` with value `x` lies beyond threshold `t` on its danger side.
+bool Beyond(Term k, double x, double t) { return kAbove[k] ? x > t : x < t; }
+
+// The danger coordinate of a term value: larger is more dangerous (its own inverse).
+double Danger(Term k, double x) { return kAbove[k] ? x : -x; }
+
+// A slot meets the candidate's term condition(s) (the ttc's product form for the first).
+bool SlotFires(const Candidate& c, const Slot& s) {
+  const bool first = c.term == kTtc ? s.closing > 0 && s.gap < c.threshold * s.closing
+                                    : Beyond(c.term, s.term[c.term], c.threshold);
+  if (!first || !c.pair) return first;
+  return c.term2 == kTtc ? s.closing > 0 && s.gap < c.threshold2 * s.closing
+                         : Beyond(c.term2, s.term[c.term2], c.threshold2);
+}
 
 std::string FormatNumber(double x, int digits) {
   char buf[64];
@@ -244,12 +265,7 @@ bool Fires(const Candidate& c, const Layout& l, std::span<const double> obs,
   if (c.ctx.task >= 0 && obs[l.tasks[c.ctx.task].second] < 0.5) return false;
   Slots(l, obs, scratch);
   for (const Slot& s : *scratch) {
-    if (!c.ctx.Matches(s)) continue;
-    if (c.term == kTtc) {
-      if (s.closing > 0 && s.gap < c.threshold * s.closing) return true;
-    } else if (kAbove[c.term] ? s.term[c.term] > c.threshold : s.term[c.term] < c.threshold) {
-      return true;
-    }
+    if (c.ctx.Matches(s) && SlotFires(c, s)) return true;
   }
   return false;
 }
@@ -325,9 +341,285 @@ void SetParts(const Layout& l, const Candidate* c, const std::string& action,
   r->when = "exists " + var + " in " + group + ":\n    " + ContextText(*c) + "\n    and " +
             TermText(*c);
   if (c->ctx.task >= 0) r->when = l.tasks[c->ctx.task].first + " and " + r->when;
-  r->what = std::string(kTermNames[c->term]) + " " + (kAbove[c->term] ? ">" : "<") + " " +
-            FormatNumber(c->threshold, 6) + ", the boundary of " + std::to_string(checked) +
-            " logged safe " + action + " steps (" + FormatNumber(c->value, 2) + " at the crash)";
+  const auto bound = [](Term k, double t) {
+    return std::string(kTermNames[k]) + " " + (kAbove[k] ? ">" : "<") + " " + FormatNumber(t, 6);
+  };
+  if (!c->pair) {
+    r->what = bound(c->term, c->threshold) + ", the boundary of " + std::to_string(checked) +
+              " logged safe " + action + " steps (" + FormatNumber(c->value, 2) + " at the crash)";
+    return;
+  }
+  Candidate second = *c;
+  second.term = c->term2;
+  second.threshold = c->threshold2;
+  r->when += "\n    and " + TermText(second);
+  r->what = bound(c->term, c->threshold) + " and " + bound(c->term2, c->threshold2) +
+            ", together the boundary of " + std::to_string(checked) + " logged safe " + action +
+            " steps (" + FormatNumber(c->value, 2) + " and " + FormatNumber(c->value2, 2) +
+            " at the crash)";
+}
+
+// The first term's condition on a slot, as the rule text writes it (ttc in product form).
+bool TermFires(Term k, const Slot& s, double t) {
+  return k == kTtc ? s.closing > 0 && s.gap < t * s.closing : Beyond(k, s.term[k], t);
+}
+
+// A threshold for term `k` between the mistake's `value` and the data's `boundary`, within the
+// term's cap; a round-off margin is kept from a data boundary, none from the cap.
+std::optional<double> PickWithin(Term k, double value, double boundary) {
+  const bool capped = kAbove[k] ? kCap[k] >= boundary : kCap[k] <= boundary;
+  return PickThreshold(value, capped ? kCap[k] : boundary, kAbove[k], capped);
+}
+
+// T3 (issue 22): two thresholds on the culprit slot, for the mistakes no single threshold
+// separates from the logged safe transitions. For the ordered term pair (k1, k2) of a context,
+// the first threshold goes to the boundary of the safe slots whose k2 is at least as dangerous
+// as the mistake's (those pass the second test whatever its threshold), or, when the second
+// cannot then be placed, halfway from there to the mistake; the second threshold goes to the
+// boundary of the safe slots beyond the first. Two passes over the log; a round-off margin is
+// kept from a data boundary (the verifier's exact false-positive check has the last word).
+std::vector<Candidate> PairCandidates(const Layout& l, const std::vector<Context>& contexts,
+                                      const std::vector<Candidate>& singles, int action,
+                                      const TransitionLog& safe, int n) {
+  struct Search {
+    Candidate c;
+    double a = -kInf;                   // pass 1: the first term's boundary (danger coords)
+    std::array<double, 2> t1{};         // the two first thresholds tried
+    std::array<bool, 2> ok{};
+    std::array<double, 2> b{-kInf, -kInf};  // pass 2: the second term's boundary per t1
+  };
+  std::vector<Search> pairs;
+  for (const Candidate& x : singles) {
+    for (const Candidate& y : singles) {
+      if (x.term == y.term || x.culprit != y.culprit || x.ctx.obstacle != y.ctx.obstacle ||
+          !(x.ctx == y.ctx)) {
+        continue;
+      }
+      Search p;
+      p.c = x;
+      p.c.pair = true;
+      p.c.term2 = y.term;
+      p.c.value2 = y.value;
+      pairs.push_back(p);
+    }
+  }
+  if (pairs.empty()) return {};
+  std::vector<std::vector<int>> by_context(contexts.size());
+  for (size_t i = 0; i < pairs.size(); ++i) {
+    const size_t ci =
+        std::find(contexts.begin(), contexts.end(), pairs[i].c.ctx) - contexts.begin();
+    by_context[ci].push_back(static_cast<int>(i));
+  }
+  std::vector<Slot> slots;
+  const auto pass = [&](const std::function<void(Search&, const Slot&)>& visit) {
+    safe.ForEachBatch([&](const TransitionBatch& batch) {
+      for (int i = 0; i < batch.count; ++i) {
+        if (batch.actions[i] != action) continue;
+        const std::span<const double> obs = batch.observations.subspan(size_t(i) * n, n);
+        Slots(l, obs, &slots);
+        for (size_t c = 0; c < contexts.size(); ++c) {
+          if (by_context[c].empty()) continue;
+          const Context& ctx = contexts[c];
+          if (ctx.task >= 0 && obs[l.tasks[ctx.task].second] < 0.5) continue;
+          for (const Slot& s : slots) {
+            if (!ctx.Matches(s)) continue;
+            for (int k : by_context[c]) visit(pairs[k], s);
+          }
+        }
+      }
+    });
+  };
+  pass([](Search& p, const Slot& s) {
+    if (Danger(p.c.term2, s.term[p.c.term2]) >= Danger(p.c.term2, p.c.value2)) {
+      p.a = std::max(p.a, Danger(p.c.term, s.term[p.c.term]));
+    }
+  });
+  for (Search& p : pairs) {
+    const Term k = p.c.term;
+    const std::optional<double> general = PickWithin(k, p.c.value, Danger(k, p.a));
+    if (!general) continue;
+    p.t1[0] = *general;
+    p.ok[0] = true;
+    const std::optional<double> mid = PickWithin(k, p.c.value, (*general + p.c.value) / 2);
+    p.ok[1] = mid && *mid != *general;
+    if (p.ok[1]) p.t1[1] = *mid;
+  }
+  pass([](Search& p, const Slot& s) {
+    for (int i = 0; i < 2; ++i) {
+      if (p.ok[i] && TermFires(p.c.term, s, p.t1[i])) {
+        p.b[i] = std::max(p.b[i], Danger(p.c.term2, s.term[p.c.term2]));
+      }
+    }
+  });
+  std::vector<Candidate> out;
+  for (Search& p : pairs) {
+    const Term k2 = p.c.term2;
+    for (int i = 0; i < 2; ++i) {
+      if (!p.ok[i]) continue;
+      const std::optional<double> t2 = PickWithin(k2, p.c.value2, Danger(k2, p.b[i]));
+      if (!t2) continue;
+      p.c.threshold = p.t1[i];
+      p.c.threshold2 = *t2;
+      out.push_back(p.c);
+      break;
+    }
+  }
+  return out;
+}
+
+// T4 (issue 22): where on the task's road the ego was, for a deadlock entry with no vehicle or
+// obstacle to blame (the ego merge's ramp before its end). `feature` indices into the
+// observation; danger on the `above` side of each threshold.
+struct Position {
+  std::array<int, 2> feature{-1, -1};
+  std::array<bool, 2> above{};
+  std::array<double, 2> value{}, threshold{};
+  bool pair = false;
+  int same_class = 0, known = 0;
+  bool Fires(std::span<const double> obs) const {
+    for (int i = 0; i < (pair ? 2 : 1); ++i) {
+      const double x = obs[feature[i]];
+      if (above[i] ? !(x > threshold[i]) : !(x < threshold[i])) return false;
+    }
+    return true;
+  }
+};
+
+// The feasible T4 boxes over the ego's x and y: singles, else pairs searched as T3 does, over
+// the logged safe transitions of the task with the action (none without such evidence).
+std::vector<Position> PositionCandidates(const rulebase::Schema& schema,
+                                         const std::vector<std::array<double, 2>>& points,
+                                         std::span<const double> mistake) {
+  std::vector<Position> out;
+  if (points.empty()) return out;
+  const std::array<int, 2> features = {schema.FlatIndex("ego.x"), schema.FlatIndex("ego.y")};
+  const auto danger = [](bool above, double x) { return above ? x : -x; };
+  for (int f = 0; f < 2; ++f) {
+    for (bool above : {true, false}) {
+      double boundary = -kInf;
+      for (const auto& p : points) boundary = std::max(boundary, danger(above, p[f]));
+      const std::optional<double> t =
+          PickThreshold(mistake[features[f]], danger(above, boundary), above, false);
+      if (!t) continue;
+      Position c;
+      c.feature = {features[f], -1};
+      c.above = {above, false};
+      c.value = {mistake[features[f]], 0};
+      c.threshold = {*t, 0};
+      out.push_back(c);
+    }
+  }
+  if (!out.empty()) return out;
+  for (int f1 = 0; f1 < 2; ++f1) {
+    const int f2 = 1 - f1;
+    for (bool above1 : {true, false}) {
+      for (bool above2 : {true, false}) {
+        const double m1 = mistake[features[f1]], m2 = mistake[features[f2]];
+        double a = -kInf;
+        for (const auto& p : points) {
+          if (danger(above2, p[f2]) >= danger(above2, m2)) a = std::max(a, danger(above1, p[f1]));
+        }
+        std::optional<double> t1 = PickThreshold(m1, danger(above1, a), above1, false);
+        if (!t1) continue;
+        for (int variant = 0; variant < 2; ++variant) {
+          if (variant == 1) {
+            t1 = PickThreshold(m1, (*t1 + m1) / 2, above1, false);
+            if (!t1) break;
+          }
+          double b = -kInf;
+          for (const auto& p : points) {
+            if (above1 ? p[f1] > *t1 : p[f1] < *t1) b = std::max(b, danger(above2, p[f2]));
+          }
+          const std::optional<double> t2 = PickThreshold(m2, danger(above2, b), above2, false);
+          if (!t2) continue;
+          Position c;
+          c.pair = true;
+          c.feature = {features[f1], features[f2]};
+          c.above = {above1, above2};
+          c.value = {m1, m2};
+          c.threshold = {*t1, *t2};
+          out.push_back(c);
+          break;
+        }
+      }
+    }
+  }
+  return out;
+}
+
+// The rule parts of a T4 box.
+void SetPositionParts(const rulebase::Schema& schema, const Position& c,
+                      const std::string& task_feature, const std::string& action,
+                      std::int64_t checked, SynthesizedRule* r) {
+  r->action = action;
+  r->klass = "deadlock_entry";
+  std::string box;
+  for (int i = 0; i < (c.pair ? 2 : 1); ++i) {
+    box += std::string(i ? " and " : "") + schema.flat()[c.feature[i]].name +
+           (c.above[i] ? " > " : " < ") + FormatNumber(c.threshold[i], 6);
+  }
+  r->when = task_feature + " and " + box;
+  r->what = box + ": where on the road the ego drove into the all-forbidden state; no logged "
+                  "safe " + action + " step there (" + std::to_string(checked) + " checked)";
+}
+
+// T4 as a finished rule, or nullopt: the positions of the logged safe transitions of o_t's
+// task with the action, the most general feasible box, its text checked exactly on o_t.
+std::optional<SynthesizedRule> SynthesizePosition(const rulebase::Schema& schema,
+                                                  const Layout& l, const SynthesisTarget& target,
+                                                  const TransitionLog& safe,
+                                                  const SynthesisOptions& options, int task,
+                                                  SynthesizedRule out) {
+  const int n = schema.size();
+  const int task_offset = l.tasks[task].second;
+  const int fx = schema.FlatIndex("ego.x"), fy = schema.FlatIndex("ego.y");
+  if (fx < 0 || fy < 0) return std::nullopt;
+  std::vector<std::array<double, 2>> points;
+  safe.ForEachBatch([&](const TransitionBatch& batch) {
+    for (int i = 0; i < batch.count; ++i) {
+      if (batch.actions[i] != target.action) continue;
+      const std::span<const double> obs = batch.observations.subspan(size_t(i) * n, n);
+      if (obs[task_offset] > 0.5) points.push_back({obs[fx], obs[fy]});
+    }
+  });
+  std::vector<Position> boxes = PositionCandidates(schema, points, target.observation);
+  out.candidates += 8;
+  out.feasible += static_cast<int>(boxes.size());
+  for (Position& b : boxes) {
+    for (const auto& o : target.same_class) b.same_class += b.Fires(o);
+    for (const auto& o : options.known_mistakes) b.known += b.Fires(o);
+  }
+  std::stable_sort(boxes.begin(), boxes.end(), [](const Position& a, const Position& b) {
+    return a.same_class + a.known > b.same_class + b.known;
+  });
+  const std::string action = schema.actions()[target.action];
+  for (const Position& b : boxes) {
+    SetPositionParts(schema, b, l.tasks[task].first, action,
+                     static_cast<std::int64_t>(points.size()), &out);
+    const std::string text = RuleText(out, options.incident_id);
+    rulebase::RuleParseResult parsed = rulebase::ParseRules(text, "synthesized", schema);
+    if (!parsed.ok() || parsed.rules.size() != 1) continue;
+    if (!rulebase::EvaluateExact(parsed.rules[0], schema, target.observation)) continue;
+    out.found = true;
+    out.why_not.clear();
+    out.text = text;
+    out.rule = std::move(parsed.rules[0]);
+    out.term = schema.flat()[b.feature[0]].name;
+    out.op = b.above[0] ? ">" : "<";
+    out.threshold = b.threshold[0];
+    out.value = b.value[0];
+    if (b.pair) {
+      out.term2 = schema.flat()[b.feature[1]].name;
+      out.op2 = b.above[1] ? ">" : "<";
+      out.threshold2 = b.threshold[1];
+      out.value2 = b.value[1];
+    }
+    out.same_class_covered = b.same_class;
+    out.known_covered = b.known;
+    out.culprit = "ego (" + l.tasks[task].first + ")";
+    return out;
+  }
+  return std::nullopt;
 }
 
 }  // namespace
@@ -461,13 +753,26 @@ SynthesizedRule SynthesizeRule(const rulebase::Schema& schema, const SynthesisTa
     if (!Fires(c, l, target.observation, &slots)) continue;
     feasible.push_back(c);
   }
+  if (feasible.empty() && !t0_feasible && options.two_thresholds) {
+    const std::vector<Candidate> pairs =
+        PairCandidates(l, contexts, cands, target.action, safe, n);
+    out.candidates += static_cast<int>(pairs.size());
+    for (Candidate c : pairs) {
+      c.context_index =
+          static_cast<int>(std::find(contexts.begin(), contexts.end(), c.ctx) - contexts.begin());
+      for (const auto& o : target.same_class) c.same_class += Fires(c, l, o, &slots);
+      for (const auto& o : options.known_mistakes) c.known += Fires(c, l, o, &slots);
+      if (Fires(c, l, target.observation, &slots)) feasible.push_back(c);
+    }
+  }
   out.feasible = static_cast<int>(feasible.size()) + (t0_feasible ? 1 : 0);
   std::stable_sort(feasible.begin(), feasible.end(), [](const Candidate& a, const Candidate& b) {
     if (a.same_class + a.known != b.same_class + b.known) {
       return a.same_class + a.known > b.same_class + b.known;
     }
     if (a.ctx.Conjuncts() != b.ctx.Conjuncts()) return a.ctx.Conjuncts() < b.ctx.Conjuncts();
-    return a.term < b.term;
+    if (a.term != b.term) return a.term < b.term;
+    return a.pair && b.pair && a.term2 < b.term2;
   });
 
   std::vector<const Candidate*> order;
@@ -517,12 +822,24 @@ SynthesizedRule SynthesizeRule(const rulebase::Schema& schema, const SynthesisTa
       out.op = kAbove[c->term] ? ">" : "<";
       out.threshold = c->threshold;
       out.value = c->value;
+      if (c->pair) {
+        out.term2 = kTermNames[c->term2];
+        out.op2 = kAbove[c->term2] ? ">" : "<";
+        out.threshold2 = c->threshold2;
+        out.value2 = c->value2;
+      }
       out.same_class_covered = c->same_class;
       out.known_covered = c->known;
       out.culprit = (c->ctx.obstacle ? "obstacles." : "vehicles.") + std::to_string(c->culprit) +
                     " (" + ContextText(*c) + ")";
     }
     return out;
+  }
+  if (options.position_context && task >= 0 && !t0_feasible && feasible.empty()) {
+    if (std::optional<SynthesizedRule> r =
+            SynthesizePosition(schema, l, target, safe, options, task, out)) {
+      return *r;
+    }
   }
   if (out.why_not.empty()) {
     out.why_not = cands.empty() ? "no vehicle or obstacle near o_t to build a rule on"

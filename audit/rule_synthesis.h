@@ -26,6 +26,13 @@
 //   T0  forbid a when not lane_left_exists (lane_right_exists)         steering off the road
 //   T1  forbid a when exists v in G: <band>(v) and <side>(v) [and <dir>(v)] and term(v) OP t
 //   T2  T1 with the task of o_t as one more conjunct (only when no T1 rule exists)
+//   T3  T1 or T2 with a second term's threshold on the same slot, "and term2(v) OP t2"
+//       (only when no T0-T2 rule exists; SynthesisOptions::two_thresholds)
+//   T4  forbid a when task_T and ego.x OP t [and ego.y OP t2]: where on the road of o_t's task
+//       the ego was (only when no T0-T3 rule exists and SynthesisOptions::position_context, set
+//       for deadlock entries: class deadlock_entry); thresholds at the boundary of the logged
+//       safe transitions of that task with a, singles first, then pairs as in T3, never
+//       without such evidence
 // where the band, side and direction are those of a slot of o_t (every present vehicle and the
 // obstacle is tried as the culprit).
 //
@@ -35,6 +42,10 @@
 // its threshold is pushed to that boundary (rounded to two decimals towards the safe side, more
 // digits when needed), but no further than the term's cap (gap 50 m, ttc 8 s, margin 40 m,
 // closing 0 m/s, speed 0 m/s) so that an empty log does not make a rule forbid everywhere.
+// T3 searches each ordered pair of the culprit's terms in two more passes: the first threshold
+// at the boundary of the safe slots whose second term is at least as dangerous as the mistake's
+// (or halfway from there to the mistake when the second cannot then be placed), the second at
+// the boundary of the safe slots beyond the first (a round-off margin from data boundaries).
 // Among the feasible candidates the most general is chosen: the one that covers most of the
 // same-class states and known mistakes, then with fewest context conjuncts, then in
 // vocabulary order. The chosen rule is re-checked with exact arithmetic on o_t.
@@ -63,6 +74,9 @@ struct SynthesisOptions {
   // Terms by name (gap, closing, ttc, margin, speed); empty means every term.
   std::vector<std::string> terms{};
   bool task_context = true;      // allow T2
+  bool two_thresholds = true;    // allow T3
+  // Allow T4 (a deadlock entry's target: where the ego drove into the all-forbidden state).
+  bool position_context = false;
   // Fewer logged safe transitions with a_t than this: no rule (found false, `too_few` set).
   std::int64_t min_evidence = 0;
   // Earlier root causes with the same action (observations): a rule covering more of them is
@@ -80,6 +94,8 @@ struct SynthesizedRule {
   std::string op;             // "<" or ">" ("" for T0)
   double threshold = 0;       // t
   double value = 0;           // the term's value at o_t (for the culprit slot)
+  std::string term2, op2;     // T3: the second term and its comparison ("" otherwise)
+  double threshold2 = 0, value2 = 0;
   std::string culprit;        // "vehicles.2 (same_lane, ahead, same_dir)"
   std::int64_t safe_checked = 0;  // logged safe transitions with action a scanned
   int same_class_covered = 0, known_covered = 0;

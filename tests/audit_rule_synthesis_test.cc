@@ -104,6 +104,98 @@ TEST_CASE("synthesis over the whole vocabulary separates closing from keeping up
   }
 }
 
+TEST_CASE("synthesis with two thresholds when no single one separates the data", "[synth]") {
+  // Safe: close behind a vehicle at the ego's speed, and far from a slower one. Neither the gap
+  // nor the closing speed alone separates the mistake (8 m, closing at 10 m/s) from them.
+  std::vector<std::pair<std::vector<double>, int>> rows = {{Ahead(6, 0), kIdle},
+                                                           {Ahead(60, -10), kIdle}};
+  const MemoryTransitionLog log = SafeLog(rows);
+  const std::vector<double> mistake = Ahead(8, -10);
+  SynthesisOptions one{.incident_id = 4, .terms = {"gap", "closing"}, .task_context = false,
+                       .two_thresholds = false};
+  CHECK_FALSE(SynthesizeRule(Highway(), {.observation = mistake, .action = kIdle}, log, one)
+                  .found);
+  SynthesisOptions two = one;
+  two.two_thresholds = true;
+  const SynthesizedRule r =
+      SynthesizeRule(Highway(), {.observation = mistake, .action = kIdle}, log, two);
+  REQUIRE(r.found);
+  CHECK(r.term == "gap");
+  CHECK(r.op == "<");
+  CHECK(r.threshold == 50);  // the cap: no safe step closes as fast as the mistake within it
+  CHECK(r.term2 == "closing");
+  CHECK(r.op2 == ">");
+  CHECK(r.threshold2 == 0);  // the safe follower's 0 m/s, and the cap: `> 0` still allows it
+  CHECK(r.value2 == Approx(10));
+  CHECK(r.rule.canonical.find("gap(v) < 50") != std::string::npos);
+  CHECK(r.rule.canonical.find("closing_ahead(v) > 0\n") != std::string::npos);
+  CHECK(r.rule.doc.find("gap < 50 and closing > 0, together the boundary") !=
+        std::string::npos);
+  CHECK(rulebase::EvaluateExact(r.rule, Highway(), mistake));
+  for (const auto& [obs, action] : rows) {
+    CHECK_FALSE(rulebase::EvaluateExact(r.rule, Highway(), obs));
+  }
+  CHECK(rulebase::EvaluateExact(r.rule, Highway(), Ahead(40, -3)));  // as general as the data
+  CHECK_FALSE(rulebase::EvaluateExact(r.rule, Highway(), Ahead(55, -10)));
+  // When even the pair meets a safe step (one as close and as fast as the mistake): none.
+  rows.push_back({Ahead(8, -10), kIdle});
+  CHECK_FALSE(SynthesizeRule(Highway(), {.observation = mistake, .action = kIdle},
+                             SafeLog(rows), two)
+                  .found);
+}
+
+// The ego alone on the ego-merge road at (x, y), 20 m/s along +x.
+std::vector<double> EgoAt(double x, double y) {
+  const rulebase::Schema& s = Highway();
+  std::vector<double> obs(s.size(), 0.0);
+  auto set = [&](const char* name, double v) { obs[s.FlatIndex(name)] = v; };
+  set("ego.present", 1);
+  set("ego.x", x);
+  set("ego.y", y);
+  set("ego.vx", 20);
+  set("ego.cos_h", 1);
+  set("lane_left_exists", 1);
+  set("task_ego_merge", 1);
+  return obs;
+}
+
+TEST_CASE("synthesis for a deadlock entry with nothing near: the ego's place on the road",
+          "[synth]") {
+  // Braking was safe on the main road (y = 0) and early on the ramp (y = 8, x = 50); braking on
+  // the ramp at x = 150 entered the all-forbidden state before its end.
+  const MemoryTransitionLog log = SafeLog({{EgoAt(100, 0), kSlower}, {EgoAt(300, 0), kSlower},
+                                           {EgoAt(50, 8), kSlower}, {EgoAt(200, 8), kIdle}});
+  const SynthesisTarget target{.observation = EgoAt(150, 8), .action = kSlower};
+  const SynthesizedRule none = SynthesizeRule(Highway(), target, log, {.incident_id = 9});
+  CHECK_FALSE(none.found);
+  CHECK(none.why_not == "no vehicle or obstacle near o_t to build a rule on");
+  const SynthesizedRule r =
+      SynthesizeRule(Highway(), target, log, {.incident_id = 9, .position_context = true});
+  REQUIRE(r.found);
+  CHECK(r.rule.name == "synth.deadlock_entry.slower.i9");
+  CHECK(r.rule.mistake_class == "deadlock_entry");
+  CHECK(r.term == "ego.x");
+  CHECK(r.op == ">");
+  CHECK(r.threshold == Approx(50.01));  // off the safe step at x = 50 by a round-off margin
+  CHECK(r.term2 == "ego.y");
+  CHECK(r.threshold2 == Approx(0.01));
+  CHECK(r.rule.canonical.find("task_ego_merge and ego.x > 50.01 and ego.y > 0.01") !=
+        std::string::npos);
+  CHECK(rulebase::EvaluateExact(r.rule, Highway(), target.observation));
+  for (const auto& obs : {EgoAt(100, 0), EgoAt(300, 0), EgoAt(50, 8)}) {
+    CHECK_FALSE(rulebase::EvaluateExact(r.rule, Highway(), obs));
+  }
+  // Another task's road: not forbidden.
+  std::vector<double> other = target.observation;
+  other[Highway().FlatIndex("task_ego_merge")] = 0;
+  other[Highway().FlatIndex("task_merge")] = 1;
+  CHECK_FALSE(rulebase::EvaluateExact(r.rule, Highway(), other));
+  // No evidence of the task with the action: no rule.
+  CHECK_FALSE(SynthesizeRule(Highway(), target, SafeLog({{EgoAt(200, 8), kIdle}}),
+                             {.position_context = true})
+                  .found);
+}
+
 TEST_CASE("synthesis prefers the rule that covers the same-class states", "[synth]") {
   const MemoryTransitionLog log = SafeLog({{Ahead(30, 0), kIdle}, {Ahead(40, -10), kIdle}});
   SynthesisTarget target{.observation = Ahead(8, -10), .action = kIdle};
