@@ -223,6 +223,7 @@ AnalysisOutcome SynthMae::AnalyzeEntry(const rl::Incident& incident, const Deadl
                              ? incident.observations[e.step]
                              : e.observation;
   p.target.action = e.action;
+  p.entry = true;
   for (int s = e.first_step; s < e.step; ++s) {
     if (incident.actions[s] == e.action && static_cast<size_t>(s) < incident.observations.size()) {
       p.target.same_class.push_back(incident.observations[s]);
@@ -325,6 +326,7 @@ SynthMae::Attempt SynthMae::TryRule(Pending* p, std::vector<rulebase::Rule>* bas
   so.incident_text = p->incident_text;
   so.known_mistakes = known_[p->target.action];
   so.min_evidence = options_.min_evidence;
+  so.position_context = p->entry;
   audit::SynthesizedRule rule = audit::SynthesizeRule(schema_, p->target, log, so);
   stats_.synthesis_ms += MsSince(start);
   if (rule.too_few) {
@@ -413,7 +415,11 @@ SynthMae::Attempt SynthMae::TryRule(Pending* p, std::vector<rulebase::Rule>* bas
   char ms[64];
   std::snprintf(ms, sizeof ms, " (%.0f ms)\n", MsSince(start));
   std::string line = p->head + "; " + rule.rule.name + " on " + rule.culprit + ": " + rule.term +
-                     " " + rule.op + " " + std::to_string(rule.threshold) + " =";
+                     " " + rule.op + " " + std::to_string(rule.threshold);
+  if (!rule.term2.empty()) {
+    line += " and " + rule.term2 + " " + rule.op2 + " " + std::to_string(rule.threshold2);
+  }
+  line += " =";
   for (const std::string& v : verdicts) line += " " + v;
   Log(line + ms);
   if (!report.rules.empty()) Log(audit::ReportText(report, schema_));

@@ -124,6 +124,7 @@ class SynthMae : public MistakeAnalyst {
     int tries = 0;
     std::int64_t retry_at_rows = 0;  // retried when the log holds this many rows
     std::string why_not;             // why the last try made no rule
+    bool entry = false;              // a deadlock entry (synthesis may use the ego's position)
   };
   enum class Attempt { kDone, kWait };
 
