@@ -129,13 +129,15 @@ int RunDemo(int argc, char** argv) {
     }
   }
   std::fputs(VersionText().c_str(), stdout);
-  o.mae = "library";
+  o.mae = "library+synth";
   o.verify_timeout_ms = static_cast<unsigned>(opts.GetInt("verify-timeout", 100, 600000));
   o.library_file = library;
   std::printf(
       "demo: PPO-RS on multi_task for %lld steps, seed %llu, output in %s/.\n"
-      "      The shield starts empty; on every crash the library analyst finds the root cause\n"
-      "      in %s and submits the rules that explain it to the Z3 verifier.\n",
+      "      The shield starts empty; on every crash the library+synth analyst finds the root\n"
+      "      cause (on a fallback crash: the step that entered the all-forbidden state), takes\n"
+      "      the rules of %s that explain it, or synthesizes one, and\n"
+      "      submits them to the Z3 verifier.\n",
       static_cast<long long>(o.steps), static_cast<unsigned long long>(o.seed), o.out.c_str(),
       library.c_str());
   std::fflush(stdout);

@@ -20,8 +20,9 @@ int RunTrain(int argc, char** argv) {
   opts.Flag("seed", "1", "run seed (networks, sampling, episode seeds)");
   opts.Flag("envs", "4", "vectorized environments");
   opts.Flag("db", "", "rule database for ppo-rs (default: <out>/rbs.db)");
-  opts.Flag("mae", "library",
-            "mistake analyst for ppo-rs: library | synth | library+synth | human | none");
+  opts.Flag("mae", "library+synth",
+            "mistake analyst for ppo-rs: library | synth | library+synth (the library first, "
+            "synthesis for what it does not explain) | human | none");
   opts.Flag("library", "",
             "--mae library, library+synth: the rule library (examples/rules/highway.rules)");
   opts.Flag("synth-horizon", "5",

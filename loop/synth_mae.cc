@@ -139,7 +139,7 @@ AnalysisOutcome SynthMae::Analyze(const rl::Incident& incident,
     const DeadlockEntry& e = entry_->Find(incident, active);
     if (e.status == DeadlockEntryStatus::kFound) return AnalyzeEntry(incident, e, active, safe);
     if (e.status != DeadlockEntryStatus::kNotFallback) {
-      Log("incident " + std::to_string(stats_.incidents) + ": deadlock " +
+      Log("  deadlock entry of incident " + std::to_string(stats_.incidents) + ": " +
           DescribeDeadlockEntry(e, entry_->options().horizon) + "\n");
     }
   }

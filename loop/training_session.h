@@ -107,7 +107,9 @@ struct TrainOptions {
   std::uint64_t seed = 1;
   int envs = 4;                    // vectorized environments
   std::string db;                  // rule database (ppo-rs); "" = <out>/rbs.db
-  std::string mae = "library";     // library | synth | library+synth | human | none (ppo-rs)
+  // library | synth | library+synth (the default: the library first, synthesis for the rest;
+  // docs/rl.md measured the three) | human | none (ppo-rs)
+  std::string mae = "library+synth";
   std::string out = "runs/latest";
   std::string config_file;         // "key = value" PPO settings on top of the defaults
   // When every valid action is forbidden (rl/fallback.h); nullopt: the default, `declared`
