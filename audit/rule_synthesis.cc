@@ -371,6 +371,59 @@ std::optional<double> PickWithin(Term k, double value, double boundary) {
   return PickThreshold(value, capped ? kCap[k] : boundary, kAbove[k], capped);
 }
 
+// A T3 candidate under search.
+struct PairSearch {
+  Candidate c;
+  double a = -kInf;                         // pass 1: the first term's boundary (danger coords)
+  std::array<double, 2> t1{};               // the two first thresholds tried
+  std::array<bool, 2> ok{};
+  std::array<double, 2> b{-kInf, -kInf};    // pass 2: the second term's boundary per t1
+};
+
+// Every ordered pair of distinct terms of one culprit slot in one context.
+std::vector<PairSearch> PairSeeds(const std::vector<Candidate>& singles) {
+  std::vector<PairSearch> pairs;
+  for (const Candidate& x : singles) {
+    for (const Candidate& y : singles) {
+      if (x.term == y.term || x.culprit != y.culprit || !(x.ctx == y.ctx)) continue;
+      PairSearch p;
+      p.c = x;
+      p.c.pair = true;
+      p.c.term2 = y.term;
+      p.c.value2 = y.value;
+      pairs.push_back(p);
+    }
+  }
+  return pairs;
+}
+
+// After pass 1: the general first threshold and the one halfway to the mistake.
+void PlaceFirst(PairSearch* p) {
+  const Term k = p->c.term;
+  const std::optional<double> general = PickWithin(k, p->c.value, Danger(k, p->a));
+  if (!general) return;
+  p->t1[0] = *general;
+  p->ok[0] = true;
+  const std::optional<double> mid = PickWithin(k, p->c.value, (*general + p->c.value) / 2);
+  p->ok[1] = mid && *mid != *general;
+  if (p->ok[1]) p->t1[1] = *mid;
+}
+
+// After pass 2: the candidate with the most general first threshold that admits a second.
+std::optional<Candidate> PlaceSecond(const PairSearch& p) {
+  const Term k2 = p.c.term2;
+  for (int i = 0; i < 2; ++i) {
+    if (!p.ok[i]) continue;
+    const std::optional<double> t2 = PickWithin(k2, p.c.value2, Danger(k2, p.b[i]));
+    if (!t2) continue;
+    Candidate c = p.c;
+    c.threshold = p.t1[i];
+    c.threshold2 = *t2;
+    return c;
+  }
+  return std::nullopt;
+}
+
 // T3 (issue 22): two thresholds on the culprit slot, for the mistakes no single threshold
 // separates from the logged safe transitions. For the ordered term pair (k1, k2) of a context,
 // the first threshold goes to the boundary of the safe slots whose k2 is at least as dangerous
@@ -381,28 +434,7 @@ std::optional<double> PickWithin(Term k, double value, double boundary) {
 std::vector<Candidate> PairCandidates(const Layout& l, const std::vector<Context>& contexts,
                                       const std::vector<Candidate>& singles, int action,
                                       const TransitionLog& safe, int n) {
-  struct Search {
-    Candidate c;
-    double a = -kInf;                   // pass 1: the first term's boundary (danger coords)
-    std::array<double, 2> t1{};         // the two first thresholds tried
-    std::array<bool, 2> ok{};
-    std::array<double, 2> b{-kInf, -kInf};  // pass 2: the second term's boundary per t1
-  };
-  std::vector<Search> pairs;
-  for (const Candidate& x : singles) {
-    for (const Candidate& y : singles) {
-      if (x.term == y.term || x.culprit != y.culprit || x.ctx.obstacle != y.ctx.obstacle ||
-          !(x.ctx == y.ctx)) {
-        continue;
-      }
-      Search p;
-      p.c = x;
-      p.c.pair = true;
-      p.c.term2 = y.term;
-      p.c.value2 = y.value;
-      pairs.push_back(p);
-    }
-  }
+  std::vector<PairSearch> pairs = PairSeeds(singles);
   if (pairs.empty()) return {};
   std::vector<std::vector<int>> by_context(contexts.size());
   for (size_t i = 0; i < pairs.size(); ++i) {
@@ -411,7 +443,7 @@ std::vector<Candidate> PairCandidates(const Layout& l, const std::vector<Context
     by_context[ci].push_back(static_cast<int>(i));
   }
   std::vector<Slot> slots;
-  const auto pass = [&](const std::function<void(Search&, const Slot&)>& visit) {
+  const auto pass = [&](const std::function<void(PairSearch&, const Slot&)>& visit) {
     safe.ForEachBatch([&](const TransitionBatch& batch) {
       for (int i = 0; i < batch.count; ++i) {
         if (batch.actions[i] != action) continue;
@@ -429,22 +461,13 @@ std::vector<Candidate> PairCandidates(const Layout& l, const std::vector<Context
       }
     });
   };
-  pass([](Search& p, const Slot& s) {
+  pass([](PairSearch& p, const Slot& s) {
     if (Danger(p.c.term2, s.term[p.c.term2]) >= Danger(p.c.term2, p.c.value2)) {
       p.a = std::max(p.a, Danger(p.c.term, s.term[p.c.term]));
     }
   });
-  for (Search& p : pairs) {
-    const Term k = p.c.term;
-    const std::optional<double> general = PickWithin(k, p.c.value, Danger(k, p.a));
-    if (!general) continue;
-    p.t1[0] = *general;
-    p.ok[0] = true;
-    const std::optional<double> mid = PickWithin(k, p.c.value, (*general + p.c.value) / 2);
-    p.ok[1] = mid && *mid != *general;
-    if (p.ok[1]) p.t1[1] = *mid;
-  }
-  pass([](Search& p, const Slot& s) {
+  for (PairSearch& p : pairs) PlaceFirst(&p);
+  pass([](PairSearch& p, const Slot& s) {
     for (int i = 0; i < 2; ++i) {
       if (p.ok[i] && TermFires(p.c.term, s, p.t1[i])) {
         p.b[i] = std::max(p.b[i], Danger(p.c.term2, s.term[p.c.term2]));
@@ -452,17 +475,8 @@ std::vector<Candidate> PairCandidates(const Layout& l, const std::vector<Context
     }
   });
   std::vector<Candidate> out;
-  for (Search& p : pairs) {
-    const Term k2 = p.c.term2;
-    for (int i = 0; i < 2; ++i) {
-      if (!p.ok[i]) continue;
-      const std::optional<double> t2 = PickWithin(k2, p.c.value2, Danger(k2, p.b[i]));
-      if (!t2) continue;
-      p.c.threshold = p.t1[i];
-      p.c.threshold2 = *t2;
-      out.push_back(p.c);
-      break;
-    }
+  for (const PairSearch& p : pairs) {
+    if (std::optional<Candidate> c = PlaceSecond(p)) out.push_back(*c);
   }
   return out;
 }

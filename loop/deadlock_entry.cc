@@ -139,6 +139,45 @@ Rollout TryAlternative(const sim::World& before, int b, int horizon, Judge& judg
 
 }  // namespace
 
+namespace {
+
+// The logged episode replayed, with a snapshot and the shield's view before every step; false
+// when it does not crash right after the last action.
+bool Replay(const sim::World& start, const std::vector<int>& actions, Judge& judge,
+            std::vector<sim::World>* before, std::vector<Judged>* judged, int* steps) {
+  const int n = static_cast<int>(actions.size());
+  before->reserve(actions.size());
+  sim::World w = start;
+  for (int k = 0; k < n; ++k) {
+    before->push_back(w);
+    judged->push_back(judge(w));
+    ++*steps;
+    const sim::StepResult r = w.Step(static_cast<sim::Action>(actions[k]));
+    if (r.crashed) return k == n - 1;
+    if (r.terminated || r.truncated) return false;
+  }
+  return false;
+}
+
+// The alternatives of step t that survive (bit b), *held the first one's continuation; kBudget
+// when the budget ran out.
+Rollout Survivors(const sim::World& before, const Judged& here, int a, int horizon, Judge& judge,
+                  int* budget, int* spent, std::uint32_t* survivors, int* held) {
+  *survivors = 0;
+  for (int b = 0; b < sim::kActionCount; ++b) {
+    if (b == a || !(here.allowed >> b & 1u)) continue;
+    int c = -1;
+    const Rollout r = TryAlternative(before, b, horizon, judge, budget, spent, &c);
+    if (r == Rollout::kBudget) return r;
+    if (r != Rollout::kClear) continue;
+    if (*survivors == 0) *held = c;
+    *survivors |= 1u << b;
+  }
+  return Rollout::kClear;
+}
+
+}  // namespace
+
 DeadlockEntry FindDeadlockEntry(const sim::World& start, const std::vector<int>& actions,
                                 std::shared_ptr<const rulebase::CompiledShield> rules,
                                 const DeadlockEntryOptions& options) {
@@ -150,26 +189,10 @@ DeadlockEntry FindDeadlockEntry(const sim::World& start, const std::vector<int>&
     return out;
   };
   const int n = static_cast<int>(actions.size());
-  if (n == 0) return done();
   Judge judge(std::move(rules));
-  // The logged episode, with a snapshot and the shield's view before every step.
   std::vector<sim::World> before;
   std::vector<Judged> judged;
-  before.reserve(actions.size());
-  sim::World w = start;
-  bool crashed_last = false;
-  for (int k = 0; k < n; ++k) {
-    before.push_back(w);
-    judged.push_back(judge(w));
-    ++out.replayed_steps;
-    const sim::StepResult r = w.Step(static_cast<sim::Action>(actions[k]));
-    if (r.crashed) {
-      crashed_last = k == n - 1;
-      break;
-    }
-    if (r.terminated || r.truncated) break;
-  }
-  if (!crashed_last) return done();  // kNotReproduced
+  if (!Replay(start, actions, judge, &before, &judged, &out.replayed_steps)) return done();
   out.crash_step = n - 1;
   if (!judged[n - 1].deadlock()) {
     out.status = DeadlockEntryStatus::kNotFallback;
@@ -185,19 +208,11 @@ DeadlockEntry FindDeadlockEntry(const sim::World& start, const std::vector<int>&
     if (here.deadlock() || !(here.allowed >> a & 1u)) continue;
     ++out.steps_examined;
     std::uint32_t survivors = 0;
-    int first_held = -1;
-    for (int b = 0; b < sim::kActionCount; ++b) {
-      if (b == a || !(here.allowed >> b & 1u)) continue;
-      int held = -1;
-      const Rollout r =
-          TryAlternative(before[t], b, options.horizon, judge, &budget, &out.rollout_steps, &held);
-      if (r == Rollout::kBudget) {
-        out.status = DeadlockEntryStatus::kBudget;
-        return done();
-      }
-      if (r != Rollout::kClear) continue;
-      if (survivors == 0) first_held = held;
-      survivors |= 1u << b;
+    int held = -1;
+    if (Survivors(before[t], here, a, options.horizon, judge, &budget, &out.rollout_steps,
+                  &survivors, &held) == Rollout::kBudget) {
+      out.status = DeadlockEntryStatus::kBudget;
+      return done();
     }
     if (survivors == 0) continue;
     out.status = DeadlockEntryStatus::kFound;
@@ -205,7 +220,7 @@ DeadlockEntry FindDeadlockEntry(const sim::World& start, const std::vector<int>&
     out.action = a;
     out.survivors = survivors;
     out.alternative = std::countr_zero(survivors);
-    out.continuation = first_held;
+    out.continuation = held;
     out.forbidden = here.valid & ~here.allowed;
     judge(before[t]);
     out.observation = judge.observation();
@@ -234,8 +249,11 @@ std::string DescribeDeadlockEntry(const DeadlockEntry& e, int horizon) {
              effort;
     }
     case DeadlockEntryStatus::kNone:
+      if (e.deadlock_from == 0) {
+        return "no entry: every valid action was forbidden from the first step on; " + run;
+      }
       return "no entry: no allowed alternative at steps " + std::to_string(e.first_step) + ".." +
-             std::to_string(std::max(e.first_step, e.deadlock_from - 1)) +
+             std::to_string(e.deadlock_from - 1) +
              " avoids the crash and every all-forbidden state for " + std::to_string(horizon) +
              " steps; " + run + effort;
     case DeadlockEntryStatus::kNotFallback:
