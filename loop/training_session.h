@@ -107,7 +107,9 @@ struct TrainOptions {
   std::uint64_t seed = 1;
   int envs = 4;                    // vectorized environments
   std::string db;                  // rule database (ppo-rs); "" = <out>/rbs.db
-  std::string mae = "library";     // library | synth | library+synth | human | none (ppo-rs)
+  // library | synth | library+synth (the default: the library first, synthesis for the rest;
+  // docs/rl.md measured the three) | human | none (ppo-rs)
+  std::string mae = "library+synth";
   std::string out = "runs/latest";
   std::string config_file;         // "key = value" PPO settings on top of the defaults
   // When every valid action is forbidden (rl/fallback.h); nullopt: the default, `declared`
@@ -132,6 +134,10 @@ struct TrainOptions {
   int synth_horizon = 5;
   int synth_budget = 2000;
   int synth_max_rules = 60;        // no rule synthesized once the base holds this many (0: none)
+  // --mae library, synth, library+synth: on a fallback crash, submit the rule for the step that
+  // entered the all-forbidden state (loop/deadlock_entry.h; H and the budget are synth_horizon
+  // and synth_budget, the lookback H).
+  bool deadlock_entry = true;
   std::string review = "force";    // --mae library, verdict review: force | skip (library_mae.h)
   unsigned verify_timeout_ms = 10000;  // Z3's soft timeout per solver call (unknown -> review)
   std::string command_line;        // for run.txt
@@ -171,6 +177,8 @@ struct TrainSummary {
   std::vector<std::pair<std::string, std::int64_t>> block_counts;  // rule -> times it fired
   // ppo-rs: every crash classified by cause (loop/leak_accounting.h), with the time it took.
   std::optional<LeakTable> leak;
+  // ppo-rs with an analyst that searches deadlock entries: its searches and their cost.
+  std::optional<DeadlockEntryStats> deadlock_entry;
   std::string out_dir, db_path, audit_path;
   bool mae_log = false;  // <out>/mae.log was written (library analyst); audit_path "" when no
                          // audit was written
