@@ -68,7 +68,8 @@ LibraryMae::LibraryMae(const rulebase::Schema& schema, const std::string& librar
 }
 
 // Commits the accepted and forced rules with their check results; records the other verdicts.
-void LibraryMae::Record(const audit::AnalystSubmission& s, std::int64_t incident_id) {
+void LibraryMae::Record(const audit::AnalystSubmission& s, std::int64_t incident_id,
+                        const std::vector<rulebase::Rule>& verified_on) {
   std::vector<rulebase::NewRule> commit;
   for (const audit::RuleReport& r : s.report.rules) {
     const bool forced = r.verdict == audit::Verdict::kReview && review_ == ReviewPolicy::kForce;
@@ -96,8 +97,10 @@ void LibraryMae::Record(const audit::AnalystSubmission& s, std::int64_t incident
     n.checks = audit::CheckRecords(r, s.report.limits, schema_);
     commit.push_back(std::move(n));
   }
-  store_->Commit(commit, "rbs train " + run_id_ + ": library analyst, incident " +
-                             std::to_string(incident_id));
+  store_->Commit(commit,
+                 "rbs train " + run_id_ + ": library analyst, incident " +
+                     std::to_string(incident_id),
+                 &verified_on);
 }
 
 bool LibraryMae::AllReviewedAgainst(const audit::RootCause& cause,
@@ -223,7 +226,7 @@ AnalysisOutcome LibraryMae::AnalyzeCause(const rl::Incident& incident,
                             .verdict = verdict,
                             .reason = r.reasons.empty() ? "" : r.reasons.front()});
   }
-  if (store_ != nullptr) Record(s, incident_id);
+  if (store_ != nullptr) Record(s, incident_id, active);
   if (!s.report.rules.empty()) reports_.push_back(audit::ReportText(s.report, schema_));
   if (log_ != nullptr) {
     const double ms =

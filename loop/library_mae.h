@@ -100,7 +100,8 @@ class LibraryMae : public MistakeAnalyst {
   const std::vector<std::string>& reports() const { return reports_; }
 
  private:
-  void Record(const audit::AnalystSubmission& s, std::int64_t incident_id);
+  void Record(const audit::AnalystSubmission& s, std::int64_t incident_id,
+              const std::vector<rulebase::Rule>& verified_on);
   bool AllReviewedAgainst(const audit::RootCause& cause,
                           const std::vector<std::string>& base) const;
 

@@ -399,8 +399,10 @@ SynthMae::Attempt SynthMae::TryRule(Pending* p, std::vector<rulebase::Rule>* bas
         nr.author = "synth";
         nr.incident_id = id;
         nr.checks = audit::CheckRecords(r, report.limits, schema_);
-        enters = store_->Commit({nr}, "rbs train " + run_id_ + ": synth analyst, incident " +
-                                          std::to_string(id));
+        enters = store_->Commit({nr},
+                                "rbs train " + run_id_ + ": synth analyst, incident " +
+                                    std::to_string(id),
+                                base);
       }
     }
     if (enters) {

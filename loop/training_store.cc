@@ -1,5 +1,6 @@
 #include "loop/training_store.h"
 
+#include "json/json.h"
 #include "loop/errors.h"
 #include "rulebase/rules.h"
 
@@ -101,12 +102,35 @@ std::int64_t TrainingStore::AddIncident(const rl::Incident& incident, const std:
   return store_->AddIncident(r);
 }
 
-bool TrainingStore::Commit(const std::vector<rulebase::NewRule>& rules, const std::string& note) {
+bool TrainingStore::Commit(const std::vector<rulebase::NewRule>& rules, const std::string& note,
+                           const std::vector<rulebase::Rule>* verified_on) {
   if (rules.empty()) return true;
+  rulebase::CommitGuard guard;
+  if (verified_on != nullptr) {
+    std::vector<std::string> keys;
+    for (const rulebase::Rule& r : *verified_on) keys.push_back(rulebase::RuleKey(r, store_->schema()));
+    // The snapshot with exactly those rules (the head when nothing moved). None: the analyst
+    // verified against rules the store never held together; refuse rather than guess.
+    guard.checked_against = store_->FindRuleSet(keys);
+    if (!guard.checked_against) {
+      const rulebase::RuleSetRecord head = store_->HeadRuleSet();
+      const bool both_empty = keys.empty() && store_->ActiveRules().empty();
+      guard.checked_against = both_empty ? head.id : -1;
+    }
+  }
   try {
-    store_->AddRules(rules, note);
+    store_->AddRules(rules, note, guard);
     return true;
-  } catch (const rulebase::StoreError&) {
+  } catch (const rulebase::StoreError& e) {
+    if (verified_on != nullptr) {
+      for (const rulebase::NewRule& r : rules) {
+        store_->RecordDecision(
+            "rule_needs_review",
+            "{\"name\": " + json::Quote(r.rule.name) + ", \"verdict\": \"review\", \"author\": " +
+                json::Quote(r.author) + ", \"reasons\": [" +
+                json::Quote(std::string("not committed: ") + e.what()) + "]}");
+      }
+    }
     return false;
   }
 }

@@ -58,8 +58,15 @@ class TrainingStore {
   void ClearAnnotation() { annotation_.reset(); }
 
   // Commits rules (one transaction). Returns false (nothing changed) when the store refuses,
-  // e.g. because another process committed the same rule first.
-  bool Commit(const std::vector<rulebase::NewRule>& rules, const std::string& note);
+  // e.g. because another process committed the same rule first. `verified_on`: the base the
+  // analyst verified the rules against (the shield's rules when it analysed). When given and
+  // another writer (an agent sharing the base, a `rbs rule add`) moved the head since that
+  // base, the commit is refused, inside the commit's transaction, and recorded as a
+  // `rule_needs_review` decision ("the base changed since the analyst's check"): no rule enters
+  // unchecked against the rules it joins. The mistake, if it happens again, is analysed
+  // against the new base.
+  bool Commit(const std::vector<rulebase::NewRule>& rules, const std::string& note,
+              const std::vector<rulebase::Rule>* verified_on = nullptr);
   void Decision(const std::string& event, const std::string& payload_json);
 
   // Buffers the safe steps of a finished episode (no collision within `horizon` steps after

@@ -136,20 +136,18 @@ def test_shield_that_forbids_every_valid_action_allows_only_the_fallback():
     assert env.action_masks().tolist() == info["action_mask"].tolist()
 
 
-def test_an_observation_that_breaks_an_invariant_is_refused_and_masked_to_the_fallback(tmp_path):
+def test_a_scene_that_would_break_an_invariant_is_refused(tmp_path):
     shield = rbs.Shield("rule never: forbid faster when ego.vx > 1000\n")
     _, info = rbs.Env("highway", seed=2, shield=shield).reset()
     assert not info["deadlock"] and "shield_refused" not in info
     assert info["action_mask"].sum() > 1
-    # The ego driving backwards (negative speed) breaks the schema's `forward` invariant, which
-    # the verifier assumes: the shield refuses the observation and the mask is the fallback.
+    # The ego driving backwards (negative speed) would break the schema's `forward` invariant,
+    # which the verifier assumes: such a scene is refused, naming the JSON path (issue 28).
     scene = json.loads((SCENES[0].parent / "straight.json").read_text())
     scene["vehicles"][0]["speed"] = -5.0  # the ego
     (tmp_path / "back.json").write_text(json.dumps(scene))
-    _, info = rbs.Env.from_scene(tmp_path / "back.json", shield=shield).reset()
-    assert info["shield_refused"].startswith("domain invariant broken: ")
-    assert info["shield_fallback"] and not info["deadlock"]
-    assert info["action_mask"].tolist() == [False, False, False, False, True]
+    with pytest.raises(rbs.InputError, match=r"\$\.vehicles\[0\]\.speed: must be in \[0, 40\] m/s, got -5$"):
+        rbs.Env.from_scene(tmp_path / "back.json", shield=shield)
 
 
 def test_bad_seeds_and_actions_are_one_line_input_errors():
