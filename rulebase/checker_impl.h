@@ -240,10 +240,11 @@ class Checker {
   static BigRational R(const ExprPtr& e) { return BigRational::FromRational(e->value); }
 
   // Folds a numeric node whose arguments are all constants. A folded constant of more than
-  // kMaxFoldDigits digits (numerator or denominator) is refused before it is computed: exact
-  // powers of powers grow without bound ((1e300 ^ 64) ^ 64 has 1.2 million digits, and
-  // computing it hung the checker; found by compiled_exact_fuzz).
-  static constexpr std::size_t kMaxFoldDigits = 2000;
+  // kMaxFoldDigits digits (numerator or denominator; a literal has at most 401) is refused
+  // before it is computed: exact powers of powers grow without bound ((1e300 ^ 64) ^ 64 has
+  // 1.2 million digits, and computing it hung the checker; found by compiled_exact_fuzz), and
+  // reducing a 2000-digit fraction took seconds.
+  static constexpr std::size_t kMaxFoldDigits = 800;
   ExprPtr Fold(const SourceLoc& loc, Op op, std::vector<ExprPtr> args, int exponent = 0) {
     if (!AllConst(args)) {
       ExprPtr n = MakeNode(op, ExprType::kNumber, std::move(args));

@@ -33,9 +33,11 @@ struct ValueBound {
 // nothing: the rule is refused. The expert library's largest is below 1e-13.
 inline constexpr double kMaxRelativeMargin = 1e-6;
 
-// A number of higher polynomial degree in the features is refused (x ^ 64 is the most one
-// power gives; (x ^ 64) ^ 64 would need exact numbers of 200,000 bits per observation).
-inline constexpr long kMaxDegree = 64;
+// A number of higher polynomial degree in the features is refused: exact evaluation (the
+// reference, the false-positive scan) multiplies 53-bit rationals, so degree d costs numbers of
+// 53 d bits, and Z3's nonlinear arithmetic gives up long before. The library's rules have
+// degree at most 4.
+inline constexpr long kMaxDegree = 16;
 
 // Bounds of a feature (its schema range) and of a constant.
 ValueBound FeatureValueBound(double lo, double hi);

@@ -169,9 +169,9 @@ TEST_CASE("bad input: rules the compiled shield cannot evaluate in doubles are r
        "double: its operands reach 4e+201 and 1e+200 for features in their ranges, and the "
        "result is past the double range (about 1.8e308), where the compiled shield would "
        "compute inf or nan\n"},
-      {"powers.rules", "ego.x ^ 40 * ego.x ^ 40 - ego.y ^ 40 * ego.y ^ 40 > 0",
-       "powers.rules:1:28: error: rule 'a': '((ego.x^40) * (ego.x^40))' overflows double: its "
-       "operands reach 1.1e+172 and 1.1e+172 for features in their ranges, and the result is "
+      {"powers.rules", "ego.x ^ 8 * 1e280 - ego.y ^ 8 > 0",
+       "powers.rules:1:28: error: rule 'a': '((ego.x^8) * 1e+280)' overflows double: its "
+       "operands reach 2.56e+34 and 1e+280 for features in their ranges, and the result is "
        "past the double range (about 1.8e308), where the compiled shield would compute inf or "
        "nan\n"},
       {"cancel.rules", "(ego.vx + 1e20) - 1e20 > 10",

@@ -36,11 +36,12 @@ TEST_CASE("ranges: a value that overflows double is refused, naming it and its b
   CHECK(err.find(": error: rule 'r': '((ego.vx * 1e+200) * 1e+200)' overflows double: its "
                  "operands reach 4e+201 and 1e+200") != std::string::npos);
   CHECK(err.find("past the double range") != std::string::npos);
-  // A power of a position: x in its range, x^80 is past 1.8e308.
-  CHECK(ErrorOf("ego.x ^ 40 * ego.x ^ 40 - ego.y ^ 40 * ego.y ^ 40 > 0").find("past the double range") !=
+  // A power of a position times a large constant: x^8 reaches 2.6e34, times 1e280 is past
+  // 1.8e308.
+  CHECK(ErrorOf("ego.x ^ 8 * 1e280 - ego.y ^ 8 > 0").find("past the double range") !=
         std::string::npos);
-  // The same power of a bounded feature is a value, up to degree 64.
-  CHECK(ErrorOf("ego.cos_h ^ 64 > 0.5").empty());
+  // A power of a bounded feature is a value, up to degree 16.
+  CHECK(ErrorOf("ego.cos_h ^ 16 > 0.5").empty());
 }
 
 TEST_CASE("ranges: a constant past the double range is an error at the rule, not a failure") {
@@ -75,12 +76,12 @@ TEST_CASE("ranges: exact folding and degrees are bounded (powers of powers)") {
   // checker, found by compiled_exact_fuzz); it is refused before it is computed.
   const std::string fold = ErrorOf("ego.vx > (1e300 ^ 64) ^ 64");
   INFO(fold);
-  CHECK(fold.find("would have more than 2000 digits when computed exactly") !=
+  CHECK(fold.find("would have more than 800 digits when computed exactly") !=
         std::string::npos);
   // A bounded feature to a high degree stays finite, but its exact value does not stay small.
-  const std::string degree = ErrorOf("(ego.cos_h ^ 64) ^ 64 > 0.5");
-  CHECK(degree.find("has degree more than 64 in the features") != std::string::npos);
-  CHECK(ErrorOf("ego.cos_h ^ 32 * ego.sin_h ^ 32 > 0.01").empty());  // degree 64
+  const std::string degree = ErrorOf("(ego.cos_h ^ 4) ^ 5 > 0.5");
+  CHECK(degree.find("has degree more than 16 in the features") != std::string::npos);
+  CHECK(ErrorOf("ego.cos_h ^ 8 * ego.sin_h ^ 8 > 0.01").empty());  // degree 16
 }
 
 TEST_CASE("ranges: the expert library and its chained rules pass the range analysis") {
