@@ -38,3 +38,9 @@ target_link_libraries(rl_baselines_bench PRIVATE rbs_loop)
 add_executable(rl_multitask_bench rl_multitask_bench.cc)
 target_link_libraries(rl_multitask_bench PRIVATE rbs_loop)
 target_compile_definitions(rl_multitask_bench PRIVATE RBS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# rulebase + sim: the shield's domain-invariant check on simulated observations, against the
+# range check alone (issue 28).
+add_executable(shield_domain_bench shield_domain_bench.cc)
+target_link_libraries(shield_domain_bench PRIVATE rbs_loop)
+target_compile_definitions(shield_domain_bench PRIVATE RBS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -35,6 +35,9 @@ int ShieldEval(int argc, char** argv) {
       rulebase::ParseObservationCsv(*text, opts.Positional(0), schema, false, &error);
   if (!t) throw UsageError(error);
   rulebase::ShieldEvaluator eval(rulebase::CompiledShield::Compile(schema, rules));
+  // As in training and in Python: an observation that breaks a domain invariant is refused
+  // (every action forbidden), since the verifier's proofs do not cover it.
+  eval.set_check_invariants(true);
   const std::size_t dim = static_cast<std::size_t>(schema.size());
   json::Json out = json::Json::array();
   for (int i = 0; i < t->rows; ++i) {
@@ -47,8 +50,11 @@ int ShieldEval(int argc, char** argv) {
     }
     for (int k : r.fired) fired.push_back(rules[static_cast<std::size_t>(k)].name);
     std::sort(fired.begin(), fired.end());
+    const std::string refused = r.bad_input.Describe(schema);
     if (opts.Has("json")) {
-      out.push_back({{"row", i}, {"forbidden", forbidden}, {"fired", fired}});
+      json::Json row = {{"row", i}, {"forbidden", forbidden}, {"fired", fired}};
+      if (!refused.empty()) row["refused"] = refused;
+      out.push_back(std::move(row));
       continue;
     }
     std::string line = "row " + std::to_string(i) + ": forbidden";
@@ -58,6 +64,7 @@ int ShieldEval(int argc, char** argv) {
       line += "; fired";
       for (const std::string& n : fired) line += " " + n;
     }
+    if (!refused.empty()) line += "; refused: " + refused;
     std::printf("%s\n", line.c_str());
   }
   if (opts.Has("json")) std::printf("%s\n", json::Dump(out).c_str());

@@ -66,7 +66,11 @@ RuleShield::RuleShield(const rulebase::Schema& schema,
       evaluator_(holder_->Current()),
       generation_(holder_->generation()),
       analyst_(analyst),
-      safe_log_(safe_log) {}
+      safe_log_(safe_log) {
+  // Observations the verifier's proofs do not cover (a broken domain invariant) are refused
+  // like out-of-range ones: the trainer's fallback acts, and the step counts as refused.
+  evaluator_.set_check_invariants(true);
+}
 
 std::shared_ptr<rulebase::ShieldHolder> RuleShield::MakeHolder(
     const rulebase::Schema& schema, std::vector<rulebase::Rule> rules) {

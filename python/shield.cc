@@ -15,7 +15,9 @@
 namespace rbs::python {
 
 Shield::Shield(const rulebase::Schema& schema, std::vector<rulebase::Rule> rules)
-    : shield_(rulebase::CompiledShield::Compile(schema, std::move(rules))), eval_(shield_) {}
+    : shield_(rulebase::CompiledShield::Compile(schema, std::move(rules))), eval_(shield_) {
+  eval_.set_check_invariants(true);  // a broken domain invariant is a refused row
+}
 
 std::shared_ptr<Shield> Shield::FromText(const std::string& text, const std::string& file,
                                          const rulebase::Schema& schema) {

@@ -367,6 +367,7 @@ std::uint32_t AllForbidden(const Schema& schema) {
 
 std::string BadFeature::Describe(const Schema& schema) const {
   if (valid()) return "";
+  if (feature < 0) return "domain invariant broken: " + invariant;
   const FlatFeature& f = schema.flat().at(static_cast<std::size_t>(feature));
   auto num = [](double x) {
     char buf[32];

@@ -132,11 +132,17 @@ class CompiledShield {
 // reports the first such feature (lowest flat index). Every action forbidden is the case "no
 // action allowed" for which the caller already has a fallback (rl: ShieldFallback), so a
 // refused observation always ends in the fallback action.
+//
+// An evaluator that checks invariants too (ShieldEvaluator::set_check_invariants) also refuses
+// an observation whose features are all in range but which breaks one of the schema's domain
+// invariants (schema.h): the verifier assumed them, so its proofs say nothing there.
 struct BadFeature {
-  int feature = -1;    // flat index into the observation; -1: the observation is valid
+  int feature = -1;    // flat index into the observation; -1: no feature is out of range
   double value = 0.0;  // the offending value
-  bool valid() const { return feature < 0; }
-  // "feature 'vehicles.2.x' is nan, outside its range [-200, 200]"; "" when valid().
+  std::string invariant;  // the broken invariant (invariants.h's line); "" when none
+  bool valid() const { return feature < 0 && invariant.empty(); }
+  // "feature 'vehicles.2.x' is nan, outside its range [-200, 200]", "domain invariant broken:
+  // vehicles.3: cos_h^2 + sin_h^2 = 0.25, not 1 within 1e-06"; "" when valid().
   std::string Describe(const Schema& schema) const;
 };
 
@@ -189,6 +195,12 @@ class ShieldEvaluator {
   std::int64_t refused() const { return refused_; }
   const BadFeature& last_refused() const { return last_refused_; }
 
+  // Also refuse observations that break a domain invariant of the schema (off by default: the
+  // compiled margins need only the ranges; the shields that face real observations, training's
+  // loop::RuleShield and Python's rbs.Shield, turn it on). Costs one CheckInvariants per call.
+  void set_check_invariants(bool on) { check_invariants_ = on; }
+  bool check_invariants() const { return check_invariants_; }
+
   // Switches to another compiled set (between steps).
   void Reset(std::shared_ptr<const CompiledShield> shield);
   const std::shared_ptr<const CompiledShield>& shield() const { return shield_; }
@@ -215,6 +227,7 @@ class ShieldEvaluator {
   std::uint32_t epoch_ = 0;
   std::uint32_t all_forbidden_ = 0;
   std::int64_t refused_ = 0;
+  bool check_invariants_ = false;
   BadFeature last_refused_;
 };
 

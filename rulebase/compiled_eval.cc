@@ -4,6 +4,7 @@
 #include <stdexcept>
 
 #include "rulebase/compiled.h"
+#include "rulebase/invariants.h"
 
 namespace rbs::rulebase {
 
@@ -123,6 +124,15 @@ BadFeature ShieldEvaluator::Load(std::span<const double> obs) {
     ++refused_;
     last_refused_ = bad;
     return bad;
+  }
+  if (check_invariants_ && !s_->schema_.invariants().empty()) {
+    if (std::optional<std::string> why = CheckInvariants(s_->schema_, obs)) {
+      BadFeature bad;
+      bad.invariant = std::move(*why);
+      ++refused_;
+      last_refused_ = bad;
+      return bad;
+    }
   }
   obs_ = obs;
   const std::size_t n = s_->load_from_.size();

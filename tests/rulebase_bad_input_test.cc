@@ -170,3 +170,28 @@ TEST_CASE("bad input: the safe mask has one bit per action of the schema") {
   CHECK(eval.last_refused().Describe(ToySchema()) ==
         "feature 'me.speed' is -1, outside its range [0, 50]");
 }
+
+TEST_CASE("an evaluator that checks invariants refuses an observation that breaks one") {
+  std::vector<double> obs = VehicleAheadObs();
+  obs[static_cast<std::size_t>(Index("task_highway"))] = 1;
+  ShieldEvaluator eval(Shield());
+  eval.set_check_invariants(true);
+  const std::uint32_t faster = 1u << HighwaySchema().ActionIndex("faster");
+  CHECK(eval.Forbidden(obs) == faster);  // valid: the rule `ahead` fires
+  CHECK(eval.refused() == 0);
+  // In range, but the vehicle's heading is not a unit vector.
+  obs[static_cast<std::size_t>(Index("vehicles.0.cos_h"))] = 0.5;
+  CHECK(eval.Forbidden(obs) == AllForbidden(HighwaySchema()));
+  CHECK(eval.refused() == 1);
+  CHECK(eval.last_refused().feature == -1);
+  CHECK_FALSE(eval.last_refused().valid());
+  CHECK(eval.last_refused().Describe(HighwaySchema()) ==
+        "domain invariant broken: vehicles.0: cos_h^2 + sin_h^2 = 0.25, not 1 within 1e-06");
+  const ShieldResult r = eval.Evaluate(obs, true);
+  CHECK(r.fired.empty());
+  CHECK(r.bad_input.Describe(HighwaySchema()).rfind("domain invariant broken: ", 0) == 0);
+  // Off (the default), only the ranges are checked.
+  ShieldEvaluator ranges_only(Shield());
+  CHECK(ranges_only.Forbidden(obs) == faster);
+  CHECK(ranges_only.refused() == 0);
+}

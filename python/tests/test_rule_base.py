@@ -78,6 +78,8 @@ def test_shield_is_compiled_from_the_active_rules(tmp_path):
     obs[:, 5] = 1.0
     obs[0, 3] = 39.5
     obs[1, 3] = -39.5
+    obs[1, 5] = -1.0  # heading back: the ego moves forward (the `forward` invariant)
+    obs[:, 82] = 1.0  # task_highway (exactly one task flag is 1)
     assert shield.allowed(obs).tolist() == [[True, True, True, False, True],
                                             [True, True, True, True, False]]
 

@@ -32,13 +32,23 @@ def test_allowed_equals_rbs_shield_eval_on_10000_observations(library_shield, ob
     names = rbs.ACTION_NAMES
     python_forbidden = [[names[a] for a in range(5) if not row[a]] for row in allowed]
     assert python_forbidden == [r["forbidden"] for r in cli]
-    # The rules fire on a real share of the rows (the comparison is not all-allowed).
-    assert 500 < sum(1 for r in cli if r["forbidden"]) < 9500
+    # The simulated half satisfies every domain invariant; the uniform half almost never does
+    # (a one-hot task, unit headings): both refuse it, every action forbidden.
+    assert not any("refused" in r for r in cli[:5000])
+    assert sum(1 for r in cli[5000:] if r.get("refused", "").startswith("domain invariant broken: ")) > 4900
+    # On the rows judged, the rules fire on a real share (the comparison is not all-allowed).
+    judged = [r for r in cli if "refused" not in r]
+    assert sum(1 for r in judged if r["forbidden"]) > 500
+    assert sum(1 for r in judged if len(r["forbidden"]) < 5) > 500
     # float32 input: the same answers as the float64 of the same values.
     as32 = observations.astype(np.float32)
     assert np.array_equal(library_shield.allowed(as32), library_shield.allowed(as32.astype(np.float64)))
     # explain() names the rules `rbs shield eval` reports as fired.
     for i in range(0, 10000, 37):
+        if "refused" in cli[i]:
+            with pytest.raises(rbs.ObservationError, match="^domain invariant broken: "):
+                library_shield.explain(observations[i])
+            continue
         fired = library_shield.explain(observations[i])
         assert sorted({rule for _, rule in fired}) == cli[i]["fired"]
         assert sorted({a for a, _ in fired}, key=names.index) == cli[i]["forbidden"]
@@ -57,6 +67,7 @@ def test_explain_lists_action_and_rule():
     obs[0] = 1.0   # ego.present
     obs[5] = 1.0   # ego.cos_h
     obs[3] = 25.0  # ego.vx
+    obs[82] = 1.0  # task_highway (exactly one task flag is 1, a domain invariant)
     assert rbs.FEATURE_NAMES[3] == "ego.vx"
     assert shield.explain(obs) == [("idle", "both"), ("faster", "fast"), ("slower", "both")]
     obs[3] = 15.0
