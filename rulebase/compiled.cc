@@ -153,8 +153,14 @@ class ShieldCompiler {
 
   static Bound ConstBound(const Rational& r) { return ConstValueBound(r); }
 
-  int Intern(CompiledShield::Node n, const Bound& b) {
+  // `exact`: for a constant, its exact value (num/den). Two constants with the same double can
+  // differ exactly (1e-320 and 0 are both 0.0) and then differ in their error bounds, so the
+  // double alone must not merge them (found by compiled_exact_fuzz: `x != 1e-320` merged with a
+  // 0 elsewhere got a zero margin and stopped firing at x = 0).
+  int Intern(CompiledShield::Node n, const Bound& b, const std::string& exact = "") {
     std::string key(reinterpret_cast<const char*>(&n.op), sizeof n.op);
+    key += exact;
+    key += '\0';
     auto put = [&key](const void* p, std::size_t size) {
       key.append(reinterpret_cast<const char*>(p), size);
     };
@@ -209,7 +215,7 @@ int ShieldCompiler::Lower(const Expr& e, bool relax) {
   switch (e.op) {
     case Op::kConst:
       n.constant = e.value.value;
-      return Intern(n, ConstBound(e.value));
+      return Intern(n, ConstBound(e.value), e.value.num + "/" + e.value.den);
     case Op::kBool:
       n.constant = e.bool_value ? 1 : 0;
       return Intern(n, {});

@@ -122,6 +122,25 @@ TEST_CASE("ranges: an accepted rule with large constants fires exactly where exa
   CHECK(checked > 300);
 }
 
+TEST_CASE("ranges: constants with the same double but different exact values keep their margins") {
+  // 1e-320 is 0.0 in the compiled graph, as is the 0 of min(7, -0): hash-consing merged the two
+  // constants by their double, the merged one kept 0's exact bound, the comparison got a zero
+  // margin and the rule stopped firing at sin_h = 0, where exactly 0 != 1e-320 (found by
+  // compiled_exact_fuzz; the input is in fuzz/corpus/compiled_exact_fuzz/).
+  const rulebase::Schema& schema = HighwaySchema();
+  const std::vector<rulebase::Rule> rules = MustParse(
+      kHead + "((min(min(7, -0), ego.x)) ^ 0 < ego.sin_h or ego.sin_h != 1e-320)\n", schema);
+  rulebase::ShieldEvaluator eval(rulebase::CompiledShield::Compile(schema, rules));
+  std::vector<double> obs(static_cast<std::size_t>(schema.size()), 0.0);
+  for (double s : {0.0, 1.0, -1.0, 0.5}) {
+    obs[static_cast<std::size_t>(schema.FlatIndex("ego.sin_h"))] = s;
+    INFO("sin_h = " << s);
+    const std::uint32_t exact = rulebase::ExactForbidden(rules, schema, obs);
+    CHECK(exact != 0);
+    CHECK((exact & ~eval.Forbidden(obs)) == 0);
+  }
+}
+
 ExprPtr Node(Op op, std::vector<ExprPtr> args) {
   auto e = std::make_shared<Expr>();
   e->op = op;
