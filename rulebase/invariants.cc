@@ -69,7 +69,9 @@ bool ResolveFeatures(const Schema& s, Invariant& inv, std::size_t at_least, std:
 bool Present(const Schema& s, int r, int j, std::span<const double> obs) {
   const RowSpec& row = s.rows()[static_cast<std::size_t>(r)];
   if (!row.quantifiable) return true;
-  return obs[static_cast<std::size_t>(s.Offset(r, j, s.FieldIndex(r, "present")))] > 0.5;
+  // `present` is usually the first field (the simulator's and the schema files' layout).
+  const int present = row.fields.front().name == "present" ? 0 : s.FieldIndex(r, "present");
+  return obs[static_cast<std::size_t>(s.Offset(r, j, present))] > 0.5;
 }
 
 std::string SlotName(const Schema& s, int r, int j) {
@@ -85,12 +87,15 @@ std::optional<std::string> CheckPairs(const Schema& s, const Invariant& inv,
     const double x = obs[static_cast<std::size_t>(s.Offset(r, j, inv.field_index[0]))];
     const double y = obs[static_cast<std::size_t>(s.Offset(r, j, inv.field_index[1]))];
     const double n = x * x + y * y;
-    const std::string pair = inv.fields[0] + "^2 + " + inv.fields[1] + "^2 = " + Num(n);
+    // The message only on failure: this runs on every observation the shield evaluates.
+    const auto pair = [&] {
+      return inv.fields[0] + "^2 + " + inv.fields[1] + "^2 = " + Num(n);
+    };
     if (inv.kind == InvariantKind::kUnitPair && !(std::fabs(n - 1.0) <= inv.tolerance)) {
-      return SlotName(s, r, j) + ": " + pair + ", not 1 within " + Num(inv.tolerance);
+      return SlotName(s, r, j) + ": " + pair() + ", not 1 within " + Num(inv.tolerance);
     }
     if (inv.kind == InvariantKind::kDisc && !(n <= inv.radius * inv.radius)) {
-      return SlotName(s, r, j) + ": " + pair + ", more than " + Num(inv.radius) + "^2";
+      return SlotName(s, r, j) + ": " + pair() + ", more than " + Num(inv.radius) + "^2";
     }
   }
   return std::nullopt;
