@@ -180,7 +180,8 @@ Allowed actions: obs of shape (N, 88) (or (88,)), float32 or float64, gives a bo
 shape (N, 5) (or (5,)); True = allowed. One C++ call for the whole batch, without the GIL.
 
 Fails safe: an observation the shield refuses (a feature NaN, infinite or outside its schema
-range) gets an all-False row (every action forbidden), like `rbs shield eval`; strict=True
+range, or a broken domain invariant) gets an all-False row (every action forbidden), like
+`rbs shield eval`; strict=True
 raises rbs.ObservationError naming the first such row and feature instead. refused(obs) says
 which rows were refused.)doc")
       .def("explain", &Explain, py::arg("obs"), R"doc(
