@@ -17,9 +17,9 @@ const std::string kLibrary = std::string(RBS_SOURCE_DIR) + "/examples/rules/high
 // One observation: ego at 25 m/s heading +x, a vehicle 30 m ahead in its lane at 25 m/s.
 const char* kObsCsv =
     "action,ego.present,ego.vx,ego.cos_h,vehicles.0.present,vehicles.0.x,vehicles.0.cos_h,"
-    "lane_left_exists,lane_right_exists\n"
-    "faster,1,25,1,1,30,1,1,1\n"
-    "idle,1,25,1,0,0,0,1,0\n";
+    "lane_left_exists,lane_right_exists,task_highway\n"
+    "faster,1,25,1,1,30,1,1,1,1\n"
+    "idle,1,25,1,0,0,0,1,0,1\n";
 
 }  // namespace
 
@@ -158,6 +158,16 @@ TEST_CASE("rbs shield eval prints forbidden actions and fired rules per row") {
   r = RunRbs("shield eval obs.csv --rules " + kLibrary + " --db none.db", dir);
   CHECK(r.exit_code == 0);
   CHECK(r.out.find("row 0: forbidden idle faster") == 0);
+  // A row that breaks a domain invariant (no task flag) is refused: every action forbidden.
+  WriteFile(dir + "/broken.csv",
+            "ego.present,ego.vx,ego.cos_h\n"
+            "1,25,1\n");
+  r = RunRbs("shield eval broken.csv --json", dir);
+  CHECK(r.exit_code == 0);
+  CHECK(r.out == "[{\"row\": 0, \"forbidden\": [\"lane_left\", \"idle\", \"lane_right\", "
+                 "\"faster\", \"slower\"], \"fired\": [], \"refused\": \"domain invariant "
+                 "broken: 0 of task_highway, task_merge, task_ego_merge, task_intersection, "
+                 "task_two_way, task_u_turn are 1; exactly one must be\"}]\n");
 }
 
 TEST_CASE("rbs log import and stats; import errors change nothing") {
