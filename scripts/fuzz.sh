@@ -63,8 +63,11 @@ run_one() {
   mkdir -p "$work/$t"
   [[ -d "fuzz/corpus/$t" ]] && cp -r "fuzz/corpus/$t/." "$work/$t/"
   local log="$work/$t.log" rc=0
+  # A target without a dictionary (compiled_exact_fuzz reads bytes, not text) gets no -dict.
+  local dict=()
+  [[ -n "$(dict_of "$t")" ]] && dict=(-dict="$(dict_of "$t")")
   # shellcheck disable=SC2046
-  "$bin" "$work/$t" $(seeds_of "$t") -dict="$(dict_of "$t")" -max_total_time="$seconds" \
+  "$bin" "$work/$t" $(seeds_of "$t") "${dict[@]}" -max_total_time="$seconds" \
     -timeout=20 -rss_limit_mb=2048 -print_final_stats=1 \
     -artifact_prefix="$artifacts/$t-" >"$log" 2>&1 || rc=$?
   local execs
