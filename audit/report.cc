@@ -106,11 +106,31 @@ void JudgeDeadlock(const rulebase::Schema& schema, const std::vector<rulebase::R
   const rulebase::DeadlockChoice c =
       rulebase::ChooseInDeadlock(with, fired, rulebase::AllForbidden(schema));
   rr->deadlock_choice = rulebase::DescribeChoice(c, schema);
-  if (!c.resolved() || seen) return;
+  if (!c.resolved()) {
+    rr->deadlock_unresolved_why =
+        c.allowed == c.valid ? "a tie: no action is less severe than the others"
+                             : "only actions of severity " +
+                                   std::to_string(rulebase::kUnresolvedSeverity) + " and above";
+    return;
+  }
+  if (seen) {
+    rr->deadlock_unresolved_why = "resolved there, but an observed state shows the deadlock";
+    return;
+  }
+  // Resolved at the witness is not enough: the verifier must have shown that the severities
+  // resolve every new deadlock state (an unresolved one would have replaced the witness).
+  if (rr->deadlock.resolution != Result::kPass) {
+    rr->deadlock_unresolved_why =
+        rr->deadlock.resolution == Result::kUnknown
+            ? "resolved there; whether every new deadlock state is resolved is undecided"
+            : "resolved there; not shown for every new deadlock state";
+    return;
+  }
   rr->deadlock_resolved = true;
   rr->deadlock.check.result = Result::kPass;
-  rr->deadlock.check.reason = "a new deadlock state, resolved by the base's severities: " +
-                              rr->deadlock_choice + " allowed there";
+  rr->deadlock.check.reason = "new deadlock states, each resolved by the base's severities "
+                              "(proven for every state); at the witness " +
+                              rr->deadlock_choice + " allowed";
 }
 
 }  // namespace

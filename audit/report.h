@@ -69,6 +69,9 @@ struct RuleReport {
   // check passes; otherwise it goes to review.
   std::string deadlock_choice;
   bool deadlock_resolved = false;
+  // When the deadlock goes to review: why the declared semantics did not settle it ("a tie:
+  // ...", "seen in an observed state", "not shown for every new deadlock state").
+  std::string deadlock_unresolved_why;
   solver::DeadlockResult deadlock;
   FalsePositiveResult false_positives;
   std::string duplicate_of;  // the active rule it duplicates

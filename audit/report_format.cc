@@ -101,7 +101,11 @@ std::string RuleJson(const RuleReport& r, const rulebase::Schema& schema) {
               ", \"fired\": " + fired_json +
               "}, \"exact\": " + (r.deadlock.witness->exact ? "true" : "false");
     witness += ", \"choice\": " + json::Quote(r.deadlock_choice) +
-               ", \"resolved\": " + (r.deadlock_resolved ? "true" : "false");
+               ", \"resolved\": " + (r.deadlock_resolved ? "true" : "false") +
+               ", \"resolution\": " + json::Quote(solver::ResultName(r.deadlock.resolution));
+    if (!r.deadlock_unresolved_why.empty()) {
+      witness += ", \"unresolved_why\": " + json::Quote(r.deadlock_unresolved_why);
+    }
   }
   if (r.deadlock.existing) {
     // Information: a state every action was already forbidden in before the rule.
@@ -170,9 +174,10 @@ std::string RuleText(const RuleReport& r, const rulebase::Schema& schema) {
     if (r.deadlock_resolved) s += "                   " + r.deadlock.check.reason + ", in:\n";
     s += WitnessText(schema, *r.deadlock.witness);
     if (!r.deadlock_choice.empty() && !r.deadlock_resolved) {
-      s += "                   the base's severities allow there: " + r.deadlock_choice +
-           " (unresolved at severity " + std::to_string(rulebase::kUnresolvedSeverity) +
-           " and above, or seen in an observed state)\n";
+      s += "                   the base's severities allow there: " + r.deadlock_choice + " (" +
+           (r.deadlock_unresolved_why.empty() ? std::string("not resolved")
+                                              : r.deadlock_unresolved_why) +
+           ")\n";
     }
   }
   if (r.deadlock.existing) {

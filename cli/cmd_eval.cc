@@ -98,7 +98,8 @@ int RunEval(int argc, char** argv) {
   opts.Flag("db", "", "shield the policy with this rule database's active rules");
   opts.Flag("fallback", "declared",
             "--db, every valid action forbidden: declared (the base's least severe actions, "
-            "brake among them) | fixed_action | uniform_valid | policy_valid");
+            "brake among them) | least_violated (of those, the one nearest to allowed) | "
+            "fixed_action | uniform_valid | policy_valid");
   opts.Flag("fallback-action", "4",
             "--fallback fixed_action or declared: the action (4 = slower: brake)");
   opts.Flag("explain-crashes", "0",
@@ -116,7 +117,8 @@ int RunEval(int argc, char** argv) {
   cfg.seed = opts.GetSeed("seed");
   cfg.greedy = !opts.Has("sample");
   cfg.fallback = *rl::ParseFallback(
-      opts.GetChoice("fallback", {"declared", "uniform_valid", "policy_valid", "fixed_action"}));
+      opts.GetChoice("fallback", {"declared", "least_violated", "uniform_valid",
+                                    "policy_valid", "fixed_action"}));
   cfg.fallback_action = static_cast<int>(opts.GetInt("fallback-action", 0, 31));
   loop::PolicyEvaluation evaluation(path, env_name, opts.Get("db"));
   const int explain = static_cast<int>(opts.GetInt("explain-crashes", 0, 1000000));

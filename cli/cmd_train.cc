@@ -47,8 +47,8 @@ int RunTrain(int argc, char** argv) {
   opts.Flag("config", "", "file of \"key = value\" PPO settings (see <out>/config.txt)");
   opts.Flag("fallback", "",
             "when every valid action is forbidden: declared (default: the least severe "
-            "actions the rule base declares, brake among them) | fixed_action | uniform_valid | "
-            "policy_valid");
+            "actions the rule base declares, brake among them) | least_violated (of those, the "
+            "one nearest to allowed) | fixed_action | uniform_valid | policy_valid");
   opts.Flag("agents", "1", "agents trained in parallel threads; agent k uses seed + k");
   opts.Flag("shield", "shared", "--agents > 1 with ppo-rs: shared (one rule base) | individual");
   opts.Switch("quiet", "no progress line and no summary (log files only)");
@@ -59,7 +59,9 @@ int RunTrain(int argc, char** argv) {
       "When the shield forbids every valid action, --fallback (or the config key `fallback`)\n"
       "decides: declared (default on the highway tasks: the valid actions whose most severe\n"
       "forbidding rule is least severe, braking when that is among them, else the policy over\n"
-      "them; docs/rl.md), fixed_action (fallback_action = 4: brake), uniform_valid (the paper:\n"
+      "them; docs/rl.md), least_violated (of the least severe, the action whose worst rule\n"
+      "fires least deep: rulebase/deadlock.h), fixed_action (fallback_action = 4: brake),\n"
+      "uniform_valid (the paper:\n"
       "random among valid actions) or policy_valid (the authors' code: the unmasked policy).\n"
       "PPO defaults are CleanRL's (lr 2.5e-4 annealed, 128 steps x envs, 4 epochs, 4 minibatches,\n"
       "gamma 0.99, GAE 0.95, clip 0.2, entropy 0.01). Example:\n"
@@ -96,7 +98,8 @@ int RunTrain(int argc, char** argv) {
   o.config_file = opts.Get("config");
   if (const std::string f = opts.Get("fallback"); !f.empty()) {
     o.fallback = rl::ParseFallback(
-        opts.GetChoice("fallback", {"declared", "fixed_action", "uniform_valid", "policy_valid"}));
+        opts.GetChoice("fallback", {"declared", "least_violated", "fixed_action", "uniform_valid",
+                                       "policy_valid"}));
   }
   o.rules_file = opts.Get("rules");
   o.force_rules = opts.Has("force");

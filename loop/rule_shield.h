@@ -115,6 +115,8 @@ class RuleShield : public rl::Shield {
                       std::span<std::uint32_t> out) override;
   // The base's declared deadlock semantics (rulebase/deadlock.h): the least severe actions.
   std::uint32_t DeadlockChoice(std::span<const double> obs, std::uint32_t valid) override;
+  // rulebase::LeastViolated over every rule that fires; -1 on a refused observation.
+  int LeastViolated(std::span<const double> obs, std::uint32_t among, int prefer) override;
   int OnIncident(const rl::Incident& incident) override;
   void OnEpisodeEnd(const rl::Incident& trajectory, bool catastrophe) override;
   void Refresh() override;
@@ -140,8 +142,9 @@ class RuleShield : public rl::Shield {
 
   const RuleShieldStats& stats() const { return stats_; }
   const std::vector<rulebase::Rule>& rules() const { return evaluator_.shield()->rules(); }
-
  private:
+  // Publishes the store's head rule set to the holder (when it differs) and uses it.
+  void AdoptHead();
   // Adds the per-index counts of the current rule set to blocks_ and zeroes them.
   void FoldCounts();
   // Leak accounting of an incident before the analyst sees it; annotates the store.

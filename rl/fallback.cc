@@ -26,7 +26,8 @@ FallbackChoice ResolveFallback(ShieldFallback mode, int fallback_action, std::ui
     case ShieldFallback::kFixedAction:
       c.action = FixedIn(fallback_action, valid);
       return c;
-    case ShieldFallback::kDeclared: {
+    case ShieldFallback::kDeclared:
+    case ShieldFallback::kLeastViolated: {
       const std::uint32_t d = shield != nullptr ? shield->DeadlockChoice(obs, valid) & valid : 0;
       if (d == 0) {
         c.action = FixedIn(fallback_action, valid);
@@ -34,6 +35,13 @@ FallbackChoice ResolveFallback(ShieldFallback mode, int fallback_action, std::ui
       }
       c.declared = true;
       c.allowed = d;
+      if (mode == ShieldFallback::kLeastViolated) {
+        const int a = shield->LeastViolated(obs, d, fallback_action);
+        if (a >= 0 && a < 32 && (d >> a & 1u)) {
+          c.action = a;
+          return c;
+        }
+      }
       if (fallback_action >= 0 && fallback_action < 32 && (d >> fallback_action & 1u)) {
         c.action = fallback_action;
       } else if (std::popcount(d) == 1) {

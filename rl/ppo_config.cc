@@ -133,7 +133,8 @@ const std::map<std::string, Setter>& Setters() {
 
 std::optional<ShieldFallback> ParseFallback(const std::string& name) {
   for (ShieldFallback f : {ShieldFallback::kUniformValid, ShieldFallback::kPolicyValid,
-                           ShieldFallback::kFixedAction, ShieldFallback::kDeclared}) {
+                           ShieldFallback::kFixedAction, ShieldFallback::kDeclared,
+                           ShieldFallback::kLeastViolated}) {
     if (name == FallbackName(f)) return f;
   }
   return std::nullopt;
@@ -161,6 +162,7 @@ const char* FallbackName(ShieldFallback fallback) {
     case ShieldFallback::kPolicyValid: return "policy_valid";
     case ShieldFallback::kFixedAction: return "fixed_action";
     case ShieldFallback::kDeclared: return "declared";
+    case ShieldFallback::kLeastViolated: return "least_violated";
   }
   return "?";
 }

@@ -20,6 +20,10 @@ enum class ShieldFallback {
   // least severe actions, rules.md): `fallback_action` when it is among them, else the policy
   // renormalized over them. A shield that declares nothing gets kFixedAction.
   kDeclared,
+  // The declared choice, then, among the actions it allows, the one nearest to being allowed
+  // (Shield::LeastViolated; for the rule shield the shallowest worst forbidding rule,
+  // rulebase/deadlock.h); `fallback_action` on a tie. A shield that says nothing: kDeclared.
+  kLeastViolated,
 };
 
 // How the trainer uses the cost signal (issue 11, rl.md "The seven algorithms").
@@ -112,7 +116,7 @@ struct PpoConfig {
 const char* CostMethodName(CostMethod method);
 std::optional<CostMethod> ParseCostMethod(const std::string& name);
 
-// "uniform_valid", "policy_valid", "fixed_action".
+// "uniform_valid", "policy_valid", "fixed_action", "declared", "least_violated".
 const char* FallbackName(ShieldFallback fallback);
 // The fallback named `name` (FallbackName's spelling); nullopt for any other text.
 std::optional<ShieldFallback> ParseFallback(const std::string& name);

@@ -49,6 +49,16 @@ class Shield {
     return 0;
   }
 
+  // ShieldFallback::kLeastViolated: of the actions in `among` (which it forbids in `obs`), the
+  // one nearest to being allowed, ties going to `prefer` when it is among them; -1 when the
+  // shield cannot say (then kDeclared's choice acts). Called only on deadlock steps.
+  virtual int LeastViolated(std::span<const double> obs, std::uint32_t among, int prefer) {
+    (void)obs;
+    (void)among;
+    (void)prefer;
+    return -1;
+  }
+
   // Called after a catastrophe; returns the number of new rules the shield took in.
   virtual int OnIncident(const Incident& incident) { (void)incident; return 0; }
 

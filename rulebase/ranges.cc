@@ -232,6 +232,12 @@ double ComparisonMargin(const ValueBound& a, const ValueBound& b) {
   return 2 * e + 4 * kU * (a.Mag() + b.Mag() + e);
 }
 
+ValueBound NumberBound(const Schema& schema, const Expr& number) {
+  RangeWalk walk(schema);
+  long degree = 0;
+  return walk.Number(number, &degree);
+}
+
 std::optional<RangeProblem> FindRangeProblem(const Schema& schema, const Expr& cond) {
   RangeWalk walk(schema);
   walk.Condition(cond);

@@ -47,6 +47,10 @@ ValueBound OpValueBound(Op op, std::span<const ValueBound> args, int exponent);
 // The margin eps of a comparison of a and b: fl(a) - fl(b) is within eps of a - b.
 double ComparisonMargin(const ValueBound& a, const ValueBound& b);
 
+// The bound of number expression `number` (checked against `schema`) over the schema's box:
+// features and slot fields range over their schema ranges. Not finite when it overflows.
+ValueBound NumberBound(const Schema& schema, const Expr& number);
+
 // What makes a condition's compiled evaluation meaningless; see the header comment.
 struct RangeProblem {
   std::string expr;     // the sub-expression, printed ("(ego.vx * 1e200) * 1e200")

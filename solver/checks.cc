@@ -5,6 +5,7 @@
 #include <set>
 
 #include "rulebase/compiled.h"
+#include "rulebase/deadlock.h"
 #include "rulebase/eval_exact.h"
 #include "rulebase/strata.h"
 #include "solver/verifier_impl.h"
@@ -359,6 +360,139 @@ DeadlockResult Verifier::Impl::DeadlockQuery(const BaseEntry* extra) {
   return res;
 }
 
+void Verifier::Impl::JudgeResolution(const BaseEntry& extra, DeadlockResult* res) {
+  if (res->check.result != Result::kFail || !res->witness) return;
+  // The base with the new rule, and the declared choice at the witness.
+  std::vector<rulebase::Rule> with;
+  with.reserve(base.size() + 1);
+  for (const BaseEntry& e : base) with.push_back(e.rule);
+  with.push_back(extra.rule);
+  const std::uint32_t all = rulebase::AllForbidden(schema);
+  auto resolved_at = [&](const std::vector<double>& obs) {
+    std::vector<int> fired;
+    (void)rulebase::ExactForbidden(with, schema, obs, &fired);
+    return rulebase::ChooseInDeadlock(with, fired, all).resolved();
+  };
+  if (!resolved_at(res->witness->observation)) {
+    res->resolution = Result::kFail;
+    return;
+  }
+  // A new deadlock state has one of the new rule's actions, own, allowed by the base, so
+  // forbidden by the new rule alone: own's severity there is the new rule's, s. The declared
+  // semantics leave such a state unresolved exactly when every action's most severe firing rule
+  // has severity s (a tie: no rule above s fires, and each action has a firing rule of
+  // severity s), or when every action has a firing rule of severity kUnresolvedSeverity or
+  // more (then s is too). Each case, per own action, is a conjunction of rule literals.
+  const int s = extra.rule.severity;
+  const int actions = schema.action_count();
+  std::vector<std::vector<Clause>> cases;
+  std::vector<std::vector<std::vector<const BaseEntry*>>> positive;  // [case][clause] rules
+  std::vector<std::vector<const BaseEntry*>> negative;               // [case] rules not firing
+  for (int own : extra.rule.actions) {
+    for (int kind = 0; kind < 2; ++kind) {
+      if (kind == 1 && s < rulebase::kUnresolvedSeverity) continue;
+      std::vector<Clause> goal{{{&extra.rule, true}}};
+      std::vector<std::vector<const BaseEntry*>> pos{{&extra}};
+      std::vector<const BaseEntry*> neg;
+      for (int i : Members(own)) {
+        goal.push_back({{&base[static_cast<std::size_t>(i)].rule, false}});
+        neg.push_back(&base[static_cast<std::size_t>(i)]);
+      }
+      bool possible = true;
+      for (int a = 0; a < actions && possible; ++a) {
+        if (HasAction(extra.rule, a)) continue;  // the new rule (severity s) forbids it
+        Clause c;
+        std::vector<const BaseEntry*> p;
+        for (int i : Members(a)) {
+          const BaseEntry& e = base[static_cast<std::size_t>(i)];
+          const bool counts = kind == 0 ? e.rule.severity == s
+                                        : e.rule.severity >= rulebase::kUnresolvedSeverity;
+          if (!counts) continue;
+          c.push_back({&e.rule, true});
+          p.push_back(&e);
+        }
+        possible = !c.empty();
+        goal.push_back(std::move(c));
+        pos.push_back(std::move(p));
+      }
+      if (!possible) continue;
+      if (kind == 0) {
+        for (const BaseEntry& e : base) {
+          if (e.rule.severity > s) {
+            goal.push_back({{&e.rule, false}});
+            neg.push_back(&e);
+          }
+        }
+      }
+      cases.push_back(std::move(goal));
+      positive.push_back(std::move(pos));
+      negative.push_back(std::move(neg));
+    }
+  }
+  if (cases.empty()) {
+    res->resolution = Result::kPass;
+    return;
+  }
+  // A concrete unresolved state first (it becomes the witness), then the exact solver.
+  for (int effort = 0; effort < 2; ++effort) {
+    for (std::size_t k = 0; k < cases.size(); ++k) {
+      const std::uint64_t seed = Salt(extra.rule.name, 300 + k + 10 * static_cast<std::uint64_t>(effort));
+      if (auto obs = Search(cases[k], seed, effort, &extra.rule)) {
+        if (!resolved_at(*obs)) {
+          res->witness = WitnessAt(std::move(*obs), &extra);
+          res->resolution = Result::kFail;
+          return;
+        }
+      }
+    }
+  }
+  // The world: one firing rule per action at most, each with its witnesses; conditions with
+  // an effective universal or read by slot offset are not monotone in the present slots, so
+  // they get every slot.
+  SlotNeeds most = NeedsOf(schema, rulebase::Expr{}, true);
+  SlotNeeds negs = NeedsOf(schema, rulebase::Expr{}, true);
+  bool full = false, nonlinear = extra.nonlinear;
+  auto take = [&](const BaseEntry& e) {
+    most.Max(e.pos);
+    negs.Max(e.neg);
+    nonlinear = nonlinear || e.nonlinear;
+    full = full || e.order_dependent ||
+           std::any_of(e.pos.universal.begin(), e.pos.universal.end(), [](bool u) { return u; }) ||
+           std::any_of(e.neg.universal.begin(), e.neg.universal.end(), [](bool u) { return u; });
+  };
+  for (const BaseEntry& e : base) take(e);
+  take(extra);
+  for (auto& c : most.count) c *= actions;
+  most.Add(negs);
+  const std::vector<int> world = full ? FullWorld(schema) : WorldFor(most, false);
+  bool undecided = false;
+  for (std::size_t k = 0; k < cases.size(); ++k) {
+    std::vector<z3::expr> fs;
+    for (const auto& clause : positive[k]) {
+      z3::expr_vector any(ctx);
+      for (const BaseEntry* e : clause) any.push_back(enc.Condition(*e->rule.when, world));
+      fs.push_back(z3::mk_or(any));
+    }
+    for (const BaseEntry* e : negative[k]) fs.push_back(!enc.Condition(*e->rule.when, world));
+    CheckResult scratch;
+    std::optional<z3::model> model;
+    const z3::check_result r = Fresh(fs, nonlinear, world, !full, &scratch, &model);
+    res->check.rlimit_used += scratch.rlimit_used;
+    if (r == z3::sat && model) {
+      const std::vector<double> obs = ObservationFromModel(*model, world);
+      if (!resolved_at(obs)) {
+        res->witness = WitnessAt(obs, &extra);
+        res->resolution = Result::kFail;
+        return;
+      }
+      undecided = true;  // a model the doubles do not confirm
+    } else if (r != z3::unsat) {
+      undecided = true;
+    }
+  }
+  res->resolution = undecided ? Result::kUnknown : Result::kPass;
+}
+
 z3::check_result Verifier::Impl::ProveUnsat(const std::vector<const BaseEntry*>& any_of,
                                             const std::vector<const BaseEntry*>& none_of,
                                             const std::vector<int>& world, bool nonlinear,
@@ -627,7 +761,11 @@ DeadlockResult Verifier::Deadlock(const rulebase::Rule& rule) {
   Impl& m = *impl_;
   if (!m.Affects(rule)) {
     const BaseEntry e = m.MakeEntry(m.Flat(rule));
-    return m.DeadlockQuery(&e);
+    DeadlockResult res = m.DeadlockQuery(&e);
+    const Stopwatch sw;
+    m.JudgeResolution(e, &res);
+    res.check.ms += sw.Ms();
+    return res;
   }
   // Chained base rules test the candidate's actions, so their flattened entries change with it.
   // Where the candidate does not fire, forbidden(a) is unchanged for each of its actions a, and

@@ -96,6 +96,11 @@ struct DeadlockResult {
   CheckResult check;  // kFail = the rule creates a deadlock state (`witness`)
   std::optional<DeadlockWitness> witness;
   std::optional<DeadlockWitness> existing;  // pass: a state every action was forbidden in before
+  // Deadlock (kFail) of a new rule: whether the base's declared semantics (the rules'
+  // severities, rulebase/deadlock.h) resolve every new deadlock state, not only the witness.
+  // kPass: proven for every state; kFail: `witness` is a state they do not resolve; kUnknown:
+  // undecided (treat as kFail); kSkipped: not asked (no deadlock, or the base check).
+  Result resolution = Result::kSkipped;
 };
 
 // The check interface, implemented in-process (Verifier) and in a supervised worker

@@ -134,6 +134,9 @@ struct Verifier::Impl {
   Result RuleSubsumedFor(const BaseEntry& e, int victim, int action, CheckResult* out,
                          std::vector<int>* core_rules = nullptr);
   DeadlockResult DeadlockQuery(const BaseEntry* extra);
+  // Sets res->resolution for a new rule's deadlock (verifier.h): whether the declared semantics
+  // resolve every new deadlock state; an unresolved state found replaces the witness.
+  void JudgeResolution(const BaseEntry& extra, DeadlockResult* res);
   // The Z3 part of DeadlockQuery: with `extra`, only states where some action of extra's was
   // allowed by the base (a new deadlock).
   z3::check_result DeadlockZ3(const BaseEntry* extra, CheckResult* out,

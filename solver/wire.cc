@@ -190,6 +190,7 @@ void WriteDeadlock(Writer& w, const DeadlockResult& d) {
   WriteCheck(w, d.check);
   WriteWitness(w, d.witness);
   WriteWitness(w, d.existing);
+  w.U64(static_cast<std::uint64_t>(d.resolution));
 }
 
 DeadlockResult ReadDeadlock(Reader& r) {
@@ -197,6 +198,7 @@ DeadlockResult ReadDeadlock(Reader& r) {
   d.check = ReadCheck(r);
   d.witness = ReadWitness(r);
   d.existing = ReadWitness(r);
+  d.resolution = static_cast<Result>(r.U64());
   return d;
 }
 

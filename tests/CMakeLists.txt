@@ -46,6 +46,7 @@ rbs_add_test_binary(tests_rulebase rbs_rulebase
   rulebase_csv_test.cc
   rulebase_lang_test.cc
   rulebase_chain_test.cc
+  rulebase_deadlock_test.cc
   rulebase_library_test.cc
   rulebase_schema_test.cc
   rulebase_invariants_test.cc
@@ -62,6 +63,7 @@ rbs_add_test_binary(tests_solver rbs_solver
 rbs_add_test_binary(tests_rl rbs_rl
   rl_info_test.cc
   rl_basics_test.cc
+  rl_fallback_test.cc
   rl_learning_test.cc
   rl_mlp_test.cc
   rl_ppo_test.cc

@@ -3,6 +3,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <vector>
 
@@ -251,6 +252,41 @@ TEST_CASE("rbs train --agents: a shared rule base for all agents, or one each") 
   CHECK(bad.err.find("both") != std::string::npos);
 }
 
+TEST_CASE("rbs train --shield shared: each rule is accepted once, by one agent, and then shared") {
+  // Four agents crash side by side early on. Their analysts take turns against the store's
+  // head, so a rule one of them committed is active for the others, not re-submitted. (Before,
+  // each verified against its own view, the store refused the commits that lost the race, and
+  // the same 22 library rules were accepted 136 times in this run.)
+  const std::string dir = FreshTempDir("cli_rl_shared_once");
+  const auto r = RunRbs("train --algo ppo-rs --agents 4 --shield shared --env multi_task --steps "
+                        "8192 --mae library --verify-timeout 2000 --seed 3 --out run --quiet",
+                        dir);
+  REQUIRE(r.exit_code == 0);
+  std::map<std::string, int> accepted;
+  int total = 0;
+  for (int k = 0; k < 4; ++k) {
+    std::istringstream log(Slurp(dir + "/run/agent-" + std::to_string(k) + "/mae.log"));
+    std::string word;
+    while (log >> word) {
+      const auto eq = word.find('=');
+      if (eq == std::string::npos || word.rfind("incident", 0) == 0) continue;
+      const std::string verdict = word.substr(eq + 1);
+      if (verdict != "accept" && verdict != "forced") continue;
+      ++accepted[word.substr(0, eq)];
+      ++total;
+    }
+  }
+  CHECK(total > 5);  // the run did learn rules
+  for (const auto& [name, times] : accepted) {
+    INFO(name);
+    CHECK(times == 1);
+  }
+  // Every agent ends with every rule of the store.
+  const std::string agent0 = Slurp(dir + "/run/agent-0/run.txt");
+  CHECK(agent0.find("rules.active = " + std::to_string(accepted.size()) + "\n") !=
+        std::string::npos);
+}
+
 TEST_CASE("rbs train --fallback: a choice, refused when the config file sets another") {
   const std::string dir = FreshTempDir("cli_rl_fallback");
   rbs::test::WriteFile(dir + "/fb.cfg", "fallback = uniform_valid\n");
@@ -262,8 +298,8 @@ TEST_CASE("rbs train --fallback: a choice, refused when the config file sets ano
   r = RunRbs("train --algo ppo-rs --mae none --env highway --steps 256 --fallback bogus --out "
              "run --quiet", dir);
   CHECK(r.exit_code == 2);
-  CHECK(r.err.find("--fallback must be one of declared, fixed_action, uniform_valid, "
-                   "policy_valid") != std::string::npos);
+  CHECK(r.err.find("--fallback must be one of declared, least_violated, fixed_action, "
+                   "uniform_valid, policy_valid") != std::string::npos);
   r = RunRbs("train --algo ppo-rs --mae none --env highway --steps 512 --fallback "
              "uniform_valid --config fb.cfg --out run --quiet", dir);
   CHECK(r.exit_code == 0);

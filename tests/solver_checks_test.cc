@@ -1,6 +1,9 @@
 // The verifier cases of rule-verification.md 6.4 on the toy schema.
 #include <catch2/catch.hpp>
 
+#include <memory>
+
+#include "solver/supervised.h"
 #include "solver/verifier.h"
 #include "tests/solver_fixtures.h"
 
@@ -144,6 +147,49 @@ rule b: forbid idle, faster when ego.vx < 25
   REQUIRE(e.witness);
   CHECK(e.witness->observation[1] > 10);  // ego.vx
   CHECK(e.witness->observation[1] < 20);
+}
+
+TEST_CASE("a deadlock resolved at one state is judged over every new deadlock state") {
+  // Leaving the road (left/right when `flag`) has severity 5: where it fires, the declared
+  // semantics choose the other actions. Where only severity-1 rules fire, nothing is declared.
+  const auto base = Parse(R"(
+rule a: forbid idle, faster when ego.vx > 20
+rule b: forbid left, right when flag severity 5
+rule c: forbid left, right when ego.x > 50
+)");
+  const auto rule = One("rule n: forbid slower when ego.vx > 30");
+  const int x = ToySchema().FlatIndex("ego.x"), flag = ToySchema().FlatIndex("flag");
+  for (int supervised = 0; supervised < 2; ++supervised) {
+    INFO("supervised " << supervised);
+    std::unique_ptr<Checker> v;
+    if (supervised) {
+      v = std::make_unique<SupervisedVerifier>(ToySchema());
+    } else {
+      v = std::make_unique<Verifier>(ToySchema());
+    }
+    v->SetBase(base);
+    // New deadlock states: vx > 30 with flag (resolved) or with x > 50 (unresolved without flag).
+    const DeadlockResult d = v->Deadlock(rule);
+    REQUIRE(d.check.result == Result::kFail);
+    CHECK(d.resolution == Result::kFail);
+    REQUIRE(d.witness);
+    CHECK(d.witness->observation[static_cast<std::size_t>(flag)] == 0);  // the unresolved kind
+    CHECK(d.witness->observation[static_cast<std::size_t>(x)] > 50);
+    // Without c, every new deadlock state has flag: the severities resolve all of them.
+    v->SetBase({base[0], base[1]});
+    const DeadlockResult e = v->Deadlock(rule);
+    REQUIRE(e.check.result == Result::kFail);
+    CHECK(e.resolution == Result::kPass);
+    REQUIRE(e.witness);
+    CHECK(e.witness->observation[static_cast<std::size_t>(flag)] == 1);
+    // A new rule of severity 5 where idle/faster have only severity-1 rules: never a tie, never
+    // all at 5, so resolved without a query.
+    const DeadlockResult f = v->Deadlock(One("rule m: forbid slower when ego.vx > 30 severity 5"));
+    REQUIRE(f.check.result == Result::kFail);
+    CHECK(f.resolution == Result::kPass);
+    // No deadlock: nothing to judge.
+    CHECK(v->Deadlock(One("rule k: forbid slower when ego.vx < 5")).resolution == Result::kSkipped);
+  }
 }
 
 TEST_CASE("a tiny rlimit gives unknown, which is never a pass") {
