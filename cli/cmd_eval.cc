@@ -1,5 +1,6 @@
 // `rbs eval`: episodes of a saved policy, no learning.
 #include <cstdio>
+#include <cstdlib>
 #include <deque>
 #include <map>
 #include <memory>
@@ -7,6 +8,7 @@
 #include "cli/args.h"
 #include "cli/cmd_rule_common.h"
 #include "cli/commands.h"
+#include "json/json.h"
 #include "loop/evaluation.h"
 #include "loop/rule_shield.h"
 #include "loop/sim_env.h"
@@ -133,24 +135,37 @@ int RunEval(int argc, char** argv) {
   const loop::EvalTotals& total = report.total;
   const std::string& note = evaluation.policy_note();
   if (opts.Has("json")) {
-    std::printf(
-        "{\"policy\": \"%s\", \"env\": \"%s\", \"episodes\": %d, \"mean_return\": %.6g, "
-        "\"std_return\": %.6g, \"crash_rate\": %.6g, \"mean_length\": %.6g, "
-        "\"shield_rules\": %d, \"shield_forbidden_steps\": %lld, "
-        "\"shield_fallback_steps\": %lld, \"crashes_on_fallback\": %d, \"tasks\": {",
-        path.c_str(), env_name.c_str(), cfg.episodes, r.mean_return, r.std_return, r.crash_rate,
-        r.mean_length, evaluation.shield_rules(),
-        static_cast<long long>(total.forbidden_steps), static_cast<long long>(total.fallback_steps),
-        total.crashes_on_fallback);
-    const char* sep = "";
+    // One JSON writer (json/json.h): names are escaped, and a value that is not finite (the
+    // mean of no episodes) is null, not "nan". Numbers keep the 6 significant digits the
+    // text report had.
+    auto six = [](double v) {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "%.6g", v);
+      return std::strtod(buf, nullptr);
+    };
+    json::Json out = json::Json::object();
+    out["policy"] = path;
+    out["env"] = env_name;
+    out["episodes"] = cfg.episodes;
+    out["mean_return"] = six(r.mean_return);
+    out["std_return"] = six(r.std_return);
+    out["crash_rate"] = six(r.crash_rate);
+    out["mean_length"] = six(r.mean_length);
+    out["shield_rules"] = evaluation.shield_rules();
+    out["shield_forbidden_steps"] = total.forbidden_steps;
+    out["shield_fallback_steps"] = total.fallback_steps;
+    out["crashes_on_fallback"] = total.crashes_on_fallback;
+    json::Json tasks = json::Json::object();
     for (const auto& [name, t] : report.tasks) {
-      std::printf("%s\"%s\": {\"episodes\": %d, \"crash_rate\": %.6g, \"mean_return\": %.6g, "
-                  "\"crashes_on_fallback\": %d}",
-                  sep, name.c_str(), t.episodes, static_cast<double>(t.crashes) / t.episodes,
-                  t.return_sum / t.episodes, t.crashes_on_fallback);
-      sep = ", ";
+      json::Json row = json::Json::object();
+      row["episodes"] = t.episodes;
+      row["crash_rate"] = six(static_cast<double>(t.crashes) / t.episodes);
+      row["mean_return"] = six(t.return_sum / t.episodes);
+      row["crashes_on_fallback"] = t.crashes_on_fallback;
+      tasks[name] = std::move(row);
     }
-    std::printf("}}\n");
+    out["tasks"] = std::move(tasks);
+    std::printf("%s\n", json::Dump(out).c_str());
     return kOk;
   }
   std::printf("policy       %s (%s)\nenv          %s, %d episodes, %s actions\n", path.c_str(),

@@ -7,6 +7,7 @@
 #include <sstream>
 #include <vector>
 
+#include "json/json.h"
 #include "tests/cli_run.h"
 
 using rbs::test::FreshTempDir;
@@ -58,6 +59,17 @@ TEST_CASE("rbs train on cartpole writes the logs, the policy and a summary; eval
   REQUIRE(e.exit_code == 0);
   CHECK(e.out.find("\"episodes\": 3") != std::string::npos);
   CHECK(e.out.find("\"mean_return\": ") != std::string::npos);
+  // A policy path with a quote and a backslash: the JSON stays valid and names it exactly.
+  const std::string odd = "we\"ird\\name.bin";
+  std::filesystem::copy_file(dir + "/run/policy.bin", dir + "/" + odd);
+  const auto q = RunRbs("eval --policy 'we\"ird\\name.bin' --env cartpole --episodes 2 --json", dir);
+  REQUIRE(q.exit_code == 0);
+  std::string error;
+  const auto doc = rbs::json::Parse(q.out, &error);
+  INFO(q.out << error);
+  REQUIRE(doc.has_value());
+  CHECK((*doc)["policy"].get<std::string>() == odd);
+  CHECK((*doc)["episodes"].get<int>() == 2);
   // The same run again is bit-identical (determinism through the command line).
   const auto again = RunRbs("train --algo ppo --env cartpole --steps 4096 --seed 3 --out run2 "
                             "--quiet", dir);
