@@ -119,6 +119,12 @@ class Progress : public rl::TrainObserver {
     options_.on_progress(p);
   }
 
+  bool StopRequested() override {
+    stopped_ = stopped_ || (options_.stop_requested && options_.stop_requested());
+    return stopped_;
+  }
+  bool stopped() const { return stopped_; }
+
   const std::vector<rl::EpisodeRecord>& episodes() const { return episodes_; }
   // ppo-rs: the rule shield whose refused steps the progress reports.
   void SetRuleShield(const RuleShield* s) { rule_shield_ = s; }
@@ -135,6 +141,7 @@ class Progress : public rl::TrainObserver {
   std::vector<rl::EpisodeRecord> episodes_;
   SharedCounters* shared_ = nullptr;
   std::int64_t last_steps_ = 0;
+  bool stopped_ = false;
 };
 
 // An algorithm's own shield (not the rule shield).
@@ -163,6 +170,25 @@ std::set<std::string> ConfigKeys(const std::string& text) {
   return keys;
 }
 
+// The PPO settings of --config (the file's text) or of TrainOptions::config_text, with how
+// messages name them; nullopt when neither is given.
+struct ConfigSource {
+  std::string text, label;
+};
+std::optional<ConfigSource> ReadConfigSource(const TrainOptions& o) {
+  if (!o.config_file.empty() && !o.config_text.empty()) {
+    throw InputError("the PPO settings come from --config " + o.config_file +
+                     " or from a config text, not both");
+  }
+  if (!o.config_text.empty()) return ConfigSource{o.config_text, "config"};
+  if (o.config_file.empty()) return std::nullopt;
+  std::ifstream f(o.config_file);
+  if (!f) throw InputError("--config: cannot read \"" + o.config_file + "\"");
+  std::stringstream text;
+  text << f.rdbuf();
+  return ConfigSource{text.str(), "--config " + o.config_file};
+}
+
 rl::PpoConfig BuildConfig(const TrainOptions& o) {
   rl::PpoConfig c;
   c.normalize_observations = EnvWantsNormalization(o.env);
@@ -182,20 +208,17 @@ rl::PpoConfig BuildConfig(const TrainOptions& o) {
   }
   if (o.preset == "authors") ApplyText(AuthorsPresetText(o.algo), "--preset authors", &c);
   bool file_sets_fallback = false;
-  if (!o.config_file.empty()) {
-    std::ifstream f(o.config_file);
-    if (!f) throw InputError("--config: cannot read \"" + o.config_file + "\"");
-    std::stringstream text;
-    text << f.rdbuf();
-    const auto bad = rl::ApplyConfigText(text.str(), &c);
-    if (!bad.empty()) throw InputError("--config " + o.config_file + ": " + bad[0]);
-    file_sets_fallback = ConfigKeys(text.str()).count("fallback") != 0;
+  const std::optional<ConfigSource> source = ReadConfigSource(o);
+  if (source) {
+    const auto bad = rl::ApplyConfigText(source->text, &c);
+    if (!bad.empty()) throw InputError(source->label + ": " + bad[0]);
+    file_sets_fallback = ConfigKeys(source->text).count("fallback") != 0;
   }
   if (o.fallback) {
     // A file that sets another fallback and --fallback cannot both be meant.
     if (file_sets_fallback && c.fallback != *o.fallback) {
       throw InputError(std::string("--fallback ") + rl::FallbackName(*o.fallback) +
-                       " contradicts --config " + o.config_file + " (fallback = " +
+                       " contradicts " + source->label + " (fallback = " +
                        rl::FallbackName(c.fallback) + "); give one of them");
     }
     c.fallback = *o.fallback;
@@ -216,19 +239,16 @@ rl::PpoConfig BuildConfig(const TrainOptions& o) {
 // Folds the --config file's total_steps, seed and num_envs into `o` (TrainOptions::
 // steps_chosen): taken when the caller did not choose them, an error when it chose another.
 TrainOptions ResolveConfigRunKeys(TrainOptions o) {
-  if (o.config_file.empty()) return o;
-  std::ifstream f(o.config_file);
-  if (!f) throw InputError("--config: cannot read \"" + o.config_file + "\"");
-  std::stringstream text;
-  text << f.rdbuf();
+  const std::optional<ConfigSource> source = ReadConfigSource(o);
+  if (!source) return o;
   rl::PpoConfig file;
-  const auto bad = rl::ApplyConfigText(text.str(), &file);
-  if (!bad.empty()) throw InputError("--config " + o.config_file + ": " + bad[0]);
-  const std::set<std::string> keys = ConfigKeys(text.str());
+  const auto bad = rl::ApplyConfigText(source->text, &file);
+  if (!bad.empty()) throw InputError(source->label + ": " + bad[0]);
+  const std::set<std::string> keys = ConfigKeys(source->text);
   auto fold = [&](const char* key, const char* flag, bool chosen, auto file_value, auto* value) {
     if (keys.count(key) == 0) return;
     if (chosen && file_value != static_cast<decltype(file_value)>(*value)) {
-      throw InputError("--config " + o.config_file + ": " + key + " = " +
+      throw InputError(source->label + ": " + key + " = " +
                        std::to_string(file_value) + " differs from " + flag + " " +
                        std::to_string(*value) + " (give it in one place)");
     }
@@ -238,7 +258,7 @@ TrainOptions ResolveConfigRunKeys(TrainOptions o) {
   fold("seed", "--seed", o.seed_chosen, file.seed, &o.seed);
   fold("num_envs", "--envs", o.envs_chosen, file.num_envs, &o.envs);
   if (keys.count("num_envs") != 0 && (o.envs < 1 || o.envs > 4096)) {
-    throw InputError("--config " + o.config_file + ": num_envs = " + std::to_string(o.envs) +
+    throw InputError(source->label + ": num_envs = " + std::to_string(o.envs) +
                      " is not in [1, 4096]");
   }
   return o;
@@ -517,6 +537,7 @@ std::string RunText(const TrainOptions& o, const std::string& started, const Tra
       << "\nshield.interventions = " << sum.shield_interventions
       << "\nshield.fallbacks = " << sum.shield_fallbacks
       << "\nshield.refused = " << sum.shield_refused << "\n";
+  if (sum.stopped) run << "stopped = true\n";
   if (!sum.first_refusal.empty()) run << "shield.first_refusal = " << sum.first_refusal << "\n";
   if (sum.leak) {
     run << LeakTableRunText(*sum.leak)
@@ -630,6 +651,7 @@ class AgentRun {
     sum.mae_log = o_.algo == "ppo-rs" &&
                   (o_.mae == "library" || o_.mae == "synth" || o_.mae == "library+synth");
     Summarize(trainer_->stats(), progress_->episodes(), trainer_->stats().steps, &sum);
+    sum.stopped = progress_->stopped();
     if (parts_.shield != nullptr) {
       parts_.shield->Refresh(true);  // rules other agents added after this one's last step
       ShieldSummary(&parts_, &sum);
@@ -751,6 +773,42 @@ TrainSummary RunTraining(const TrainOptions& options) {
   AgentRun run(o);
   run.Train();
   return run.Finish();
+}
+
+// ShieldParts' members, in its order (destroyed in reverse: the shield before what it uses).
+struct LiveRuleShield::Parts {
+  std::unique_ptr<TrainingStore> store;
+  std::unique_ptr<SafeTransitionLog> safe_log;
+  std::unique_ptr<MistakeAnalyst> analyst;
+  std::unique_ptr<LeakAccountant> leaks;
+  std::unique_ptr<RuleShield> shield;
+  std::shared_ptr<rulebase::ShieldHolder> holder;
+};
+
+LiveRuleShield::LiveRuleShield(std::unique_ptr<Parts> parts) : parts_(std::move(parts)) {}
+LiveRuleShield::~LiveRuleShield() = default;
+RuleShield& LiveRuleShield::shield() { return *parts_->shield; }
+TrainingStore& LiveRuleShield::store() { return *parts_->store; }
+const std::shared_ptr<rulebase::ShieldHolder>& LiveRuleShield::holder() const {
+  return parts_->holder;
+}
+
+std::unique_ptr<LiveRuleShield> OpenLiveRuleShield(const TrainOptions& options) {
+  TrainOptions checked = options;
+  checked.algo = "ppo-rs";  // the analyst's name is checked as for a ppo-rs run
+  CheckAlgo(checked);
+  if (options.env == "cartpole") {
+    throw InputError("a rule shield needs a highway environment; got cartpole");
+  }
+  ShieldParts p = MakeRuleShield(options, RulesOption{});
+  auto parts = std::make_unique<LiveRuleShield::Parts>();
+  parts->store = std::move(p.store);
+  parts->safe_log = std::move(p.safe_log);
+  parts->analyst = std::move(p.analyst);
+  parts->leaks = std::move(p.leaks);
+  parts->shield = std::move(p.shield);
+  parts->holder = std::move(p.holder);
+  return std::make_unique<LiveRuleShield>(std::move(parts));
 }
 
 MultiSummary RunMultiAgentTraining(const TrainOptions& options) {

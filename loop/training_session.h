@@ -112,6 +112,9 @@ struct TrainOptions {
   std::string mae = "library+synth";
   std::string out = "runs/latest";
   std::string config_file;         // "key = value" PPO settings on top of the defaults
+  // The same settings as text instead of a file (the Python rbs.train(config={...})); at most
+  // one of config_file and config_text may be given.
+  std::string config_text;
   // When every valid action is forbidden (rl/fallback.h); nullopt: the default, `declared`
   // (the rule base's deadlock semantics, then brake) on the highway tasks. When set it is
   // applied after --config, and a config file that sets `fallback` otherwise is an error.
@@ -144,6 +147,11 @@ struct TrainOptions {
   // Called after every PPO iteration (RunTraining) or every 250 ms (RunMultiAgentTraining, from
   // a monitor thread), and once more with `last` set. May be empty.
   std::function<void(const TrainProgress&)> on_progress;
+  // Polled after every PPO iteration by every agent (from its own thread; must be thread-safe);
+  // true stops the run there: the files are written as for a finished run, run.txt records
+  // `stopped = true` and the summary's `stopped` is set (the Python rbs.train on Ctrl-C). May
+  // be empty.
+  std::function<bool()> stop_requested;
   // ppo-rs: builds the analyst instead of `mae` when set (`rbs train --mae human` passes the
   // terminal dialogue here). Called once, after the rule base is open.
   std::function<std::unique_ptr<MistakeAnalyst>(const AnalystSetup&)> make_analyst;
@@ -183,6 +191,7 @@ struct TrainSummary {
   bool mae_log = false;  // <out>/mae.log was written (library analyst); audit_path "" when no
                          // audit was written
   std::vector<std::string> notes;   // plain statements about what was (not) done
+  bool stopped = false;  // TrainOptions::stop_requested ended the run before `steps`
   // The baselines: ppo-lag's final penalty; cpo's rejected steps; the tabular shield's
   // lookups and matches; the learned shield's updates and unsafe pairs.
   double lagrange_multiplier = 0;
@@ -193,6 +202,30 @@ struct TrainSummary {
 // Runs the training. Bad options throw InputError (nothing written); I/O failures throw
 // std::runtime_error.
 TrainSummary RunTraining(const TrainOptions& options);
+
+// The PPO-RS parts of a run without the trainer, for a front end that steps its own
+// environment (the Python rbs.Env with a live rule base): the rule base (`db`, or <out>/rbs.db),
+// the mistake analyst (`mae`, `library_file`, `synth_*`, `review`, `verify_timeout_ms`,
+// `deadlock_entry`, or `make_analyst`; mae.log in `out`), the safe-transition log, the leak
+// accounting and the rule shield over them, built as RunTraining builds them. Incidents are
+// stored under a run id made of `algo`, `env`, `seed`, the time and the process id; `env` is
+// the scenario they are replayed with. The caller drives shield(): Forbidden before a step,
+// OnIncident on a crash, OnEpisodeEnd at an episode's end, Refresh(true) to adopt the rules
+// other processes committed. Throws InputError for bad options or a database the store refuses.
+class LiveRuleShield {
+ public:
+  ~LiveRuleShield();
+  RuleShield& shield();
+  TrainingStore& store();
+  const std::shared_ptr<rulebase::ShieldHolder>& holder() const;
+
+  struct Parts;  // defined in training_session.cc
+  explicit LiveRuleShield(std::unique_ptr<Parts> parts);
+
+ private:
+  std::unique_ptr<Parts> parts_;
+};
+std::unique_ptr<LiveRuleShield> OpenLiveRuleShield(const TrainOptions& options);
 
 // Several agents (options.agents > 1): one summary per agent, in agent order.
 struct MultiSummary {

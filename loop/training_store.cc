@@ -99,7 +99,8 @@ std::int64_t TrainingStore::AddIncident(const rl::Incident& incident, const std:
     r.leak_step = annotation_->leak_step;
     annotation_.reset();
   }
-  return store_->AddIncident(r);
+  last_incident_id_ = store_->AddIncident(r);
+  return last_incident_id_;
 }
 
 bool TrainingStore::Commit(const std::vector<rulebase::NewRule>& rules, const std::string& note,

@@ -42,6 +42,8 @@ class TrainingStore {
   std::int64_t AddIncident(const rl::Incident& incident, const std::string& scenario,
                            const std::string& task,
                            int root_cause_step, const std::string& mistake_class);
+  // The id of the last incident AddIncident stored through this object; 0 before the first.
+  std::int64_t last_incident_id() const { return last_incident_id_; }
   // What the rule shield learned about the crash it is handing to the analyst (leak accounting,
   // issue 22): the next AddIncident of that incident (same environment, episode and seed)
   // stores it with the incident, and clears it.
@@ -87,6 +89,7 @@ class TrainingStore {
   std::vector<rulebase::TransitionRows> pending_;  // per task name
   std::int64_t pending_rows_ = 0, safe_written_ = 0;
   std::optional<IncidentAnnotation> annotation_;
+  std::int64_t last_incident_id_ = 0;
 };
 
 }  // namespace rbs::loop

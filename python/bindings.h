@@ -7,6 +7,8 @@
 #include <string>
 #include <vector>
 
+#include "rulebase/schema.h"
+#include "rulebase/store.h"
 #include "rulebase/syntax.h"
 
 namespace rbs::python {
@@ -24,10 +26,19 @@ struct ObservationError {
   std::string message;
 };
 
+// The incident reports of rbs.RuleBase (python/incidents.cc); `store` is open for the call.
+py::list IncidentList(const rulebase::Store& store, int horizon, int budget);
+py::dict IncidentShow(const rulebase::Store& store, const rulebase::Schema& schema,
+                      std::int64_t id, const std::string& library, int horizon, int budget);
+py::dict IncidentExplain(const rulebase::Store& store, const rulebase::Schema& schema,
+                         std::int64_t id, int horizon, int budget);
+py::dict IncidentReplayDict(const rulebase::Store& store, std::int64_t id);
+
 // Registers the exception translators; needs the Python module rbs._errors.
 void BindErrors(py::module_& m);
 void BindEnv(py::module_& m);
 void BindShield(py::module_& m);
 void BindRuleBase(py::module_& m);
+void BindTrain(py::module_& m);
 
 }  // namespace rbs::python

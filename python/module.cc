@@ -47,4 +47,5 @@ PYBIND11_MODULE(_rbs, m) {
   rbs::python::BindEnv(m);
   rbs::python::BindShield(m);
   rbs::python::BindRuleBase(m);
+  rbs::python::BindTrain(m);
 }

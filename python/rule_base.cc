@@ -10,6 +10,7 @@
 #include <optional>
 
 #include "audit/base_audit.h"
+#include "loop/data.h"
 #include "loop/errors.h"
 #include "loop/rule_verification.h"
 #include "loop/sim_env.h"
@@ -114,6 +115,22 @@ class RuleBase {
     }
   }
 
+  py::list Incidents(int horizon, int budget) {
+    CheckSearch(horizon, budget);
+    return IncidentList(*Open(true), horizon, budget);
+  }
+  py::dict Incident(std::int64_t id, const std::optional<std::string>& library, int horizon,
+                    int budget) {
+    CheckSearch(horizon, budget);
+    const std::string lib = library ? *library : loop::FindDataFile("rules/highway.rules");
+    return IncidentShow(*Open(true), schema_, id, lib, horizon, budget);
+  }
+  py::dict Explain(std::int64_t id, int horizon, int budget) {
+    CheckSearch(horizon, budget);
+    return IncidentExplain(*Open(true), schema_, id, horizon, budget);
+  }
+  py::dict Replay(std::int64_t id) { return IncidentReplayDict(*Open(true), id); }
+
   std::shared_ptr<Shield> MakeShield() {
     return std::make_shared<Shield>(schema_, loop::LoadActiveRules(*Open(true)));
   }
@@ -130,6 +147,16 @@ class RuleBase {
       return rulebase::Store::Open(path_, schema_, so);
     } catch (const rulebase::StoreError& e) {
       throw loop::InputError(e.what());  // names the file
+    }
+  }
+
+  // As `rbs incident --horizon --budget`.
+  static void CheckSearch(int horizon, int budget) {
+    if (horizon < 1 || horizon > 100) {
+      throw loop::InputError("horizon must be in [1, 100], got " + std::to_string(horizon));
+    }
+    if (budget < 1 || budget > 100000000) {
+      throw loop::InputError("budget must be in [1, 100000000], got " + std::to_string(budget));
     }
   }
 
@@ -192,7 +219,12 @@ void BindRuleBase(py::module_& m) {
       .def("import_log", &RuleBase::ImportLog, py::arg("csv"), py::arg("file"), py::arg("run"))
       .def("log_stats", &RuleBase::LogStats)
       .def("retire", &RuleBase::Retire, py::arg("name"), py::arg("why"))
-      .def("shield", &RuleBase::MakeShield);
+      .def("shield", &RuleBase::MakeShield)
+      .def("incidents", &RuleBase::Incidents, py::arg("horizon"), py::arg("budget"))
+      .def("incident", &RuleBase::Incident, py::arg("id"), py::arg("library"),
+           py::arg("horizon"), py::arg("budget"))
+      .def("explain", &RuleBase::Explain, py::arg("id"), py::arg("horizon"), py::arg("budget"))
+      .def("replay", &RuleBase::Replay, py::arg("id"));
 }
 
 }  // namespace rbs::python

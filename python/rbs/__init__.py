@@ -25,10 +25,21 @@ from . import _errors
 from ._errors import InputError, ObservationError, RuleError
 from . import _rbs
 from ._rbs import ACTION_NAMES, FEATURE_HIGH, FEATURE_LOW, FEATURE_NAMES, TASKS, TRACE_HEADER
-from ._rbs import Shield
+from ._rbs import ALGORITHMS, Shield
+from ._train import train
 
-__all__ = ["Env", "RuleBase", "Shield", "InputError", "RuleError", "ObservationError",
-           "Box", "Discrete", "ACTION_NAMES", "FEATURE_NAMES", "TASKS", "TRACE_HEADER"]
+__all__ = ["Env", "RuleBase", "Shield", "train", "versions", "InputError", "RuleError",
+           "ObservationError", "Box", "Discrete", "ACTION_NAMES", "FEATURE_NAMES", "TASKS",
+           "TRACE_HEADER", "ALGORITHMS", "__version__"]
+
+
+def versions():
+    """The versions of rbs and of the libraries it links, as `rbs --version` prints them:
+    {"rbs": "0.1.0", "z3": ..., "sqlite": ..., "eigen": ...}."""
+    return dict(line.split(" ", 1) for line in _rbs._version_text().splitlines())
+
+
+__version__ = versions()["rbs"]
 
 
 class Discrete:
@@ -167,6 +178,12 @@ def _log_csv(data, action_names=ACTION_NAMES):
                      f"columns, got {type(data).__name__}")
 
 
+def _incident_id(n):
+    if isinstance(n, bool) or not hasattr(n, "__index__") or not 1 <= n.__index__() < 2**63:
+        raise InputError(f"incident id must be a positive integer, got {n!r}")
+    return n.__index__()
+
+
 class RuleBase:
     """An rbs database (SQLite), created if missing: what `rbs rule`, `rbs audit` and `rbs log`
     do, from Python. Every method opens the file for the call, so it sees what other processes
@@ -223,6 +240,36 @@ class RuleBase:
     def shield(self):
         """An rbs.Shield compiled from the active rules now."""
         return self._base.shield()
+
+    def incidents(self, *, horizon=5, budget=2000):
+        """The stored incidents, oldest first, as `rbs incident list --json`: dicts with id,
+        run, scenario, task, seed, episode, step (the crash), root_cause_step, class, leak
+        (why the shield let it crash), ruleset, train_step. An incident stored without a leak
+        class is classified now by the counterfactual search (horizon H, budget)."""
+        return self._base.incidents(horizon, budget)
+
+    def incident(self, n, *, library=None, horizon=5, budget=2000):
+        """Incident n as `rbs incident show` gives it: id, run, scenario, task, seed, episode,
+        step; the trajectory (actions: names, observations: float64 (steps, 88)); forbidden
+        (per step, {action: [rules]} of the rules in force at the crash); leak; root_cause
+        (step, action, rules, class, source: the library's, else the stored one) and class.
+        library: the rule library for the root cause (default examples/rules/highway.rules)."""
+        return self._base.incident(_incident_id(n), None if library is None
+                                   else _os.fspath(library), horizon, budget)
+
+    def explain(self, n, *, horizon=5, budget=2000):
+        """The counterfactual root cause of incident n and the rule synthesized for it against
+        the logged safe transitions, as `rbs incident explain` (nothing is added): cause
+        (status, step, action, alternative, text), leak, already_forbidden and rule (found,
+        text, name, culprit, threshold, ..., why_not), None when the cause is not avoidable.
+        Submit rule["text"] with add(..., incident=n)."""
+        return self._base.explain(_incident_id(n), horizon, budget)
+
+    def replay(self, n):
+        """Re-simulates incident n from its scenario, seed and actions (`rbs incident replay`):
+        {"reproduced": the crash happened at the recorded step, "crashed", "crash_step",
+        "recorded_step"}."""
+        return self._base.replay(_incident_id(n))
 
     def __repr__(self):
         return f"rbs.RuleBase({self.path!r})"
