@@ -59,7 +59,7 @@ def test_explain_gives_the_rule_of_rbs_incident_explain(run_db):
         if e["rule"] is not None and e["rule"]["found"]:
             found += 1
             assert status == 0 and out.endswith(e["rule"]["text"])
-            assert f"\nrule {e['rule']['name']}" in e["rule"]["text"]
+            assert f"rule {e['rule']['name']} " in e["rule"]["text"]
         else:
             assert status == 1
     assert found > 0
