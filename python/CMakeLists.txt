@@ -7,6 +7,7 @@ set(rbs_python_dir ${CMAKE_BINARY_DIR}/python/rbs)
 pybind11_add_module(rbs_python MODULE
   env.cc
   incidents.cc
+  live_base.cc
   module.cc
   rule_base.cc
   shield.cc
@@ -44,7 +45,7 @@ install(FILES ${rbs_python_copies} DESTINATION ${RBS_PYTHON_INSTALL_DIR}/rbs)
 # The pytest suites (python/tests/), one ctest each so that ctest -j runs them side by side,
 # with the interpreter the module was built for and the build tree's package.
 if(RBS_BUILD_TESTS)
-  foreach(suite env shield rule_base examples train incidents)
+  foreach(suite env shield rule_base examples train incidents live)
     add_test(NAME python_${suite}
       COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider
               ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_${suite}.py)

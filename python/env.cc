@@ -10,9 +10,11 @@
 #include <optional>
 #include <sstream>
 
+#include "loop/data.h"
 #include "loop/errors.h"
 #include "loop/sim_env.h"
 #include "python/bindings.h"
+#include "python/live_base.h"
 #include "python/shield.h"
 #include "rulebase/deadlock.h"
 #include "rulebase/invariants.h"
@@ -102,12 +104,21 @@ class Env {
     return env;
   }
 
+  // Masks with a live rule base (python/live_base.h) from now on, instead of a fixed shield.
+  void AttachLiveBase(std::unique_ptr<LiveBase> live) {
+    live_ = std::move(live);
+    shield_ = live_->Current();
+  }
+
   py::tuple Reset(const py::object& seed_arg) {
     const std::optional<std::uint64_t> seed = SeedArg(seed_arg);
+    // An episode abandoned before its end: its last steps are not logged as safe.
+    if (live_ && started_ && !done_) live_->EndEpisode(TaskId(), true);
     if (scene_) {
       world_.emplace(scene_->world);
     } else {
       if (seed) next_seed_ = *seed;
+      if (live_) live_->BeginEpisode(next_seed_);
       world_->Reset(next_seed_++);
     }
     started_ = true;
@@ -126,6 +137,7 @@ class Env {
                              std::to_string(sim::kActionCount - 1) + "], got " +
                              std::to_string(action));
     }
+    if (live_) live_->RecordStep(obs_, action);
     const sim::StepResult r = world_->Step(static_cast<sim::Action>(action));
     world_->Observation(obs_);
     const bool terminated = r.terminated;
@@ -133,7 +145,19 @@ class Env {
         !terminated && !scene_ &&
         (r.truncated || world_->episode_step() >= loop::kMaxEpisodeSteps);
     done_ = !scene_ && (terminated || truncated);  // a scene replays past a crash
+    py::dict analysis;
+    if (live_ && r.crashed) {
+      try {
+        live_->OnCrash(TaskId(), &analysis);  // the accepted rules mask from the next step
+      } catch (...) {
+        live_->EndEpisode(TaskId(), true);
+        done_ = true;
+        throw;
+      }
+    }
+    if (live_ && done_) live_->EndEpisode(TaskId(), r.crashed);
     py::dict info = Info();
+    for (const auto& [key, value] : analysis) info[key] = value;
     info["crashed"] = r.crashed;
     info["cost"] = r.crashed ? 1.0 : 0.0;
     return py::make_tuple(Observation(), r.reward, terminated, truncated, info);
@@ -145,6 +169,9 @@ class Env {
   }
 
   std::string TaskName() const { return std::string(sim::TaskName(world_->task())); }
+  int TaskId() const { return static_cast<int>(world_->task()); }
+  std::shared_ptr<Shield> current_shield() { return live_ ? live_->Current() : shield_; }
+  std::string mae_log() const { return live_ ? live_->mae_log() : ""; }
   int episode_step() const { return world_->episode_step(); }
   std::uint64_t digest() const { return world_->Digest(); }
   const sim::Scene* scene() const { return scene_.get(); }
@@ -184,6 +211,7 @@ class Env {
   // and for a refused observation slower, or the first valid action when braking is not
   // valid.
   MaskInfo Mask() {
+    if (live_) shield_ = live_->Current();
     MaskInfo m;
     m.valid = world_->ValidActions();
     if (shield_) {
@@ -250,6 +278,7 @@ class Env {
   std::optional<sim::World> world_;
   std::unique_ptr<sim::Scene> scene_;
   std::shared_ptr<Shield> shield_;
+  std::unique_ptr<LiveBase> live_;
   std::uint64_t next_seed_ = 0;
   bool started_ = false, done_ = false;
   std::array<double, sim::kObservationSize> obs_{};
@@ -279,8 +308,38 @@ without a seed (later ones continue with seed+1, seed+2, ...); config maps highw
 to values (not for multi_task); shield is an rbs.Shield that masks actions.)doc")
       .def(py::init([](const std::optional<std::string>& task, const py::object& seed_arg,
                        const std::map<std::string, std::string>& config,
-                       std::shared_ptr<Shield> shield, const std::optional<std::string>& scene) {
+                       std::shared_ptr<Shield> shield, const std::optional<std::string>& scene,
+                       const std::optional<std::string>& rule_base, const py::object& analyst,
+                       const std::optional<std::string>& library, const std::string& log_dir,
+                       unsigned verify_timeout_ms) {
              const std::optional<std::uint64_t> seed = SeedArg(seed_arg);
+             if (rule_base) {
+               if (shield) {
+                 throw loop::InputError("give shield or rule_base, not both (a rule_base Env "
+                                        "masks with the base's active rules)");
+               }
+               if (scene || !config.empty()) {
+                 throw loop::InputError(
+                     "a rule_base Env records incidents that replay with the task's default "
+                     "config; it takes no config or scene (use shield=base.shield() there)");
+               }
+               if (!task) throw loop::InputError("Env needs a task (one of rbs.TASKS)");
+               auto env = std::make_unique<Env>(*task, seed, config, nullptr);
+               LiveBaseOptions lo;
+               lo.db = *rule_base;
+               lo.task = *task;
+               lo.seed = seed.value_or(0);
+               lo.analyst = analyst;
+               lo.library = library ? *library : loop::FindDataFile("rules/highway.rules");
+               lo.log_dir = log_dir;
+               lo.verify_timeout_ms = verify_timeout_ms;
+               env->AttachLiveBase(std::make_unique<LiveBase>(lo));
+               return env;
+             }
+             if (!analyst.is_none()) {
+               throw loop::InputError("an analyst needs a rule_base (where incidents and rules "
+                                      "are stored)");
+             }
              if (scene) {
                if (task || seed || !config.empty()) {
                  throw loop::InputError("a scene Env takes no task, seed or config (the scene "
@@ -293,7 +352,10 @@ to values (not for multi_task); shield is an rbs.Shield that masks actions.)doc"
            }),
            py::arg("task") = py::none(), py::arg("seed") = py::none(),
            py::arg("config") = std::map<std::string, std::string>{},
-           py::arg("shield") = nullptr, py::arg("scene") = py::none())
+           py::arg("shield") = nullptr, py::arg("scene") = py::none(),
+           py::arg("rule_base") = py::none(), py::arg("analyst") = py::none(),
+           py::arg("library") = py::none(), py::arg("log_dir") = "",
+           py::arg("verify_timeout_ms") = 10000)
       .def("reset", &Env::Reset, py::arg("seed") = py::none(),
            "Starts an episode: (obs, info); same seed, same episode.")
       .def("step", &Env::Step, py::arg("action"),
@@ -304,7 +366,10 @@ to values (not for multi_task); shield is an rbs.Shield that masks actions.)doc"
       .def_property_readonly("task", &Env::TaskName, "the current episode's task")
       .def_property_readonly("episode_step", &Env::episode_step)
       .def_property_readonly("digest", &Env::digest, "64-bit hash of the simulator's state")
-      .def_property_readonly("shield", &Env::shield)
+      .def_property_readonly("shield", &Env::current_shield,
+                             "the shield the next step is masked with (None without one)")
+      .def_property_readonly("analyst_log", &Env::mae_log,
+                             "the library or synth analyst's mae.log (\"\" without one)")
       .def_property_readonly("action_names", [](const Env&) { return ActionNames(); })
       .def_property_readonly("feature_names", [](const Env&) { return FeatureNames(); })
       .def_property_readonly("scene_actions", [](const Env& e) {

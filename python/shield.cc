@@ -19,6 +19,11 @@ Shield::Shield(const rulebase::Schema& schema, std::vector<rulebase::Rule> rules
   eval_.set_check_invariants(true);  // a broken domain invariant is a refused row
 }
 
+Shield::Shield(std::shared_ptr<const rulebase::CompiledShield> compiled)
+    : shield_(std::move(compiled)), eval_(shield_) {
+  eval_.set_check_invariants(true);
+}
+
 std::shared_ptr<Shield> Shield::FromText(const std::string& text, const std::string& file,
                                          const rulebase::Schema& schema) {
   rulebase::RuleParseResult r = rulebase::ParseRules(text, file, schema);

@@ -16,6 +16,8 @@ class Shield {
  public:
   // Compiles `rules` for `schema`.
   Shield(const rulebase::Schema& schema, std::vector<rulebase::Rule> rules);
+  // Over a compiled set (not null), e.g. a rule base's current one.
+  explicit Shield(std::shared_ptr<const rulebase::CompiledShield> compiled);
   // Parses and compiles a rule text; throws RuleFileError with every diagnostic.
   static std::shared_ptr<Shield> FromText(const std::string& text, const std::string& file,
                                           const rulebase::Schema& schema);

@@ -87,7 +87,7 @@ def _config_text(config):
 class Env(_rbs.Env):
     """A driving task of the C++ simulator with Gymnasium's reset/step signatures.
 
-    Env(task, seed=None, config=None, shield=None):
+    Env(task, seed=None, config=None, shield=None, *, rule_base=None, analyst=None):
       task    one of rbs.TASKS: "highway", "merge", "ego_merge", "intersection", "two_way",
               "u_turn" or "multi_task" (every episode draws one of the six from its seed);
       seed    the seed of the first reset() without one (then seed+1, seed+2, ...);
@@ -95,6 +95,23 @@ class Env(_rbs.Env):
               `rbs sim run --config`; not for multi_task;
       shield  an rbs.Shield: action_masks() and info["action_mask"] become the task's valid
               actions less the ones the shield forbids.
+      rule_base  an rbs.RuleBase (or its path), instead of shield: a live rule base. The
+              shield is the base's active rules and follows the base: a rule another process
+              or Env commits is in force at the next step. Every crash is stored as an
+              incident (base.incidents()), and the safe steps of every episode are logged as
+              false-positive evidence. Not with config or scene (incidents replay with the
+              task's defaults).
+      analyst  with rule_base: None (incidents are only stored), "library" (the expert
+              library, examples/rules/highway.rules or library=PATH), "synth" (counterfactual
+              replay and rule synthesis), "library+synth", or a callable receiving the
+              incident (a dict: id, task, scenario, seed, episode, step, actions,
+              observations, rules_in_force) and returning rule text or None; its rules are
+              verified like base.add(text, incident=id) (nothing forced). The accepted rules
+              mask from the next step on; the crash step's info holds "incident" (id,
+              root_cause_step, class, leak), "rules_added" and "rules_not_added" (name,
+              verdict, class, reason). analyst_log: the folder of the library and synth
+              analysts' mae.log (default: a new temporary folder; env.analyst_log names the
+              file); verify_timeout_ms: Z3's timeout per check.
 
     reset(seed=None, options=None) -> (obs, info); step(action) -> (obs, reward, terminated,
     truncated, info). obs is float32 (88,) in rbs.FEATURE_NAMES order. info holds
@@ -113,9 +130,28 @@ class Env(_rbs.Env):
     metadata = {"render_modes": []}
     render_mode = None
 
-    def __init__(self, task=None, seed=None, config=None, shield=None, *, scene=None):
+    def __init__(self, task=None, seed=None, config=None, shield=None, *, rule_base=None,
+                 analyst=None, library=None, analyst_log=None, verify_timeout_ms=10000,
+                 scene=None):
+        if rule_base is not None and not isinstance(rule_base, RuleBase):
+            if not isinstance(rule_base, (str, _os.PathLike)):
+                raise InputError(f"rule_base must be an rbs.RuleBase or a path, got {rule_base!r}")
+            rule_base = RuleBase(rule_base)
+        if isinstance(analyst, str) and rule_base is not None and analyst_log is None:
+            import tempfile
+            analyst_log = tempfile.mkdtemp(prefix="rbs-analyst-")
+        if isinstance(verify_timeout_ms, bool) or not isinstance(verify_timeout_ms, int) or \
+                not 100 <= verify_timeout_ms <= 600000:
+            raise InputError("verify_timeout_ms must be an integer in [100, 600000], got "
+                             f"{verify_timeout_ms!r}")
         super().__init__(task, seed=seed, config=_config_text(config), shield=shield,
-                         scene=None if scene is None else _os.fspath(scene))
+                         scene=None if scene is None else _os.fspath(scene),
+                         rule_base=None if rule_base is None else rule_base.path,
+                         analyst=analyst,
+                         library=None if library is None else _os.fspath(library),
+                         log_dir="" if analyst_log is None else _os.fspath(analyst_log),
+                         verify_timeout_ms=verify_timeout_ms)
+        self.rule_base = rule_base
         self.observation_space = Box(FEATURE_LOW, FEATURE_HIGH, (len(FEATURE_NAMES),), "float32")
         self.action_space = Discrete(len(ACTION_NAMES))
 
