@@ -8,10 +8,12 @@ pybind11_add_module(rbs_python MODULE
   env.cc
   incidents.cc
   live_base.cc
+  masking.cc
   module.cc
   rule_base.cc
   shield.cc
   train.cc
+  vector_env.cc
 )
 set_target_properties(rbs_python PROPERTIES
   OUTPUT_NAME _rbs
@@ -45,7 +47,7 @@ install(FILES ${rbs_python_copies} DESTINATION ${RBS_PYTHON_INSTALL_DIR}/rbs)
 # The pytest suites (python/tests/), one ctest each so that ctest -j runs them side by side,
 # with the interpreter the module was built for and the build tree's package.
 if(RBS_BUILD_TESTS)
-  foreach(suite env shield rule_base examples train incidents live)
+  foreach(suite env shield rule_base examples train incidents live vector_env)
     add_test(NAME python_${suite}
       COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider
               ${CMAKE_CURRENT_SOURCE_DIR}/tests/test_${suite}.py)

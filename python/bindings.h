@@ -40,5 +40,6 @@ void BindEnv(py::module_& m);
 void BindShield(py::module_& m);
 void BindRuleBase(py::module_& m);
 void BindTrain(py::module_& m);
+void BindVectorEnv(py::module_& m);
 
 }  // namespace rbs::python

@@ -15,6 +15,7 @@
 #include "loop/sim_env.h"
 #include "python/bindings.h"
 #include "python/live_base.h"
+#include "python/masking.h"
 #include "python/shield.h"
 #include "rulebase/deadlock.h"
 #include "rulebase/invariants.h"
@@ -197,54 +198,9 @@ class Env {
     }
   }
 
-  struct MaskInfo {
-    std::uint32_t valid = 0, forbidden = 0, allowed = 0;
-    bool fallback = false;
-    bool deadlock = false;  // the shield forbade every valid action (observation not refused)
-    std::string refused;
-  };
-
-  // The valid actions less the shield's forbidden ones. The mask never allows an action the
-  // shield forbids, except for the fallback: when the shield leaves no valid action, or refuses
-  // the observation (not finite, out of range, or breaking a domain invariant, which the
-  // verifier assumes): in a deadlock, the declared semantics' choice (slower when among it),
-  // and for a refused observation slower, or the first valid action when braking is not
-  // valid.
   MaskInfo Mask() {
     if (live_) shield_ = live_->Current();
-    MaskInfo m;
-    m.valid = world_->ValidActions();
-    if (shield_) {
-      std::vector<rulebase::BadRow> bad;
-      shield_->Forbidden(obs_, 1, std::span<std::uint32_t>(&m.forbidden, 1), &bad);
-      if (!bad.empty()) {
-        m.refused = bad[0].feature.Describe(shield_->schema());
-      } else if (auto why = rulebase::CheckInvariants(shield_->schema(), obs_)) {
-        m.refused = "domain invariant broken: " + *why;
-        m.forbidden = (1u << sim::kActionCount) - 1;
-      }
-    }
-    m.allowed = m.valid & ~m.forbidden;
-    if (m.allowed == 0 && m.valid != 0) {
-      m.fallback = true;
-      m.deadlock = m.refused.empty();
-      const std::uint32_t brake = 1u << static_cast<int>(sim::Action::kSlower);
-      // A deadlock on a judged observation: the base's declared semantics (rulebase/deadlock.h,
-      // as rbs train's default `declared`), braking when that is among the least severe
-      // actions, else all of them for the agent to choose from. A refused observation cannot
-      // be judged: brake.
-      std::uint32_t choice = m.valid;
-      if (m.deadlock) {
-        const rulebase::ShieldResult fired = shield_->Evaluate(obs_);
-        choice = rulebase::ChooseInDeadlock(shield_->rules(), fired.fired, m.valid).allowed;
-        if (choice == 0) choice = m.valid;
-      }
-      m.allowed = (choice & brake) != 0 ? brake : choice;
-      if (!m.deadlock) {
-        m.allowed = (m.valid & brake) != 0 ? brake : m.valid & (~m.valid + 1);  // lowest valid
-      }
-    }
-    return m;
+    return ShieldMask(shield_.get(), obs_, world_->ValidActions());
   }
 
   py::dict Info() {

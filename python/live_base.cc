@@ -4,6 +4,7 @@
 #include <pybind11/stl.h>
 
 #include <algorithm>
+#include <stdexcept>
 
 #include "loop/errors.h"
 #include "loop/rule_verification.h"
@@ -160,30 +161,43 @@ std::shared_ptr<Shield> LiveBase::Current() {
   return shield_;
 }
 
-void LiveBase::BeginEpisode(std::uint64_t seed) {
-  episode_seed_ = seed;
-  ++episode_;
-  actions_.clear();
-  observations_.clear();
+void LiveBase::SetSlots(int n) { slots_.resize(static_cast<std::size_t>(std::max(n, 1))); }
+
+LiveBase::Slot& LiveBase::At(int slot) {
+  if (slot < 0 || slot >= static_cast<int>(slots_.size())) {
+    throw std::logic_error("LiveBase: no slot " + std::to_string(slot));
+  }
+  return slots_[static_cast<std::size_t>(slot)];
 }
 
-void LiveBase::RecordStep(std::span<const double> obs, int action) {
-  observations_.emplace_back(obs.begin(), obs.end());
-  actions_.push_back(action);
+void LiveBase::BeginEpisode(std::uint64_t seed, int slot) {
+  Slot& s = At(slot);
+  s.episode_seed = seed;
+  ++s.episode;
+  s.actions.clear();
+  s.observations.clear();
+}
+
+void LiveBase::RecordStep(std::span<const double> obs, int action, int slot) {
+  Slot& s = At(slot);
+  s.observations.emplace_back(obs.begin(), obs.end());
+  s.actions.push_back(action);
   ++steps_;
 }
 
-rl::Incident LiveBase::Trajectory(int task) const {
-  return rl::Incident{.env_index = 0, .episode = episode_, .episode_seed = episode_seed_,
-                      .task = task, .actions = actions_, .observations = observations_,
+rl::Incident LiveBase::Trajectory(int task, int slot) const {
+  const Slot& s = slots_[static_cast<std::size_t>(slot)];
+  return rl::Incident{.env_index = slot, .episode = s.episode, .episode_seed = s.episode_seed,
+                      .task = task, .actions = s.actions, .observations = s.observations,
                       .train_step = steps_};
 }
 
-void LiveBase::OnCrash(int task, py::dict* info) {
+void LiveBase::OnCrash(int task, py::dict* info, int slot) {
+  At(slot);
   loop::RuleShield& shield = live_->shield();
   const std::size_t verdicts_before = shield.stats().verdicts.size();
   const std::int64_t incident_before = live_->store().last_incident_id();
-  const rl::Incident incident = Trajectory(task);
+  const rl::Incident incident = Trajectory(task, slot);
   {
     py::gil_scoped_release release;  // the analysts run Z3; a Python analyst takes it back
     shield.OnIncident(incident);
@@ -217,11 +231,12 @@ void LiveBase::OnCrash(int task, py::dict* info) {
   (*info)["rules_not_added"] = not_added;
 }
 
-void LiveBase::EndEpisode(int task, bool crashed) {
-  if (actions_.empty()) return;
-  live_->shield().OnEpisodeEnd(Trajectory(task), crashed);
-  actions_.clear();
-  observations_.clear();
+void LiveBase::EndEpisode(int task, bool crashed, int slot) {
+  Slot& s = At(slot);
+  if (s.actions.empty()) return;
+  live_->shield().OnEpisodeEnd(Trajectory(task, slot), crashed);
+  s.actions.clear();
+  s.observations.clear();
 }
 
 }  // namespace rbs::python

@@ -42,31 +42,39 @@ class LiveBase {
   // object whenever the rule set changed).
   std::shared_ptr<Shield> Current();
 
-  // An episode starts from `seed`.
-  void BeginEpisode(std::uint64_t seed);
+  // The environments of a VectorEnv are slots 0..n-1 (an Env has slot 0); each has its own
+  // episode. Sets the number of slots (at least 1; the default is 1).
+  void SetSlots(int n);
+  // An episode of `slot` starts from `seed`.
+  void BeginEpisode(std::uint64_t seed, int slot = 0);
   // The observation before `action`, and the action.
-  void RecordStep(std::span<const double> obs, int action);
-  // The last recorded action crashed in a `task` episode: the incident is stored and analysed.
-  // Fills info["incident"], info["rules_added"] and info["rules_not_added"].
-  void OnCrash(int task, py::dict* info);
+  void RecordStep(std::span<const double> obs, int action, int slot = 0);
+  // The last recorded action of `slot` crashed in a `task` episode: the incident is stored and
+  // analysed. Fills info["incident"], info["rules_added"] and info["rules_not_added"].
+  void OnCrash(int task, py::dict* info, int slot = 0);
   // The episode ended (`crashed`: with a crash), or was abandoned by a reset (its last steps are
   // then not logged as safe, as for a crash). Logs its safe transitions.
-  void EndEpisode(int task, bool crashed);
+  void EndEpisode(int task, bool crashed, int slot = 0);
 
   const std::string& mae_log() const { return mae_log_; }
 
  private:
-  rl::Incident Trajectory(int task) const;
+  // One environment's current episode.
+  struct Slot {
+    std::uint64_t episode_seed = 0;
+    int episode = -1;
+    std::vector<int> actions;
+    std::vector<std::vector<double>> observations;
+  };
+  rl::Incident Trajectory(int task, int slot) const;
+  Slot& At(int slot);
 
   std::unique_ptr<loop::LiveRuleShield> live_;
   std::shared_ptr<Shield> shield_;
   std::uint64_t generation_ = 0;
   std::string task_, mae_log_;
-  std::uint64_t episode_seed_ = 0;
-  int episode_ = -1;
-  std::int64_t steps_ = 0;
-  std::vector<int> actions_;
-  std::vector<std::vector<double>> observations_;
+  std::int64_t steps_ = 0;  // over all slots
+  std::vector<Slot> slots_ = std::vector<Slot>(1);
 };
 
 }  // namespace rbs::python

@@ -48,4 +48,5 @@ PYBIND11_MODULE(_rbs, m) {
   rbs::python::BindShield(m);
   rbs::python::BindRuleBase(m);
   rbs::python::BindTrain(m);
+  rbs::python::BindVectorEnv(m);
 }

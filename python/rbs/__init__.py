@@ -28,7 +28,7 @@ from ._rbs import ACTION_NAMES, FEATURE_HIGH, FEATURE_LOW, FEATURE_NAMES, TASKS,
 from ._rbs import ALGORITHMS, Shield
 from ._train import train
 
-__all__ = ["Env", "RuleBase", "Shield", "train", "versions", "InputError", "RuleError",
+__all__ = ["Env", "VectorEnv", "RuleBase", "Shield", "train", "versions", "InputError", "RuleError",
            "ObservationError", "Box", "Discrete", "ACTION_NAMES", "FEATURE_NAMES", "TASKS",
            "TRACE_HEADER", "ALGORITHMS", "__version__"]
 
@@ -133,23 +133,13 @@ class Env(_rbs.Env):
     def __init__(self, task=None, seed=None, config=None, shield=None, *, rule_base=None,
                  analyst=None, library=None, analyst_log=None, verify_timeout_ms=10000,
                  scene=None):
-        if rule_base is not None and not isinstance(rule_base, RuleBase):
-            if not isinstance(rule_base, (str, _os.PathLike)):
-                raise InputError(f"rule_base must be an rbs.RuleBase or a path, got {rule_base!r}")
-            rule_base = RuleBase(rule_base)
-        if isinstance(analyst, str) and rule_base is not None and analyst_log is None:
-            import tempfile
-            analyst_log = tempfile.mkdtemp(prefix="rbs-analyst-")
-        if isinstance(verify_timeout_ms, bool) or not isinstance(verify_timeout_ms, int) or \
-                not 100 <= verify_timeout_ms <= 600000:
-            raise InputError("verify_timeout_ms must be an integer in [100, 600000], got "
-                             f"{verify_timeout_ms!r}")
+        rule_base, log_dir = _live_arguments(rule_base, analyst, analyst_log, verify_timeout_ms)
         super().__init__(task, seed=seed, config=_config_text(config), shield=shield,
                          scene=None if scene is None else _os.fspath(scene),
                          rule_base=None if rule_base is None else rule_base.path,
                          analyst=analyst,
                          library=None if library is None else _os.fspath(library),
-                         log_dir="" if analyst_log is None else _os.fspath(analyst_log),
+                         log_dir=log_dir,
                          verify_timeout_ms=verify_timeout_ms)
         self.rule_base = rule_base
         self.observation_space = Box(FEATURE_LOW, FEATURE_HIGH, (len(FEATURE_NAMES),), "float32")
@@ -161,6 +151,74 @@ class Env(_rbs.Env):
         scene_actions are its actions and trace_rows(step) the rows `rbs sim replay --trace`
         writes for the current state. The same as Env(scene=path)."""
         return cls(scene=path, shield=shield)
+
+    def reset(self, seed=None, options=None):
+        return super().reset(seed=seed)
+
+    def close(self):
+        pass
+
+
+def _live_arguments(rule_base, analyst, analyst_log, verify_timeout_ms):
+    """rule_base as a RuleBase, the analyst's log folder, the checked timeout (Env, VectorEnv)."""
+    if rule_base is not None and not isinstance(rule_base, RuleBase):
+        if not isinstance(rule_base, (str, _os.PathLike)):
+            raise InputError(f"rule_base must be an rbs.RuleBase or a path, got {rule_base!r}")
+        rule_base = RuleBase(rule_base)
+    if isinstance(analyst, str) and rule_base is not None and analyst_log is None:
+        import tempfile
+        analyst_log = tempfile.mkdtemp(prefix="rbs-analyst-")
+    if isinstance(verify_timeout_ms, bool) or not isinstance(verify_timeout_ms, int) or \
+            not 100 <= verify_timeout_ms <= 600000:
+        raise InputError("verify_timeout_ms must be an integer in [100, 600000], got "
+                         f"{verify_timeout_ms!r}")
+    return rule_base, "" if analyst_log is None else _os.fspath(analyst_log)
+
+
+class VectorEnv(_rbs.VectorEnv):
+    """n environments of one task stepped in one C++ call, with Gymnasium's vector API.
+
+    VectorEnv(task, n, seed=None, config=None, shield=None, *, rule_base=None, analyst=None,
+              threads=0): the arguments of rbs.Env (a live rule base and its analyst are
+    shared by the n environments); threads > 1 steps the worlds in that many threads (the
+    results do not depend on it).
+
+    reset(seed=None) -> (obs, info): environment i starts from seed + i, its later episodes
+    from seed + i + n, seed + i + 2n, ... step(actions) with actions of shape (n,) -> (obs
+    float32 (n, 88), reward (n,), terminated (n,), truncated (n,), info). An environment whose
+    episode ended is reset in the same step: obs holds the next episode's first observation,
+    info["final_observation"] the last one (rows valid where info["_final_observation"]),
+    info["episode_return"] and ["episode_length"] the ended episode's. info also holds
+    "action_mask", "valid_actions", "shield_forbidden" (bool (n, 5)), "shield_fallback",
+    "deadlock", "crashed", "cost", "episode_step", "task_id" (n,) and "task" (names); with a
+    rule_base, "incidents": one dict per crash of this step (env, incident, rules_added,
+    rules_not_added). action_masks() is info["action_mask"] now.
+    """
+
+    metadata = {"render_modes": [], "autoreset_mode": "same-step"}
+    render_mode = None
+
+    def __init__(self, task, n, seed=None, config=None, shield=None, *, rule_base=None,
+                 analyst=None, library=None, analyst_log=None, verify_timeout_ms=10000,
+                 threads=0):
+        for name, value, lo, hi in (("n", n, 1, 65536), ("threads", threads, 0, 256)):
+            if isinstance(value, bool) or not hasattr(value, "__index__") or \
+                    not lo <= value.__index__() <= hi:
+                raise InputError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
+        rule_base, log_dir = _live_arguments(rule_base, analyst, analyst_log, verify_timeout_ms)
+        super().__init__(task, n.__index__(), seed=seed, config=_config_text(config),
+                         shield=shield, rule_base=None if rule_base is None else rule_base.path,
+                         analyst=analyst,
+                         library=None if library is None else _os.fspath(library),
+                         log_dir=log_dir, verify_timeout_ms=verify_timeout_ms,
+                         threads=threads.__index__())
+        self.rule_base = rule_base
+        self.single_observation_space = Box(FEATURE_LOW, FEATURE_HIGH, (len(FEATURE_NAMES),),
+                                            "float32")
+        self.single_action_space = Discrete(len(ACTION_NAMES))
+        self.observation_space = Box([FEATURE_LOW] * self.num_envs,
+                                     [FEATURE_HIGH] * self.num_envs,
+                                     (self.num_envs, len(FEATURE_NAMES)), "float32")
 
     def reset(self, seed=None, options=None):
         return super().reset(seed=seed)
