@@ -21,7 +21,7 @@ set_target_properties(rbs_python PROPERTIES
 target_include_directories(rbs_python PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(rbs_python PRIVATE rbs_loop)
 
-set(rbs_python_sources __init__.py _errors.py _train.py gym.py)
+set(rbs_python_sources __init__.py _errors.py _train.py gym.py _rbs.pyi py.typed)
 set(rbs_python_copies)
 foreach(f IN LISTS rbs_python_sources)
   add_custom_command(OUTPUT ${rbs_python_dir}/${f}
