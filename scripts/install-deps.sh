@@ -1,18 +1,21 @@
 #!/usr/bin/env bash
 # Installs the Debian packages rbs needs, and only the missing ones.
-# Quiet and fast when everything is present. Usage: scripts/install-deps.sh [--with-demo] [--with-sanitize]
+# Quiet and fast when everything is present.
+# Usage: scripts/install-deps.sh [--with-demo] [--with-sanitize] [--with-torch]
 set -euo pipefail
 
 packages=(g++ cmake make ninja-build pkg-config libz3-dev libsqlite3-dev libeigen3-dev
           nlohmann-json3-dev catch2
           python3-dev pybind11-dev python3-pybind11 python3-numpy python3-pytest
           gnuplot-nox)  # gnuplot-nox: `rbs plot` and its test
-# Optional, not installed here: python3-torch (examples/python/ mention it; nothing needs it).
+# Optional: python3-torch (--with-torch) for examples/python/torch_masked_ppo.py and its test,
+# which is skipped without it.
 for arg in "$@"; do
   case "$arg" in
     --with-demo) ;;  # the demo needs nothing beyond the list above (gnuplot-nox is in it)
     # `make sanitize` / `make fuzz`: clang, its sanitizer and libFuzzer runtimes, llvm-symbolizer.
     --with-sanitize) packages+=(clang libclang-rt-14-dev llvm-14) ;;
+    --with-torch) packages+=(python3-torch) ;;
   esac
 done
 

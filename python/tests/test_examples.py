@@ -3,6 +3,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from conftest import SOURCE_DIR
 
 EXAMPLES = SOURCE_DIR / "examples" / "python"
@@ -37,3 +39,18 @@ def test_submit_rule_prints_the_report(tmp_path):
     out = run("submit_rule.py", "--db", "r.db", cwd=tmp_path)
     assert out.startswith("close_ahead.faster (forbid faster): reject\n")
     assert "reason: duplicate" in out
+
+
+def test_torch_masked_ppo_learns_rules_from_its_crashes(tmp_path):
+    pytest.importorskip("torch")
+    out = run("torch_masked_ppo.py", "--steps", "8192", "--envs", "4", "--db", "r.db",
+              cwd=tmp_path)
+    lines = out.splitlines()
+    assert lines[0].startswith("multi_task, 8192 steps, ") and "analyst library" in lines[0]
+    first, last = (float(x.split()[0]) for x in lines[1].split("fifth ")[1:])
+    assert lines[1].startswith("crash rate: first fifth ") and last < first
+    added = int(lines[3].split(": ")[1])
+    assert added > 0 and len(lines) == 5 + added
+    assert lines[-1] == "0 actions taken that the shield forbade"
+    import rbs
+    assert len(rbs.RuleBase(tmp_path / "r.db").rules()) == added
