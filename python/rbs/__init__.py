@@ -13,6 +13,19 @@
     allowed = shield.allowed(obs_batch)        # bool (N, 5); True = allowed
     fired = shield.explain(obs)                # [(action name, rule name), ...]
 
+The loop of the paper, for any agent: a live rule base in the environment. Every crash is an
+incident, the analyst's rules are verified, and the accepted ones mask from the next step:
+
+    env = rbs.Env("highway", seed=1, rule_base=base, analyst="library")
+    obs, info = env.reset()
+    obs, reward, terminated, truncated, info = env.step(agent(obs, info["action_mask"]))
+    # on a crash: info["incident"] (id, root cause), info["rules_added"] (names, verdicts)
+    vec = rbs.VectorEnv("multi_task", 64, seed=1, rule_base=base, analyst="library")
+
+    base.incidents(); base.incident(n); base.explain(n); base.replay(n)   # `rbs incident`
+    summary = rbs.train(algo="ppo-rs", env="multi_task", steps=100000, out="runs/py")
+    rbs.__version__                            # `rbs --version`; rbs.versions() for all
+
 Errors are exceptions with the one-line messages of the `rbs` command: rbs.InputError, its
 subclasses rbs.RuleError (file, line, column) and rbs.ObservationError.
 """
