@@ -5,6 +5,9 @@
 #include <pybind11/stl.h>
 
 #include <algorithm>
+#include <condition_variable>
+#include <functional>
+#include <mutex>
 #include <map>
 #include <memory>
 #include <optional>
@@ -52,6 +55,76 @@ struct StepOut {
   int task = 0;                 // the task of the episode the step belonged to
   double episode_return = 0;    // when the episode ended
   int episode_length = 0;
+};
+
+// Threads that run chunks of [0, n) on every Run() call; started once, so that a step costs a
+// wake-up per thread, not a thread start. The calling thread takes the last chunk.
+class ChunkPool {
+ public:
+  explicit ChunkPool(int parts) : parts_(std::max(parts, 1)) {
+    for (int k = 0; k + 1 < parts_; ++k) workers_.emplace_back([this, k] { Work(k); });
+  }
+  ~ChunkPool() {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      stop_ = true;
+    }
+    wake_.notify_all();
+    for (std::thread& t : workers_) t.join();
+  }
+  ChunkPool(const ChunkPool&) = delete;
+  ChunkPool& operator=(const ChunkPool&) = delete;
+
+  // Runs f(lo, hi) on the parts of [0, n), one per thread; returns when all are done.
+  void Run(int n, const std::function<void(int, int)>& f) {
+    const int parts = std::min(parts_, n);
+    if (parts <= 1) {
+      f(0, n);
+      return;
+    }
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      job_ = &f;
+      n_ = n;
+      active_ = parts;
+      pending_ = parts - 1;
+      ++generation_;
+    }
+    wake_.notify_all();
+    f(n * (parts - 1) / parts, n);
+    std::unique_lock<std::mutex> lock(mu_);
+    done_.wait(lock, [this] { return pending_ == 0; });
+  }
+
+ private:
+  void Work(int k) {
+    std::uint64_t seen = 0;
+    for (;;) {
+      const std::function<void(int, int)>* job = nullptr;
+      int n = 0, parts = 0;
+      {
+        std::unique_lock<std::mutex> lock(mu_);
+        wake_.wait(lock, [&] { return stop_ || generation_ != seen; });
+        if (stop_) return;
+        seen = generation_;
+        job = job_;
+        n = n_;
+        parts = active_;
+      }
+      if (k + 1 < parts) (*job)(n * k / parts, n * (k + 1) / parts);
+      std::lock_guard<std::mutex> lock(mu_);
+      if (k + 1 < parts && --pending_ == 0) done_.notify_one();
+    }
+  }
+
+  int parts_;
+  std::vector<std::thread> workers_;
+  std::mutex mu_;
+  std::condition_variable wake_, done_;
+  const std::function<void(int, int)>* job_ = nullptr;
+  int n_ = 0, active_ = 0, pending_ = 0;
+  std::uint64_t generation_ = 0;
+  bool stop_ = false;
 };
 
 class VectorEnv {
@@ -221,20 +294,14 @@ class VectorEnv {
     return out;
   }
 
-  // Runs f(lo, hi) over [0, n) in `threads_` chunks (the calling thread takes the last one).
-  template <typename F>
-  void ForEachChunk(F f) {
-    const int parts = std::min(std::max(threads_, 1), n_);
-    if (parts == 1) {
+  // Runs f(lo, hi) over [0, n) in `threads_` chunks.
+  void ForEachChunk(const std::function<void(int, int)>& f) {
+    if (threads_ <= 1 || n_ == 1) {
       f(0, n_);
       return;
     }
-    std::vector<std::thread> pool;
-    for (int p = 0; p + 1 < parts; ++p) {
-      pool.emplace_back(f, n_ * p / parts, n_ * (p + 1) / parts);
-    }
-    f(n_ * (parts - 1) / parts, n_);
-    for (std::thread& t : pool) t.join();
+    if (!pool_) pool_ = std::make_unique<ChunkPool>(std::min(threads_, n_));
+    pool_->Run(n_, f);
   }
 
   // One world's step; an ended episode is reset at once (same-step auto-reset): the final
@@ -330,6 +397,7 @@ class VectorEnv {
   std::vector<MaskInfo> masks_;
   std::vector<StepOut> out_;
   bool started_ = false;
+  std::unique_ptr<ChunkPool> pool_;  // threads_ > 1, started on the first step
 };
 
 }  // namespace
