@@ -80,7 +80,7 @@ target_link_libraries(tests_audit PRIVATE rbs_json)
 
 # The synth analyst (loop/): counterfactual root causes on scenes, synthesis on their incidents;
 # leak accounting (the classes on scenes and on a short training run).
-rbs_add_test_binary(tests_loop rbs_loop loop_synth_test.cc loop_leak_test.cc
+rbs_add_test_binary(tests_loop rbs_loop loop_synth_test.cc loop_leak_test.cc loop_front_end_test.cc
   loop_deadlock_entry_test.cc loop_commit_guard_test.cc)
 
 # Experiment grids and their statistics (rbs experiment, rbs plot).
