@@ -23,14 +23,10 @@ std::string ReprOf(const py::handle& o) { return py::str(py::repr(o)).cast<std::
 // submission.
 class PythonAnalyst : public loop::MistakeAnalyst {
  public:
-  PythonAnalyst(py::object fn, const loop::AnalystSetup& setup, unsigned timeout_ms)
+  PythonAnalyst(std::shared_ptr<py::object> fn, const loop::AnalystSetup& setup,
+                unsigned timeout_ms)
       : fn_(std::move(fn)), schema_(setup.schema), scenario_(setup.env), store_(setup.store),
         timeout_ms_(timeout_ms) {}
-
-  ~PythonAnalyst() override {
-    py::gil_scoped_acquire gil;
-    fn_ = py::object();
-  }
 
   loop::AnalysisOutcome Analyze(const rl::Incident& incident,
                                 const std::vector<rulebase::Rule>& active,
@@ -40,7 +36,7 @@ class PythonAnalyst : public loop::MistakeAnalyst {
     std::string text;
     {
       py::gil_scoped_acquire gil;
-      py::object r = fn_(IncidentDict(incident, id, task, active));
+      py::object r = (*fn_)(IncidentDict(incident, id, task, active));
       if (r.is_none()) return {};
       if (!py::isinstance<py::str>(r)) {
         throw loop::InputError("the analyst must return rule text (a str) or None, got " +
@@ -99,7 +95,7 @@ class PythonAnalyst : public loop::MistakeAnalyst {
     return d;
   }
 
-  py::object fn_;
+  std::shared_ptr<py::object> fn_;  // released with the GIL held (PythonAnalystFactory)
   const rulebase::Schema& schema_;
   std::string scenario_;
   loop::TrainingStore* store_;
@@ -107,6 +103,19 @@ class PythonAnalyst : public loop::MistakeAnalyst {
 };
 
 }  // namespace
+
+std::function<std::unique_ptr<loop::MistakeAnalyst>(const loop::AnalystSetup&)>
+PythonAnalystFactory(py::object fn, unsigned verify_timeout_ms) {
+  // Copies of the factory share this pointer (atomic counts); the last one frees the Python
+  // object with the GIL.
+  std::shared_ptr<py::object> held(new py::object(std::move(fn)), [](py::object* o) {
+    py::gil_scoped_acquire gil;
+    delete o;
+  });
+  return [held, verify_timeout_ms](const loop::AnalystSetup& setup) {
+    return std::make_unique<PythonAnalyst>(held, setup, verify_timeout_ms);
+  };
+}
 
 LiveBase::LiveBase(const LiveBaseOptions& options) : task_(options.task) {
   loop::TrainOptions o;
@@ -133,11 +142,7 @@ LiveBase::LiveBase(const LiveBaseOptions& options) : task_(options.task) {
     }
     mae_log_ = options.log_dir + "/mae.log";
   } else if (PyCallable_Check(options.analyst.ptr()) != 0) {
-    py::object fn = options.analyst;
-    const unsigned timeout = options.verify_timeout_ms;
-    o.make_analyst = [fn, timeout](const loop::AnalystSetup& setup) {
-      return std::make_unique<PythonAnalyst>(fn, setup, timeout);
-    };
+    o.make_analyst = PythonAnalystFactory(options.analyst, options.verify_timeout_ms);
   } else {
     throw loop::InputError("analyst must be None, \"library\", \"synth\", \"library+synth\" or a "
                            "callable; got " + ReprOf(options.analyst));

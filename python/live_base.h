@@ -8,6 +8,7 @@
 #include <pybind11/pybind11.h>
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <span>
 #include <string>
@@ -20,6 +21,13 @@
 namespace rbs::python {
 
 namespace py = pybind11;
+
+// TrainOptions::make_analyst for a Python callable(incident dict) -> rule text | None: the
+// analyst of rbs.Env(analyst=f) and rbs.train(mae=f). Its rules are checked and committed as
+// RuleBase.add(text, incident=id) does it (nothing forced). The callable is held without
+// Python reference counting outside the GIL, so the factory may be copied in any thread.
+std::function<std::unique_ptr<loop::MistakeAnalyst>(const loop::AnalystSetup&)>
+PythonAnalystFactory(py::object fn, unsigned verify_timeout_ms);
 
 struct LiveBaseOptions {
   std::string db;                  // the rule database

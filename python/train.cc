@@ -20,6 +20,7 @@
 #include "loop/training_session.h"
 #include "loop/versions.h"
 #include "python/bindings.h"
+#include "python/live_base.h"
 #include "rl/ppo_config.h"
 
 namespace rbs::python {
@@ -127,7 +128,7 @@ void BindTrain(py::module_& m) {
       "_train",
       [](const std::string& algo, const std::string& preset, const std::string& env,
          std::optional<std::int64_t> steps, std::optional<std::uint64_t> seed,
-         std::optional<int> envs, const std::string& db, const std::string& mae,
+         std::optional<int> envs, const std::string& db, const py::object& mae,
          const std::string& library, const std::string& out, const std::string& config_file,
          const std::string& config_text, const std::optional<std::string>& fallback,
          const std::string& rules, bool force_rules, int synth_horizon, int synth_budget,
@@ -145,7 +146,12 @@ void BindTrain(py::module_& m) {
         o.seed_chosen = seed.has_value();
         o.envs_chosen = envs.has_value();
         o.db = db;
-        o.mae = mae;
+        if (py::isinstance<py::str>(mae)) {
+          o.mae = mae.cast<std::string>();
+        } else {
+          o.mae = "python";  // a callable: the analyst of rbs.Env(analyst=f), in training
+          o.make_analyst = PythonAnalystFactory(mae, verify_timeout_ms);
+        }
         o.out = out;
         o.config_file = config_file;
         o.config_text = config_text;
@@ -168,10 +174,10 @@ void BindTrain(py::module_& m) {
         o.agents = agents;
         o.shield_mode = shield;
         o.command_line = command_line;
-        if (algo == "ppo-rs" && (mae == "library" || mae == "library+synth")) {
+        if (algo == "ppo-rs" && (o.mae == "library" || o.mae == "library+synth")) {
           o.library_file = library.empty() ? loop::FindDataFile("rules/highway.rules") : library;
           if (o.library_file.empty()) {
-            throw loop::InputError("mae=\"" + mae + "\": the rule library rules/highway.rules "
+            throw loop::InputError("mae=\"" + o.mae + "\": the rule library rules/highway.rules "
                                    "was not found; pass library=PATH");
           }
         }

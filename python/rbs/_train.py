@@ -98,7 +98,9 @@ def train(algo="ppo", env="multi_task", steps=None, seed=None, *, envs=None,
       env       "multi_task", one of rbs.TASKS, or "cartpole"
       steps     environment steps over all envs (default 300000, or the config's total_steps)
       seed      run seed (default 1, or the config's seed); envs: vectorized environments (4)
-      mae       ppo-rs: the mistake analyst, "library", "synth", "library+synth" or "none"
+      mae       ppo-rs: the mistake analyst, "library", "synth", "library+synth", "none", or a
+                callable as rbs.Env(analyst=f) takes (incident dict -> rule text or None),
+                called from the training thread with the GIL
       db        ppo-rs: the rule database (default <out>/rbs.db); an rbs.RuleBase or a path
       out       output directory: episodes.csv, progress.csv, config.txt, run.txt, policy.bin
       config    PPO settings, a dict ({"learning_rate": 3e-4, "num_steps": 256}) or a config
@@ -123,7 +125,8 @@ def train(algo="ppo", env="multi_task", steps=None, seed=None, *, envs=None,
     envs = _int("envs", envs, 1, 4096, allow_none=True)
     if mae == "human":
         raise InputError("mae='human' reads rules from the terminal; use `rbs train --mae human`")
-    mae = _choice("mae", mae, _MAES)
+    if not callable(mae):
+        mae = _choice("mae", mae, _MAES)
     agents = _int("agents", agents, 1, 256)
     shield = _choice("shield", shield, ("shared", "individual"))
     preset = _choice("preset", "none" if preset is None else preset, ("none", "authors"))

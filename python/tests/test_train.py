@@ -119,3 +119,40 @@ def test_bad_arguments_name_the_value_and_write_nothing(tmp_path, kwargs, messag
         rbs.train(**args)
     assert message in str(e.value) and "\n" not in str(e.value)
     assert not (tmp_path / "out").exists()
+
+
+def test_a_python_analyst_in_training(tmp_path):
+    # A callable analyst's rules are verified, nothing forced: a rule that forbids every
+    # logged safe `faster` step and not the incident's action is not added.
+    seen = []
+
+    def blunt(incident):
+        seen.append(incident["id"])
+        if len(seen) == 1:
+            return "rule py.fast: forbid faster when ego.vx > 0\n  class rear_end\n"
+        return None
+
+    summary = rbs.train(algo="ppo-rs", env="highway", steps=2048, seed=3, mae=blunt,
+                        out=tmp_path / "blunt")
+    assert seen and seen == list(range(1, len(seen) + 1))
+    assert summary["incidents"] == len(seen)
+    assert summary["rules.accepted"] == 0 and summary["rules.not_accepted"] == 1
+    assert rbs.RuleBase(tmp_path / "blunt" / "rbs.db").rules() == []
+
+    # One that proposes the synthesized rule of `rbs incident explain` gets rules in.
+    def explained(incident):
+        e = rbs.RuleBase(tmp_path / "synth" / "rbs.db").explain(incident["id"])
+        return e["rule"]["text"] if e["rule"] and e["rule"]["found"] else None
+
+    summary = rbs.train(algo="ppo-rs", env="highway", steps=2048, seed=3, mae=explained,
+                        out=tmp_path / "synth")
+    rules = rbs.RuleBase(tmp_path / "synth" / "rbs.db").rules()
+    assert summary["rules.accepted"] == len(rules) > 0
+    assert all(r["author"] == "python analyst" for r in rules)
+
+    def broken(incident):
+        raise RuntimeError("analyst failed")
+
+    with pytest.raises(RuntimeError, match="analyst failed"):
+        rbs.train(algo="ppo-rs", env="highway", steps=2048, seed=3, mae=broken,
+                  out=tmp_path / "broken")
