@@ -5,8 +5,7 @@ from ._errors import InputError
 from . import _rbs
 
 _MAES = ("library", "synth", "library+synth", "none")
-_ENVS = ("multi_task", "highway", "merge", "ego_merge", "intersection", "two_way", "u_turn",
-         "cartpole")
+_ENVS = tuple(_rbs.TASKS) + ("cartpole",)  # loop::EnvChoices()
 
 
 def _choice(name, value, choices):
