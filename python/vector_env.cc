@@ -5,6 +5,7 @@
 #include <pybind11/stl.h>
 
 #include <algorithm>
+#include <exception>
 #include <condition_variable>
 #include <functional>
 #include <mutex>
@@ -215,19 +216,28 @@ class VectorEnv {
       });
     }
     py::list incidents;
+    // An analyst that fails (a Python one raising, a rule text that does not parse) is raised
+    // after every crash of the step was stored and analysed and every ended episode closed,
+    // so that the environments stay consistent; the first failure is raised.
+    std::exception_ptr failure;
     for (int i = 0; i < n_; ++i) {
       const StepOut& r = out_[static_cast<std::size_t>(i)];
       if (!live_ || !(r.terminated || r.truncated)) continue;
       if (r.crashed) {
-        py::dict d;
-        d["env"] = i;
-        live_->OnCrash(r.task, &d, i);
-        incidents.append(d);
+        try {
+          py::dict d;
+          d["env"] = i;
+          live_->OnCrash(r.task, &d, i);
+          incidents.append(d);
+        } catch (...) {
+          if (!failure) failure = std::current_exception();
+        }
       }
       live_->EndEpisode(r.task, r.crashed, i);
       live_->BeginEpisode(next_seed_[static_cast<std::size_t>(i)] - static_cast<std::uint64_t>(n_), i);
     }
     ComputeMasks();
+    if (failure) std::rethrow_exception(failure);
     py::array_t<double> rewards(n_);
     py::array_t<bool> terminated(n_), truncated(n_), crashed(n_), final(n_);
     py::array_t<double> cost(n_), ep_return(n_);

@@ -108,3 +108,26 @@ def test_bad_actions(actions, message):
     with pytest.raises(rbs.InputError) as e:
         vec.step(actions)
     assert message in str(e.value)
+
+
+def test_a_failing_python_analyst_leaves_the_environments_usable(tmp_path):
+    calls = []
+
+    def broken(incident):
+        calls.append(incident["id"])
+        if len(calls) == 1:
+            raise RuntimeError("analyst failed")
+        return None
+
+    vec = rbs.VectorEnv("highway", 4, seed=3, rule_base=tmp_path / "r.db", analyst=broken)
+    vec.reset()
+    with pytest.raises(RuntimeError, match="analyst failed"):
+        for _ in range(30):
+            vec.step(np.full(4, FASTER))
+    crashes = 0
+    for _ in range(30):  # the ended episodes were reset; stepping goes on
+        _, _, _, _, info = vec.step(np.full(4, FASTER))
+        crashes += len(info["incidents"])
+    assert crashes > 0 and len(calls) > crashes
+    # Every crash was stored, the failed analysis's too.
+    assert len(vec.rule_base.incidents()) == len(calls)
