@@ -60,7 +60,7 @@ LibraryMae::LibraryMae(const rulebase::Schema& schema, const std::string& librar
   std::string error;
   std::optional<audit::LibraryAnalyst> a =
       audit::LibraryAnalyst::Load(schema, library_path, &error);
-  if (!a) throw InputError("rule library " + library_path + ": " + error);
+  if (!a) throw InputError("rule library: " + error);  // error names the file
   analyst_ = std::make_unique<audit::LibraryAnalyst>(std::move(*a));
   solver::SupervisorOptions supervisor;
   supervisor.watchdog_ms = std::max(30'000u, 3 * verifier.timeout_ms);

@@ -77,7 +77,7 @@ SynthMae::SynthMae(const rulebase::Schema& schema, std::string scenario, std::st
     std::string error;
     library_analyst_ = audit::LibraryAnalyst::Load(schema, options_.library_path, &error);
     if (!library_analyst_) {
-      throw InputError("rule library " + options_.library_path + ": " + error);
+      throw InputError("rule library: " + error);  // error names the file
     }
     library_ = std::make_unique<LibraryMae>(schema, options_.library_path, run_id_,
                                             options_.review, task_name_, options_.verifier);

@@ -91,6 +91,12 @@ TEST_CASE("rbs train and eval reject bad input with one line naming the value") 
   r = RunRbs("train --env moon --steps 1000", dir);
   CHECK(r.exit_code == 2);
   CHECK(r.err.find("error: --env must be one of multi_task, highway") == 0);
+  // A library that cannot be read is named once.
+  r = RunRbs("train --algo ppo-rs --mae library --library missing.rules --steps 512 --out lib",
+             dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err ==
+        "error: rule library: missing.rules: cannot read file (No such file or directory)\n");
   r = RunRbs("train --algo ppo-rs --env cartpole --mae none --steps 1000", dir);
   CHECK(r.exit_code == 2);
   CHECK(r.err.find("needs a highway environment") != std::string::npos);
