@@ -27,7 +27,10 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
                    : "check the rules of FILE against the rule base; changes nothing");
   opts.Positional("FILE", "a .rules file");
   AddStoreOptions(&opts);
-  opts.Switch("json", "print the report as JSON (rules.md section 4)");
+  opts.Flag("prelude", "",
+            "a rule file whose consts and defs FILE may use (its rules are not submitted), "
+            "e.g. the library examples/rules/highway.rules for its ego-frame helpers");
+  opts.Switch("json", "print the report as JSON (docs/rules.md, \"The report\")");
   opts.Flag("timeout-ms", "10000",
             "Z3 time bound per check, ms (a check that runs out is unknown: review)");
   opts.Flag("fp-max-rate", "0.05",
@@ -49,7 +52,10 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
   if (!opts.Parse(argc, argv, 2)) return kOk;
   const rulebase::Schema schema = SchemaFromOptions(opts);
   std::vector<rulebase::Rule> rules;
-  if (!ReadRuleFile(opts.Positional(0), schema, &rules)) return kUsage;
+  if (!ReadRuleFile(opts.Positional(0), schema, &rules,
+                    opts.Has("prelude") ? opts.Get("prelude") : "")) {
+    return kUsage;
+  }
   if (rules.empty()) {
     throw UsageError(opts.Positional(0) + " holds no rules (a rule starts with 'rule NAME:'); "
                      "nothing was " + (add ? "added" : "checked"));

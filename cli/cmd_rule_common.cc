@@ -1,5 +1,6 @@
 #include "cli/cmd_rule_common.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 
@@ -44,13 +45,66 @@ std::unique_ptr<rulebase::Store> OpenStore(const Options& opts, const rulebase::
   }
 }
 
+namespace {
+
+// The consts and defs of a prelude file, its rules blanked out: every other byte of a rule
+// becomes a space, so lines and columns stay those of the prelude file.
+std::string PreludeDeclarations(const std::string& path, const std::string& text) {
+  std::vector<rulebase::Diagnostic> diags;
+  const rulebase::SynFile f = rulebase::ParseSyntax(text, path, &diags);
+  if (!diags.empty()) {
+    throw UsageError("--prelude " + diags.front().ToString());
+  }
+  // Offsets of each line's start, to turn (line, column) into a byte offset.
+  std::vector<std::size_t> line_start{0};
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    if (text[i] == '\n') line_start.push_back(i + 1);
+  }
+  const auto offset = [&](const rulebase::SourceLoc& loc) {
+    return line_start.at(static_cast<std::size_t>(loc.line - 1)) +
+           static_cast<std::size_t>(loc.col - 1);
+  };
+  std::vector<std::size_t> starts;  // every declaration's first byte, in source order
+  for (const auto& [kind, index] : f.order) {
+    const auto i = static_cast<std::size_t>(index);
+    starts.push_back(offset(kind == 0 ? f.consts[i].loc : kind == 1 ? f.defs[i].loc
+                                                                    : f.rules[i].loc));
+  }
+  std::string out = text;
+  for (std::size_t k = 0; k < f.order.size(); ++k) {
+    if (f.order[k].first != 2) continue;
+    const std::size_t end = k + 1 < starts.size() ? starts[k + 1] : text.size();
+    for (std::size_t i = starts[k]; i < end; ++i) {
+      if (out[i] != '\n') out[i] = ' ';
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
 bool ReadRuleFile(const std::string& path, const rulebase::Schema& schema,
-                  std::vector<rulebase::Rule>* rules) {
+                  std::vector<rulebase::Rule>* rules, const std::string& prelude_path) {
   std::string error;
   std::optional<std::string> text = rulebase::ReadTextFile(path, &error);
   if (!text) throw UsageError(error);
-  rulebase::RuleParseResult r = rulebase::ParseRules(*text, path, schema);
+  std::string prelude;
+  if (!prelude_path.empty()) {
+    std::optional<std::string> p = rulebase::ReadTextFile(prelude_path, &error);
+    if (!p) throw UsageError("--prelude: " + error);
+    prelude = PreludeDeclarations(prelude_path, *p) + "\n";
+  }
+  const int prelude_lines =
+      static_cast<int>(std::count(prelude.begin(), prelude.end(), '\n'));
+  rulebase::RuleParseResult r = rulebase::ParseRules(prelude + *text, path, schema);
   if (!r.ok()) {
+    for (rulebase::Diagnostic& d : r.diagnostics) {
+      if (d.loc.line <= prelude_lines) {
+        d.file = prelude_path;  // a declaration of the prelude (a clash with the file's names)
+      } else {
+        d.loc.line -= prelude_lines;
+      }
+    }
     std::fputs(r.ErrorText().c_str(), stderr);
     return false;
   }

@@ -29,9 +29,11 @@ std::unique_ptr<rulebase::Store> OpenStore(const Options& opts, const rulebase::
 bool StoreExists(const Options& opts);
 
 // Parses and checks a rule file. On errors prints every diagnostic (FILE:LINE:COL: error: ...)
-// to stderr and returns false.
+// to stderr and returns false. A `prelude_path` (--prelude) is a rule file whose consts and
+// defs are read before the file (its rules are left out), so the file may use them: the
+// library's ego-frame helpers, for instance. Diagnostics name the file and line they are in.
 bool ReadRuleFile(const std::string& path, const rulebase::Schema& schema,
-                  std::vector<rulebase::Rule>* rules);
+                  std::vector<rulebase::Rule>* rules, const std::string& prelude_path = "");
 
 using loop::LoadActiveRules;
 

@@ -42,6 +42,12 @@ std::string Suggest(const std::string& name, const std::vector<std::string>& can
   return " (did you mean '" + best + "'?)";
 }
 
+std::string NotDefinedHint(const std::string& example) {
+  return ": it is not a feature, a built-in or a def of this file; define it before its use ('" +
+         example + "'), or read another file's consts and defs first with --prelude FILE "
+         "(rbs rule check|add; docs/rules.md)";
+}
+
 std::string JoinNames(const std::vector<std::string>& v) {
   std::string out;
   for (std::size_t i = 0; i < v.size(); ++i) out += (i > 0 ? ", " : "") + v[i];

@@ -129,7 +129,9 @@ ExprPtr Checker::CheckName(const SynExpr& e, std::vector<Binding>& env) {
                     schema_.actions().front() + ")'");
   }
   if (IsBuiltin(e.text)) Fail(e.loc, "arity: '" + e.text + "' needs arguments");
-  Fail(e.loc, "unknown name '" + e.text + "'" + Suggest(e.text, NameCandidates(env)));
+  std::string hint = Suggest(e.text, NameCandidates(env));
+  if (hint.empty()) hint = NotDefinedHint("def " + e.text + " = ...");
+  Fail(e.loc, "unknown name '" + e.text + "'" + hint);
 }
 
 ExprPtr Checker::CheckField(const SynExpr& e, std::vector<Binding>& env) {
@@ -235,7 +237,9 @@ ExprPtr Checker::CheckCall(const SynExpr& e, std::vector<Binding>& env) {
   if (!defs_.count(e.text)) {
     std::vector<std::string> candidates{"abs", "min", "max", "forbidden", "allowed"};
     for (const auto& [n, i] : defs_) candidates.push_back(n);
-    Fail(e.loc, "unknown function '" + e.text + "'" + Suggest(e.text, candidates));
+    std::string hint = Suggest(e.text, candidates);
+    if (hint.empty()) hint = NotDefinedHint("def " + e.text + "(...) = ...");
+    Fail(e.loc, "unknown function '" + e.text + "'" + hint);
   }
   const SynDef& d = file_.defs[static_cast<std::size_t>(defs_.at(e.text))];
   if (e.args.size() != d.params.size()) {

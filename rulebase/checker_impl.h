@@ -19,6 +19,10 @@ namespace rbs::rulebase::check_internal {
 // " (did you mean 'x'?)" for the closest candidate, or "" when none is close.
 std::string Suggest(const std::string& name, const std::vector<std::string>& candidates);
 std::string JoinNames(const std::vector<std::string>& v);
+// For a name that is neither a feature, a built-in nor a def of the file: where defs come
+// from (`example` shows the missing declaration). A file is checked on its own; the defs of
+// another file (a library) are read with `rbs rule check|add --prelude FILE` (docs/rules.md).
+std::string NotDefinedHint(const std::string& example);
 
 struct Binding {
   std::string name;

@@ -217,3 +217,43 @@ TEST_CASE("rbs rule and shield work on another domain with --schema FILE") {
   CHECK(r.exit_code == 2);
   CHECK(r.err.find("error: --schema: missing.json: cannot read file") == 0);
 }
+
+// A file may use another file's consts and defs through --prelude (the library's ego-frame
+// helpers); without it, a missing def says where defs come from. Errors keep the user's lines.
+TEST_CASE("rbs rule check --prelude reads a library's consts and defs, not its rules") {
+  const std::string dir = FreshTempDir("cli_rule_prelude");
+  WriteFile(dir + "/mine.rules",
+            "# uses left_lane, lon, CAR_LEN and MARGIN of the library\n"
+            "rule mine.left_close: forbid lane_left\n"
+            "  when exists v in vehicles: left_lane(v) and abs(lon(v)) < CAR_LEN + MARGIN\n");
+  auto r = RunRbs("rule check mine.rules", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "mine.rules:3:30: error: unknown function 'left_lane': it is not a feature, a "
+                 "built-in or a def of this file; define it before its use ('def left_lane(...) "
+                 "= ...'), or read another file's consts and defs first with --prelude FILE "
+                 "(rbs rule check|add; docs/rules.md)\n");
+
+  r = RunRbs("rule check --prelude " + kLibrary + " mine.rules", dir);
+  INFO(r.err);
+  CHECK(r.exit_code == 0);
+  CHECK(r.out.find("rule mine.left_close (forbid lane_left): accept") == 0);
+  CHECK(r.out.find("1 of 1 rules accepted") != std::string::npos);  // none of the library's
+
+  // add stores the rule standalone: its canonical text carries the defs it uses.
+  r = RunRbs("rule add --prelude " + kLibrary + " mine.rules", dir);
+  CHECK(r.exit_code == 0);
+  r = RunRbs("rule show mine.left_close", dir);
+  CHECK(r.out.find("def left_lane(v) = ") != std::string::npos);
+  CHECK(r.out.find("rule rear_end") == std::string::npos);
+
+  // An error in the file is at its own line; a clash with the prelude names the file's line.
+  WriteFile(dir + "/bad.rules", "const LANE_W = 3\nrule b: forbid idle when lon(v) > 1\n");
+  r = RunRbs("rule check --prelude " + kLibrary + " bad.rules", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err.find("bad.rules:1:1: error: duplicate name 'LANE_W'") == 0);
+  CHECK(r.err.find("bad.rules:2:") != std::string::npos);
+
+  r = RunRbs("rule check --prelude nothing.rules mine.rules", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err.find("error: --prelude: nothing.rules: cannot read file") == 0);
+}
