@@ -112,6 +112,18 @@ add_test(NAME experiment_resume COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/experiment_r
   $<TARGET_FILE:rbs> ${CMAKE_CURRENT_BINARY_DIR}/tmp/experiment_resume)
 set_tests_properties(experiment_resume PROPERTIES TIMEOUT 600 LABELS experiment)
 
+# The doc test: every command of the README and docs/*.md that runs in under a minute, and every
+# rule example, in a temporary directory (tests/doc_commands_test.py describes the markers).
+if(Python3_EXECUTABLE)
+  set(rbs_doc_python ${Python3_EXECUTABLE})
+else()
+  set(rbs_doc_python python3)
+endif()
+add_test(NAME doc_commands COMMAND ${rbs_doc_python} ${CMAKE_CURRENT_SOURCE_DIR}/doc_commands_test.py
+  --rbs $<TARGET_FILE:rbs> --source ${PROJECT_SOURCE_DIR} --build ${PROJECT_BINARY_DIR}
+  --tmp ${CMAKE_CURRENT_BINARY_DIR}/tmp)
+set_tests_properties(doc_commands PROPERTIES TIMEOUT 900 LABELS doc)
+
 add_test(NAME layering COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_layering.sh ${PROJECT_SOURCE_DIR})
 add_test(NAME layering_self_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_layering.sh --self-test)
 

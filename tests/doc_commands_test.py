@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """The doc test: runs the commands and checks the rule examples of the project's Markdown.
 
-Every fenced code block of README.md and docs/*.md (and the other files given) must name its
-language, and the language says what the test does with it:
+Every fenced code block of README.md, CONTRIBUTING.md, docs/*.md and examples/*/README.md (or
+of the files given) must name its language, and the language says what the test does with it:
 
   ```sh      each command is run (bash, `set -o pipefail`), in the file's temporary directory
   ```rules   the text is a rule file: `rbs rule check` runs on it against an empty rule base
@@ -16,6 +16,8 @@ happens to it; its items are separated by ';':
   <!-- doc-test: skip (it trains for 5 minutes) -->   not run; the reason is required
   <!-- doc-test: exit 1 -->                            each command must exit with 1, not 0
   <!-- doc-test: expect "needs review" -->            the output must contain this text
+  <!-- doc-test: requires build/python/rbs/_rbs*.so -->   skipped (and counted) when the
+        build has no such file (a glob; here the Python module, which is optional)
   <!-- doc-test: prelude examples/rules/highway.rules -->
         (rules blocks) checked with `rbs rule check --prelude FILE`: the block uses its defs
 
@@ -36,6 +38,7 @@ Exit status: 0 every command passed, 1 some failed, 2 usage or a malformed block
 """
 
 import argparse
+import glob
 import os
 import re
 import select
@@ -66,10 +69,29 @@ class Block:
         self.options = options  # dict from the doc-test marker
 
 
+def split_items(text):
+    """Splits at ';' outside parentheses and double quotes."""
+    items, depth, quoted, cur = [], 0, False, ""
+    for c in text:
+        if c == '"':
+            quoted = not quoted
+        elif not quoted and c == "(":
+            depth += 1
+        elif not quoted and c == ")":
+            depth -= 1
+        if c == ";" and depth == 0 and not quoted:
+            items.append(cur)
+            cur = ""
+        else:
+            cur += c
+    items.append(cur)
+    return [i.strip() for i in items if i.strip()]
+
+
 def parse_marker(text, where):
     """'skip (why); exit 1; expect "x"' -> {'skip': 'why', 'exit': 1, 'expect': ['x']}."""
     options = {"expect": []}
-    for item in [s.strip() for s in text.split(";") if s.strip()]:
+    for item in split_items(text):
         if item.startswith("skip"):
             m = re.fullmatch(r"skip\s*\((.+)\)", item)
             if not m:
@@ -85,6 +107,11 @@ def parse_marker(text, where):
             if not m:
                 raise DocError(f'{where}: \'expect\' needs a quoted text: expect "text"')
             options["expect"].append(m.group(1))
+        elif item.startswith("requires"):
+            m = re.fullmatch(r"requires\s+(\S+)", item)
+            if not m:
+                raise DocError(f"{where}: 'requires' needs a path: requires build/python")
+            options["requires"] = m.group(1)
         elif item.startswith("prelude"):
             m = re.fullmatch(r"prelude\s+(\S+)", item)
             if not m:
@@ -218,6 +245,12 @@ class Runner:
                 if self.args.list:
                     print(f"{display}:{block.line}: skip ({block.options['skip']})")
                 continue
+            needed = block.options.get("requires")
+            if needed and not glob.glob(os.path.join(self.args.source_view, needed)):
+                self.skip(f"needs {needed}, which this build does not have", len(commands))
+                if self.args.list:
+                    print(f"{display}:{block.line}: skip (needs {needed})")
+                continue
             if work is None and not self.args.list:
                 work = make_workdir(self.args.source, self.args.build, self.args.tmp)
             for line, text, expected in commands:
@@ -301,6 +334,14 @@ class Runner:
             self.failures.append(f"{display}:{line}: {problem}")
 
 
+def default_files(source):
+    """README.md, CONTRIBUTING.md, docs/*.md and examples/*/README.md."""
+    files = [f for f in ("README.md", "CONTRIBUTING.md") if os.path.exists(os.path.join(source, f))]
+    files += sorted(glob.glob("docs/*.md", root_dir=source))
+    files += sorted(glob.glob("examples/*/README.md", root_dir=source))
+    return files
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--rbs", required=True, help="the built rbs binary")
@@ -311,16 +352,18 @@ def main():
     p.add_argument("--list", action="store_true", help="print what would run; run nothing")
     p.add_argument("--keep", action="store_true", help="keep the temporary directories")
     p.add_argument("--verbose", action="store_true", help="a line for every command")
-    p.add_argument("files", nargs="*", help="Markdown files (default: README.md, docs/*.md)")
+    p.add_argument("files", nargs="*", help="Markdown files, relative to --source (default: "
+                   "README.md, CONTRIBUTING.md, docs/*.md, examples/*/README.md)")
     args = p.parse_args()
     args.source = os.path.abspath(args.source)
     args.build = os.path.abspath(args.build)
     args.rbs = os.path.abspath(args.rbs)
-    files = args.files or (["README.md"] + sorted(
-        os.path.join("docs", f) for f in os.listdir(os.path.join(args.source, "docs"))
-        if f.endswith(".md")))
+    files = args.files or default_files(args.source)
+    if args.tmp:
+        os.makedirs(args.tmp, exist_ok=True)
     root = tempfile.mkdtemp(prefix="rbs-doc-test-", dir=args.tmp)
     args.tmp = root
+    args.source_view = make_workdir(args.source, args.build, root)  # for 'requires
     runner = Runner(args)
     started = time.monotonic()
     try:
