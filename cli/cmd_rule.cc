@@ -7,6 +7,7 @@
 #include "cli/cmd_rule_common.h"
 #include "cli/commands.h"
 #include "json/json.h"
+#include "loop/data.h"
 #include "rulebase/printer.h"
 #include "rulebase/rules.h"
 
@@ -28,8 +29,9 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
   opts.Positional("FILE", "a .rules file");
   AddStoreOptions(&opts);
   opts.Flag("prelude", "",
-            "a rule file whose consts and defs FILE may use (its rules are not submitted), "
-            "e.g. the library examples/rules/highway.rules for its ego-frame helpers");
+            "a rule file whose consts and defs FILE may use (its rules are not submitted); "
+            "'library': the expert library's (examples/rules/highway.rules, found from any "
+            "directory), e.g. its ego-frame helpers lon(v), lat(v), gap(v)");
   opts.Switch("json", "print the report as JSON (docs/rules.md, \"The report\")");
   opts.Flag("timeout-ms", "10000",
             "Z3 time bound per check, ms (a check that runs out is unknown: review)");
@@ -52,8 +54,15 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
   if (!opts.Parse(argc, argv, 2)) return kOk;
   const rulebase::Schema schema = SchemaFromOptions(opts);
   std::vector<rulebase::Rule> rules;
-  if (!ReadRuleFile(opts.Positional(0), schema, &rules,
-                    opts.Has("prelude") ? opts.Get("prelude") : "")) {
+  std::string prelude = opts.Has("prelude") ? opts.Get("prelude") : "";
+  if (prelude == "library") {
+    prelude = loop::FindDataFile("rules/highway.rules");
+    if (prelude.empty()) {
+      throw UsageError("--prelude library: the expert library rules/highway.rules was found "
+                       "neither in ./examples, $RBS_DATA_DIR nor next to this rbs; give its path");
+    }
+  }
+  if (!ReadRuleFile(opts.Positional(0), schema, &rules, prelude)) {
     return kUsage;
   }
   if (rules.empty()) {

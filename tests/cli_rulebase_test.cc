@@ -239,6 +239,11 @@ TEST_CASE("rbs rule check --prelude reads a library's consts and defs, not its r
   CHECK(r.out.find("rule mine.left_close (forbid lane_left): accept") == 0);
   CHECK(r.out.find("1 of 1 rules accepted") != std::string::npos);  // none of the library's
 
+  // 'library' finds the expert library from any directory (here a temporary one).
+  const auto lib = RunRbs("rule check --prelude library mine.rules", dir);
+  CHECK(lib.exit_code == 0);
+  CHECK(lib.out.find("rule mine.left_close (forbid lane_left): accept") == 0);
+
   // add stores the rule standalone: its canonical text carries the defs it uses.
   r = RunRbs("rule add --prelude " + kLibrary + " mine.rules", dir);
   CHECK(r.exit_code == 0);
