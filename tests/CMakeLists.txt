@@ -123,6 +123,12 @@ add_test(NAME doc_commands COMMAND ${rbs_doc_python} ${CMAKE_CURRENT_SOURCE_DIR}
   --rbs $<TARGET_FILE:rbs> --source ${PROJECT_SOURCE_DIR} --build ${PROJECT_BINARY_DIR}
   --tmp ${CMAKE_CURRENT_BINARY_DIR}/tmp)
 set_tests_properties(doc_commands PROPERTIES TIMEOUT 900 LABELS doc)
+# The doc test itself: a page with known failures gives exactly those.
+add_test(NAME doc_commands_self_test COMMAND ${rbs_doc_python}
+  ${CMAKE_CURRENT_SOURCE_DIR}/doc_commands_test.py --self-test
+  --rbs $<TARGET_FILE:rbs> --source ${PROJECT_SOURCE_DIR} --build ${PROJECT_BINARY_DIR}
+  --tmp ${CMAKE_CURRENT_BINARY_DIR}/tmp)
+set_tests_properties(doc_commands_self_test PROPERTIES TIMEOUT 120 LABELS doc)
 
 add_test(NAME layering COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_layering.sh ${PROJECT_SOURCE_DIR})
 add_test(NAME layering_self_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_layering.sh --self-test)

@@ -28,7 +28,8 @@ Each Markdown file gets a fresh temporary directory that looks like the source t
 top-level entries are symbolic links into it, and `build` links the build directory), so
 commands such as `rbs sim replay examples/scenes/merge.json ...` or `build/cli/rbs ...` work,
 and whatever they write lands in the temporary directory. The built `rbs` is first on PATH.
-Blocks run in file order, so a block can use what an earlier one wrote. A command that runs
+All commands of a file run in one bash, in file order, so a command can use what an earlier one
+wrote, exported or changed (cd). A command that runs
 longer than --timeout seconds (default 60) fails: mark its block skip with the reason.
 
 A failure names FILE:LINE of the command and shows its exit status and the end of its output.
@@ -226,6 +227,7 @@ class Runner:
         self.ran = 0
         self.skipped = {}   # reason -> count
         self.failures = []
+        self.shell = None  # (process, status pipe, its number in the shell) of the file's bash
 
     def skip(self, reason, n=1):
         self.skipped[reason] = self.skipped.get(reason, 0) + n
@@ -267,6 +269,7 @@ class Runner:
                     self.ran += 1
                     continue
                 self.run_command(display, line, text, want, block.options["expect"], work)
+        self.stop_shell()
 
     def rules_command(self, block, work):
         if work is None:  # --list
@@ -279,35 +282,56 @@ class Runner:
         # No database: the rules are checked against an empty base, nothing is written.
         return f"rbs rule check --db doc-empty.db{extra} {name}"
 
+    def start_shell(self, work):
+        """One bash per Markdown file, fed command by command on its stdin, so that `export`,
+        `cd` and variables carry from one command to the next, as in a terminal."""
+        r, w = os.pipe()
+        env = dict(os.environ)
+        env["PATH"] = os.path.dirname(self.args.rbs) + os.pathsep + env["PATH"]
+        proc = subprocess.Popen(["bash", "--noprofile", "--norc"], cwd=work, env=env,
+                                pass_fds=(w,), stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL, start_new_session=True)
+        os.close(w)
+        proc.stdin.write(b"set -o pipefail\n")
+        self.shell = (proc, r, w)  # w: the status pipe's number in the shell (pass_fds)
+
+    def stop_shell(self):
+        if self.shell is None:
+            return
+        proc, r, _ = self.shell
+        try:
+            os.killpg(proc.pid, 9)
+        except ProcessLookupError:
+            pass
+        proc.wait()
+        os.close(r)
+        self.shell = None
+
     def run_command(self, display, line, text, want, expect, work):
         self.ran += 1
         out_path = os.path.join(work, f".doc-out-{line}")
-        r, w = os.pipe()
-        # The status goes to the pipe's write end (same number in the child: pass_fds).
-        script = (f"set -o pipefail\n{{\n{text}\n}} >{out_path} 2>&1 </dev/null\n"
-                  f"echo \"$?\" >&{w}\n")
-        env = dict(os.environ)
-        env["PATH"] = os.path.dirname(self.args.rbs) + os.pathsep + env["PATH"]
+        if self.shell is None:
+            self.start_shell(work)
+        proc, r, w = self.shell
+        # The command's output goes to a file, its stdin is /dev/null (never the shell's script),
+        # and its status to the status pipe.
+        script = f"{{\n{text}\n}} >{out_path} 2>&1 </dev/null\necho \"$?\" >&{w}\n"
         start = time.monotonic()
-        proc = subprocess.Popen(["bash", "-c", script], cwd=work, env=env, pass_fds=(w,),
-                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL, start_new_session=True)
-        os.close(w)
         status, timed_out = None, False
+        try:
+            proc.stdin.write(script.encode())
+            proc.stdin.flush()
+        except BrokenPipeError:
+            pass
         ready, _, _ = select.select([r], [], [], self.args.timeout)
         if ready:
             data = os.read(r, 64).decode().strip()
             status = int(data) if data.isdigit() else None
         else:
             timed_out = True
-        os.close(r)
         elapsed = time.monotonic() - start
-        if timed_out:
-            try:
-                os.killpg(proc.pid, 9)
-            except ProcessLookupError:
-                pass
-        proc.wait()
+        if timed_out or status is None:  # the shell is gone or stuck: the next one is fresh
+            self.stop_shell()
         output = ""
         if os.path.exists(out_path):
             with open(out_path, encoding="utf-8", errors="replace") as f:
@@ -334,6 +358,86 @@ class Runner:
             self.failures.append(f"{display}:{line}: {problem}")
 
 
+SELF_TEST_DOC = """# A page for the self-test
+
+```sh
+export GREETING=hello
+cd sub 2>/dev/null || mkdir sub
+test "$GREETING" = hello      # state carries from one command to the next
+false
+rbs --version | grep -q rbs
+```
+
+<!-- doc-test: exit 2 -->
+```sh
+rbs rule check no-such-file.rules
+rbs --version
+```
+
+<!-- doc-test: expect "not in the output" -->
+```sh
+echo something else
+```
+
+<!-- doc-test: skip (the self-test's skipped block) -->
+```sh
+false
+```
+
+```sh
+sleep 30
+```
+
+```rules
+rule ok.one: forbid faster when ego.vx > 30
+```
+
+<!-- doc-test: exit 1; expect "vacuous" -->
+```rules
+rule bad.vacuous: forbid faster when ego.vx > 30 and ego.vx < 20
+```
+
+```rules
+rule bad.unknown: forbid faster when lon(v) > 3
+```
+"""
+
+# FILE:LINE of each failure the self-test page must produce, and nothing else.
+SELF_TEST_FAILURES = ["self.md:7: exit status 1, expected 0",
+                      "self.md:14: exit status 0, expected 2",
+                      "self.md:19: its output lacks \"not in the output\"",
+                      "self.md:28: ran longer than 3 s: mark its block <!-- doc-test: skip (why) -->",
+                      "self.md:41: exit status 2, expected 0"]
+
+
+def self_test(args):
+    """Runs the page above and checks that exactly the expected failures are reported."""
+    page_dir = tempfile.mkdtemp(prefix="rbs-doc-self-")
+    try:
+        with open(os.path.join(page_dir, "self.md"), "w", encoding="utf-8") as f:
+            f.write(SELF_TEST_DOC)
+        args.timeout = 3.0
+        runner = Runner(args)
+        runner.run_file(os.path.join(page_dir, "self.md"), "self.md")
+        bad = extract_blocks.__name__  # an unlabeled block is refused
+        with open(os.path.join(page_dir, "bare.md"), "w", encoding="utf-8") as f:
+            f.write("text\n\n```\nrbs --version\n```\n")
+        try:
+            extract_blocks(os.path.join(page_dir, "bare.md"), "bare.md")
+            bad = "an unlabeled block was accepted"
+        except DocError as e:
+            bad = "" if str(e).startswith("bare.md:3: a fenced block without a language") else str(e)
+    finally:
+        shutil.rmtree(page_dir, ignore_errors=True)
+    ok = runner.failures == SELF_TEST_FAILURES and runner.ran == 12 and not bad and \
+        runner.skipped == {"the self-test's skipped block": 1}
+    print("self-test:", "ok" if ok else "FAILED")
+    if not ok:
+        print(f"  failures: {runner.failures}\n  expected: {SELF_TEST_FAILURES}\n"
+              f"  ran {runner.ran} (expected 12), skipped {runner.skipped}, {bad}")
+    return 0 if ok else 1
+
+
 def default_files(source):
     """README.md, CONTRIBUTING.md, docs/*.md and examples/*/README.md."""
     files = [f for f in ("README.md", "CONTRIBUTING.md") if os.path.exists(os.path.join(source, f))]
@@ -352,6 +456,8 @@ def main():
     p.add_argument("--list", action="store_true", help="print what would run; run nothing")
     p.add_argument("--keep", action="store_true", help="keep the temporary directories")
     p.add_argument("--verbose", action="store_true", help="a line for every command")
+    p.add_argument("--self-test", action="store_true",
+                   help="check the test itself on a page with known failures")
     p.add_argument("files", nargs="*", help="Markdown files, relative to --source (default: "
                    "README.md, CONTRIBUTING.md, docs/*.md, examples/*/README.md)")
     args = p.parse_args()
@@ -364,6 +470,12 @@ def main():
     root = tempfile.mkdtemp(prefix="rbs-doc-test-", dir=args.tmp)
     args.tmp = root
     args.source_view = make_workdir(args.source, args.build, root)  # for 'requires
+    args.source_view = make_workdir(args.source, args.build, root)  # for 'requires'
+    if args.self_test:
+        try:
+            return self_test(args)
+        finally:
+            shutil.rmtree(root, ignore_errors=True)
     runner = Runner(args)
     started = time.monotonic()
     try:
