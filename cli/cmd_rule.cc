@@ -7,7 +7,6 @@
 #include "cli/cmd_rule_common.h"
 #include "cli/commands.h"
 #include "json/json.h"
-#include "loop/data.h"
 #include "rulebase/printer.h"
 #include "rulebase/rules.h"
 
@@ -28,13 +27,12 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
                    : "check the rules of FILE against the rule base; changes nothing");
   opts.Positional("FILE", "a .rules file");
   AddStoreOptions(&opts);
-  opts.Flag("prelude", "",
-            "a rule file whose consts and defs FILE may use (its rules are not submitted); "
-            "'library': the expert library's (examples/rules/highway.rules, found from any "
-            "directory), e.g. its ego-frame helpers lon(v), lat(v), gap(v)");
+  AddPreludeOption(&opts);
   opts.Switch("json", "print the report as JSON (docs/rules.md, \"The report\")");
   opts.Flag("timeout-ms", "10000",
-            "Z3 time bound per check, ms (a check that runs out is unknown: review)");
+            "Z3's own time bound per solver call, ms; Z3 may overrun it, so the hard bound on "
+            "each check is the solver worker's watchdog, max(3 x this, this + 2000) ms (30 s "
+            "by default); a check that runs out is unknown: review");
   opts.Flag("fp-max-rate", "0.05",
             "review when the rule forbids more than this share of the logged safe "
             "transitions of its actions");
@@ -54,15 +52,7 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
   if (!opts.Parse(argc, argv, 2)) return kOk;
   const rulebase::Schema schema = SchemaFromOptions(opts);
   std::vector<rulebase::Rule> rules;
-  std::string prelude = opts.Has("prelude") ? opts.Get("prelude") : "";
-  if (prelude == "library") {
-    prelude = loop::FindDataFile("rules/highway.rules");
-    if (prelude.empty()) {
-      throw UsageError("--prelude library: the expert library rules/highway.rules was found "
-                       "neither in ./examples, $RBS_DATA_DIR nor next to this rbs; give its path");
-    }
-  }
-  if (!ReadRuleFile(opts.Positional(0), schema, &rules, prelude)) {
+  if (!ReadRuleFile(opts.Positional(0), schema, &rules, PreludeFromOptions(opts))) {
     return kUsage;
   }
   if (rules.empty()) {

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "loop/data.h"
 #include "loop/sim_env.h"
 #include "rulebase/rules.h"
 #include "rulebase/schema_json.h"
@@ -23,6 +24,24 @@ rulebase::Schema SchemaFromOptions(const Options& opts) {
   std::optional<rulebase::Schema> s = rulebase::LoadSchemaFile(opts.Get("schema"), &error);
   if (!s) throw UsageError("--schema: " + error);
   return *s;
+}
+
+void AddPreludeOption(Options* opts) {
+  opts->Flag("prelude", "",
+             "a rule file whose consts and defs the rules may use (its own rules are left out); "
+             "'library': the expert library's (examples/rules/highway.rules, found from any "
+             "directory), e.g. its ego-frame helpers lon(v), lat(v), gap(v)");
+}
+
+std::string PreludeFromOptions(const Options& opts) {
+  if (!opts.Has("prelude")) return "";
+  if (opts.Get("prelude") != "library") return opts.Get("prelude");
+  const std::string path = loop::FindDataFile("rules/highway.rules");
+  if (path.empty()) {
+    throw UsageError("--prelude library: the expert library rules/highway.rules was found "
+                     "neither in ./examples, $RBS_DATA_DIR nor next to this rbs; give its path");
+  }
+  return path;
 }
 
 bool StoreExists(const Options& opts) { return std::filesystem::exists(opts.Get("db")); }

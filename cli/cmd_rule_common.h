@@ -28,6 +28,14 @@ std::unique_ptr<rulebase::Store> OpenStore(const Options& opts, const rulebase::
 // True when --db names an existing file.
 bool StoreExists(const Options& opts);
 
+// Adds --prelude FILE (a rule file whose consts and defs the rule file may use; 'library': the
+// expert library, found as loop::FindDataFile finds data files).
+void AddPreludeOption(Options* opts);
+
+// The prelude file of --prelude ("" when not given). Throws UsageError when 'library' is not
+// found.
+std::string PreludeFromOptions(const Options& opts);
+
 // Parses and checks a rule file. On errors prints every diagnostic (FILE:LINE:COL: error: ...)
 // to stderr and returns false. A `prelude_path` (--prelude) is a rule file whose consts and
 // defs are read before the file (its rules are left out), so the file may use them: the

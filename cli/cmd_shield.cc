@@ -19,12 +19,15 @@ int ShieldEval(int argc, char** argv) {
   opts.Positional("OBS", "CSV of observations, as for 'rbs log import' (action column optional)");
   AddStoreOptions(&opts);
   opts.Flag("rules", "", "evaluate the rules of this file instead of the database's");
+  AddPreludeOption(&opts);
   opts.Switch("json", "one JSON array with an object per row");
   if (!opts.Parse(argc, argv, 2)) return kOk;
   const rulebase::Schema schema = SchemaFromOptions(opts);
   std::vector<rulebase::Rule> rules;
   if (opts.Has("rules")) {
-    if (!ReadRuleFile(opts.Get("rules"), schema, &rules)) return kUsage;
+    if (!ReadRuleFile(opts.Get("rules"), schema, &rules, PreludeFromOptions(opts))) {
+      return kUsage;
+    }
   } else {
     rules = LoadActiveRules(*OpenStore(opts, schema, true, true));
   }

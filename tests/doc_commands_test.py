@@ -14,8 +14,12 @@ An HTML comment on the line just before a block (invisible in the rendered page)
 happens to it; its items are separated by ';':
 
   <!-- doc-test: skip (it trains for 5 minutes) -->   not run; the reason is required
-  <!-- doc-test: exit 1 -->                            each command must exit with 1, not 0
-  <!-- doc-test: expect "needs review" -->            the output must contain this text
+  <!-- doc-test: exit 1 -->                 the block's last command must exit with 1, not 0
+        (the commands before it set up, and must succeed)
+  <!-- doc-test: expect "needs review" -->  the last command's output must contain this text
+        (single quotes work too: expect '"verdict": "accept"')
+  <!-- doc-test: db lib.db -->   (rules blocks) checked against this database, which an earlier
+        command of the page made, instead of an empty base
   <!-- doc-test: requires build/python/rbs/_rbs*.so -->   skipped (and counted) when the
         build has no such file (a glob; here the Python module, which is optional)
   <!-- doc-test: prelude examples/rules/highway.rules -->
@@ -71,11 +75,11 @@ class Block:
 
 
 def split_items(text):
-    """Splits at ';' outside parentheses and double quotes."""
-    items, depth, quoted, cur = [], 0, False, ""
+    """Splits at ';' outside parentheses and quotes (double or single)."""
+    items, depth, quoted, cur = [], 0, None, ""
     for c in text:
-        if c == '"':
-            quoted = not quoted
+        if c in "\"'" and (quoted is None or quoted == c):
+            quoted = c if quoted is None else None
         elif not quoted and c == "(":
             depth += 1
         elif not quoted and c == ")":
@@ -104,10 +108,15 @@ def parse_marker(text, where):
                 raise DocError(f"{where}: 'exit' needs a number: exit 1")
             options["exit"] = int(m.group(1))
         elif item.startswith("expect"):
-            m = re.fullmatch(r'expect\s+"(.+)"', item)
+            m = re.fullmatch(r"""expect\s+(["'])(.+)\1""", item)
             if not m:
                 raise DocError(f'{where}: \'expect\' needs a quoted text: expect "text"')
-            options["expect"].append(m.group(1))
+            options["expect"].append(m.group(2))
+        elif item.startswith("db"):
+            m = re.fullmatch(r"db\s+(\S+)", item)
+            if not m:
+                raise DocError(f"{where}: 'db' needs a database file: db lib.db")
+            options["db"] = m.group(1)
         elif item.startswith("requires"):
             m = re.fullmatch(r"requires\s+(\S+)", item)
             if not m:
@@ -255,7 +264,8 @@ class Runner:
                 continue
             if work is None and not self.args.list:
                 work = make_workdir(self.args.source, self.args.build, self.args.tmp)
-            for line, text, expected in commands:
+            for k, (line, text, expected) in enumerate(commands):
+                last = k == len(commands) - 1
                 if block.lang == "rules":
                     text = self.rules_command(block, work)
                 elif re.match(r"\s*make(\s|$)", text):
@@ -263,12 +273,16 @@ class Runner:
                     if self.args.list:
                         print(f"{display}:{line}: skip (make)")
                     continue
-                want = expected if expected is not None else block.options.get("exit", 0)
+                # The block's `exit` and `expect` are about its last command; the ones before it
+                # set up (write a file, train a run) and must succeed.
+                want = expected if expected is not None else (
+                    block.options.get("exit", 0) if last else 0)
+                expect = block.options["expect"] if last else []
                 if self.args.list:
                     print(f"{display}:{line}: run (exit {want}) {text.splitlines()[0]}")
                     self.ran += 1
                     continue
-                self.run_command(display, line, text, want, block.options["expect"], work)
+                self.run_command(display, line, text, want, expect, work)
         self.stop_shell()
 
     def rules_command(self, block, work):
@@ -279,8 +293,10 @@ class Runner:
             f.write("\n".join(block.lines) + "\n")
         prelude = block.options.get("prelude")
         extra = f" --prelude {prelude}" if prelude else ""
-        # No database: the rules are checked against an empty base, nothing is written.
-        return f"rbs rule check --db doc-empty.db{extra} {name}"
+        # By default no database: the rules are checked against an empty base. `db FILE`: one
+        # an earlier command of the page made. rbs rule check writes nothing either way.
+        db = block.options.get("db", "doc-empty.db")
+        return f"rbs rule check --db {db}{extra} {name}"
 
     def start_shell(self, work):
         """One bash per Markdown file, fed command by command on its stdin, so that `export`,
@@ -370,6 +386,12 @@ rbs --version | grep -q rbs
 
 <!-- doc-test: exit 2 -->
 ```sh
+rbs --version >/dev/null
+rbs rule check no-such-file.rules
+```
+
+<!-- doc-test: exit 2 -->
+```sh
 rbs rule check no-such-file.rules
 rbs --version
 ```
@@ -404,10 +426,11 @@ rule bad.unknown: forbid faster when lon(v) > 3
 
 # FILE:LINE of each failure the self-test page must produce, and nothing else.
 SELF_TEST_FAILURES = ["self.md:7: exit status 1, expected 0",
-                      "self.md:14: exit status 0, expected 2",
-                      "self.md:19: its output lacks \"not in the output\"",
-                      "self.md:28: ran longer than 3 s: mark its block <!-- doc-test: skip (why) -->",
-                      "self.md:41: exit status 2, expected 0"]
+                      "self.md:19: exit status 2, expected 0",
+                      "self.md:20: exit status 0, expected 2",
+                      "self.md:25: its output lacks \"not in the output\"",
+                      "self.md:34: ran longer than 3 s: mark its block <!-- doc-test: skip (why) -->",
+                      "self.md:47: exit status 2, expected 0"]
 
 
 def self_test(args):
@@ -429,12 +452,12 @@ def self_test(args):
             bad = "" if str(e).startswith("bare.md:3: a fenced block without a language") else str(e)
     finally:
         shutil.rmtree(page_dir, ignore_errors=True)
-    ok = runner.failures == SELF_TEST_FAILURES and runner.ran == 12 and not bad and \
+    ok = runner.failures == SELF_TEST_FAILURES and runner.ran == 14 and not bad and \
         runner.skipped == {"the self-test's skipped block": 1}
     print("self-test:", "ok" if ok else "FAILED")
     if not ok:
         print(f"  failures: {runner.failures}\n  expected: {SELF_TEST_FAILURES}\n"
-              f"  ran {runner.ran} (expected 12), skipped {runner.skipped}, {bad}")
+              f"  ran {runner.ran} (expected 14), skipped {runner.skipped}, {bad}")
     return 0 if ok else 1
 
 
