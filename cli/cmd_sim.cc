@@ -128,7 +128,7 @@ int SimRun(int argc, char** argv) {
 }
 
 int SimReplay(int argc, char** argv) {
-  Options opts("rbs sim replay", "replay a scene file and write its trace (scene-format.md)");
+  Options opts("rbs sim replay", "replay a scene file and write its trace (docs/scene-format.md)");
   opts.Positional("SCENE", "scene file (JSON)");
   opts.Flag("trace", "", "write the trace CSV here (step,index,role,x,y,heading,speed,...)");
   opts.Switch("frames", "one trace block per simulation frame instead of per policy step");
@@ -198,7 +198,8 @@ int SimBench(int argc, char** argv) {
   opts.Flag("steps", "20000", "policy steps per case and thread count");
   opts.Flag("threads", "2", "K for the multi-thread column");
   opts.Epilog("Python highway-env and envpool figures are the reference measurements on this\n"
-              "machine type (2-core Xeon); ratios are against them. Resets are included.");
+              "machine type (2-core Xeon); ratios are against them, \"n/a\" where there is none\n"
+              "(the paper tasks). Resets are included.");
   if (!opts.Parse(argc, argv, 2)) return kOk;
   const long steps = static_cast<long>(opts.GetInt("steps", 1, 100000000));
   const int threads = static_cast<int>(opts.GetInt("threads", 1, 256));

@@ -6,14 +6,15 @@ std::span<const Command> Commands() {
   // Keep this the only registration point: later subcommands add one line here.
   static const Command kCommands[] = {
       {"demo", "a short end-to-end run of the pipeline on a fresh embedded database", RunDemo},
-      {"train", "train a PPO or PPO-RS agent (progress line, per-episode CSV, policy)", RunTrain},
+      {"train", "train an agent: PPO, PPO-RS or a baseline of the paper (--algo, 7 algorithms)",
+       RunTrain},
       {"eval", "run episodes of a saved policy", RunEval},
       {"sim", "the driving simulator: run episodes, replay scene files, benchmark", RunSim},
       {"schema", "print the observation's feature schema (--json for the file format)", RunSchema},
       {"rule", "add, check, list, show, retire, export rules of the rule base", RunRule},
       {"log", "import and count logged safe transitions", RunLog},
       {"shield", "evaluate the shield on observations from a CSV file", RunShield},
-      {"incident", "list, show, replay and render stored incidents", RunIncident},
+      {"incident", "list, show, explain, replay and render stored incidents", RunIncident},
       {"audit", "audit the whole rule base: redundancy, deadlock, incidents (--html)", RunAudit},
       {"experiment", "run a grid of training runs over K cores (resumable)", RunExperiment},
       {"plot", "the paper's figures and a summary table from a grid folder", RunPlot},

@@ -1,3 +1,4 @@
+#include <string>
 #include "sim/benchmark.h"
 
 #include <chrono>
@@ -111,15 +112,25 @@ std::string BenchTableHeader() {
 }
 
 std::string BenchTableRow(const BenchCase& c, const BenchResult& one, const BenchResult& many) {
-  char b[256];
-  std::snprintf(b, sizeof b,
-                "%-26s %10.0f %10.0f %10.0f %8.1f %7.1f %9.0f %9.2f %8.0f %10.0f %7.2f\n",
-                c.name.c_str(), one.steps_per_second, one.steps_per_cpu_second,
-                one.frames_per_second, one.mean_episode_length, 100 * one.crash_fraction,
-                c.python > 0 ? one.steps_per_second / c.python : 0.0,
-                c.envpool > 0 ? one.steps_per_second / c.envpool : 0.0, c.target,
-                many.steps_per_second, many.steps_per_second / one.steps_per_second);
-  return b;
+  // A reference figure that was not measured (the paper tasks have none) prints as "n/a".
+  const auto cell = [](double value, int width, int decimals) {
+    char v[32];
+    if (value > 0) {
+      std::snprintf(v, sizeof v, "%*.*f", width, decimals, value);
+    } else {
+      std::snprintf(v, sizeof v, "%*s", width, "n/a");
+    }
+    return std::string(v);
+  };
+  char head[160], tail[64];
+  std::snprintf(head, sizeof head, "%-26s %10.0f %10.0f %10.0f %8.1f %7.1f ", c.name.c_str(),
+                one.steps_per_second, one.steps_per_cpu_second, one.frames_per_second,
+                one.mean_episode_length, 100 * one.crash_fraction);
+  std::snprintf(tail, sizeof tail, " %10.0f %7.2f\n", many.steps_per_second,
+                many.steps_per_second / one.steps_per_second);
+  return head + cell(c.python > 0 ? one.steps_per_second / c.python : 0.0, 9, 0) + " " +
+         cell(c.envpool > 0 ? one.steps_per_second / c.envpool : 0.0, 9, 2) + " " +
+         cell(c.target, 8, 0) + tail;
 }
 
 }  // namespace rbs::sim

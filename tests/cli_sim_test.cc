@@ -101,6 +101,12 @@ TEST_CASE("rbs sim bench prints a row per case") {
   CHECK(r.exit_code == 0);
   CHECK(r.out.find("two-way-v0") != std::string::npos);
   CHECK(r.out.find("steps/s") != std::string::npos);
+  CHECK(r.out.find("n/a") == std::string::npos);  // highway-env and envpool figures exist
+  // A paper task has no reference figures: "n/a", not a ratio of 0.
+  const auto paper = RunRbs("sim bench --task two_way --steps 300 --threads 1");
+  CHECK(paper.exit_code == 0);
+  CHECK(paper.out.find("two_way (paper task)") != std::string::npos);
+  CHECK(paper.out.find("      n/a       n/a      n/a") != std::string::npos);
   CHECK(RunRbs("sim bench --task nothing").exit_code == 2);
   CHECK(RunRbs("sim fly").exit_code == 2);
 }
