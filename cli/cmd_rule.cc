@@ -138,6 +138,10 @@ int RuleList(int argc, char** argv) {
     std::printf("%-28s %-3d %-8s %-24s %-18s %s\n", r.name.c_str(), r.version,
                 r.active ? "active" : "retired", actions.c_str(), r.mistake_class.c_str(),
                 r.doc.c_str());
+    if (!r.active && !r.retired_at.empty()) {  // why it left the base, on the next line
+      std::printf("%-28s     retired %s by %s: %s\n", "", r.retired_at.c_str(),
+                  r.retired_by.empty() ? "?" : r.retired_by.c_str(), r.retired_why.c_str());
+    }
   }
   std::printf("%zu rule%s\n", rules.size(), rules.size() == 1 ? "" : "s");
   return kOk;

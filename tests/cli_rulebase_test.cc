@@ -67,6 +67,8 @@ TEST_CASE("rbs rule add commits the library; list, show, retire, export work") {
   CHECK(r.out.find(less + " rules") != std::string::npos);
   r = RunRbs("rule list --all", dir);
   CHECK(r.out.find("rear_end.idle                1   retired") != std::string::npos);
+  CHECK(r.out.find(": too strict\n") != std::string::npos);  // the line after it says why
+  CHECK(r.out.find("     retired 20") != std::string::npos);
 
   // export -> add into a new database gives the same active set.
   r = RunRbs("rule export", dir);
