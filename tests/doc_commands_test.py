@@ -25,7 +25,9 @@ happens to it; its items are separated by ';':
   <!-- doc-test: prelude examples/rules/highway.rules -->
         (rules blocks) checked with `rbs rule check --prelude FILE`: the block uses its defs
 
-A command's own line may end in `# doc-test: exit N` instead. Commands that start with `make`
+Commands run with `set -o pipefail`, so `rbs ... | grep x` fails when rbs does; `| head` can
+fail too (SIGPIPE, exit 141) and is best avoided. A command's own line may end in
+`# doc-test: exit N` instead of a marker. Commands that start with `make`
 are never run (they rebuild the tree the test runs from); they are counted as skipped.
 
 Each Markdown file gets a fresh temporary directory that looks like the source tree (its
