@@ -1,8 +1,13 @@
 // `rbs eval`: episodes of a saved policy, no learning.
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <deque>
 #include <map>
 #include <memory>
+#include <span>
+#include <string>
+#include <vector>
 
 #include "cli/args.h"
 #include "cli/cmd_rule_common.h"
@@ -20,15 +25,26 @@ using loop::TaskName;
 namespace {
 
 // --explain-crashes: keeps the last steps of the running episode and prints them at a crash,
-// with the ego's speed, the nearest vehicle in the ego's frame and the rules that fired.
+// with the ego's speed, the nearest vehicle or obstacle in the ego's frame (by distance, over
+// every present slot) and, for each forbidden action, the rules that forbade it.
 class CrashExplainer {
  public:
   CrashExplainer(std::string env, int limit, std::shared_ptr<rulebase::ShieldHolder> holder)
       : env_(std::move(env)), limit_(limit), schema_(HighwaySchema()) {
     if (holder) eval_ = std::make_unique<rulebase::ShieldEvaluator>(holder->Current());
-    for (const char* f : {"ego.vx", "ego.vy", "ego.cos_h", "ego.sin_h", "vehicles.0.present",
-                          "vehicles.0.x", "vehicles.0.y", "vehicles.0.vx", "vehicles.0.vy"}) {
-      idx_.push_back(schema_.FlatIndex(f));
+    for (const char* f : {"ego.vx", "ego.vy", "ego.cos_h", "ego.sin_h"}) {
+      ego_.push_back(schema_.FlatIndex(f));
+    }
+    // Every slot of the vehicles and the obstacles: (name, present, x, y, vx or -1, vy or -1).
+    for (const char* group : {"vehicles", "obstacles"}) {
+      for (int k = 0;; ++k) {
+        const std::string p = std::string(group) + "." + std::to_string(k) + ".";
+        const int present = schema_.FlatIndex(p + "present");
+        if (present < 0) break;
+        slots_.push_back({p.substr(0, p.size() - 1), present, schema_.FlatIndex(p + "x"),
+                          schema_.FlatIndex(p + "y"), schema_.FlatIndex(p + "vx"),
+                          schema_.FlatIndex(p + "vy")});
+      }
     }
   }
 
@@ -38,13 +54,19 @@ class CrashExplainer {
     if (recent_.size() > kKeep) recent_.pop_front();
     if (s.cost <= 0 || shown_ >= limit_) return;
     ++shown_;
-    std::printf("\ncrash %d: episode %d, task %s, step %d\n", shown_, s.episode,
-                TaskName(env_, s.task).c_str(), s.t);
+    std::printf("\ncrash %d: episode %d, task %s, step %d (speed m/s; nearest: the closest "
+                "present vehicle or obstacle, lon m ahead, lat m to the right, rel.speed m/s "
+                "along the ego's heading)\n",
+                shown_, s.episode, TaskName(env_, s.task).c_str(), s.t);
     for (const std::string& l : recent_) std::printf("  %s\n", l.c_str());
   }
 
  private:
   static constexpr size_t kKeep = 6;
+  struct Slot {
+    std::string name;
+    int present, x, y, vx, vy;
+  };
 
   std::string Actions(std::uint32_t mask) const {
     std::string out;
@@ -54,35 +76,65 @@ class CrashExplainer {
     return out.empty() ? "-" : out;
   }
 
+  // The present vehicle or obstacle closest to the ego, in the ego's frame.
+  std::string Nearest(std::span<const double> obs, double c, double sn) const {
+    const Slot* best = nullptr;
+    double best_d = 0;
+    for (const Slot& slot : slots_) {
+      if (obs[slot.present] < 0.5) continue;
+      const double d = std::hypot(obs[slot.x], obs[slot.y]);
+      if (best == nullptr || d < best_d) best = &slot, best_d = d;
+    }
+    if (best == nullptr) return "nearest -";
+    const double x = obs[best->x], y = obs[best->y];
+    char buf[160];
+    if (best->vx >= 0) {
+      std::snprintf(buf, sizeof buf, "nearest %-11s lon %6.1f lat %5.1f rel.speed %5.1f",
+                    best->name.c_str(), x * c + y * sn, y * c - x * sn,
+                    obs[best->vx] * c + obs[best->vy] * sn);
+    } else {
+      std::snprintf(buf, sizeof buf, "nearest %-11s lon %6.1f lat %5.1f", best->name.c_str(),
+                    x * c + y * sn, y * c - x * sn);
+    }
+    return buf;
+  }
+
+  // "idle<-rear_end.idle faster<-rear_end.faster,crossing.faster": each forbidden action with
+  // the rules that forbade it.
+  std::string Forbidden(const rl::EvalStep& s) const {
+    if (!eval_ || s.forbidden == 0) return Actions(s.forbidden);
+    const rulebase::ShieldResult r = eval_->Evaluate(s.obs, false);
+    std::string out;
+    for (int a = 0; a < schema_.action_count(); ++a) {
+      if (!(s.forbidden >> a & 1u)) continue;
+      std::string by;
+      for (int i : r.fired) {
+        const auto& rule = eval_->shield()->rules()[static_cast<std::size_t>(i)];
+        if (std::find(rule.actions.begin(), rule.actions.end(), a) != rule.actions.end()) {
+          by += (by.empty() ? "" : ",") + rule.name;
+        }
+      }
+      out += (out.empty() ? "" : " ") + schema_.actions()[static_cast<std::size_t>(a)] + "<-" +
+             (by.empty() ? "?" : by);
+    }
+    return out;
+  }
+
   std::string Line(const rl::EvalStep& s) {
-    auto f = [&](int i) { return s.obs[idx_[i]]; };
-    const double c = f(2), sn = f(3);
-    const double speed = f(0) * c + f(1) * sn;
-    char buf[256];
-    std::string near = "no vehicle";
-    if (f(4) > 0.5) {
-      const double lon = f(5) * c + f(6) * sn, lat = f(6) * c - f(5) * sn;
-      const double rel = f(7) * c + f(8) * sn;
-      std::snprintf(buf, sizeof buf, "nearest lon %6.1f lat %5.1f rel.speed %5.1f", lon, lat,
-                    rel);
-      near = buf;
-    }
-    std::string fired;
-    if (eval_ && s.forbidden != 0) {
-      const rulebase::ShieldResult r = eval_->Evaluate(s.obs, false);
-      for (int i : r.fired) fired += (fired.empty() ? "" : " ") + eval_->shield()->rules()[i].name;
-    }
-    std::snprintf(buf, sizeof buf, "t=%-3d %-10s%s speed %5.1f  %s  forbidden %s", s.t,
-                  schema_.actions()[s.action].c_str(), s.fallback ? " (fallback)" : "",
-                  speed, near.c_str(), Actions(s.forbidden).c_str());
-    return std::string(buf) + (fired.empty() ? "" : " by " + fired);
+    const double c = s.obs[ego_[2]], sn = s.obs[ego_[3]];
+    const double speed = s.obs[ego_[0]] * c + s.obs[ego_[1]] * sn;
+    char buf[128];
+    std::snprintf(buf, sizeof buf, "t=%-3d %-10s%s speed %5.1f  ", s.t,
+                  schema_.actions()[s.action].c_str(), s.fallback ? " (fallback)" : "", speed);
+    return std::string(buf) + Nearest(s.obs, c, sn) + "  forbidden " + Forbidden(s);
   }
 
   std::string env_;
   int limit_, shown_ = 0;
   const rulebase::Schema& schema_;
   std::unique_ptr<rulebase::ShieldEvaluator> eval_;
-  std::vector<int> idx_;
+  std::vector<int> ego_;     // vx, vy, cos_h, sin_h
+  std::vector<Slot> slots_;  // every vehicle and obstacle slot
   std::deque<std::string> recent_;
 };
 

@@ -133,6 +133,9 @@ TEST_CASE("rbs train --algo ppo-rs with a fixed rule base logs rules, transition
   CHECK(explained.out.find("crash 1: episode ") != std::string::npos);
   CHECK(explained.out.find("crash 3: ") == std::string::npos);
   CHECK(explained.out.find(" speed ") != std::string::npos);
+  // The nearest present slot by name, and each forbidden action with its rules.
+  CHECK(explained.out.find("nearest vehicles.") != std::string::npos);
+  CHECK(explained.out.find("<-") != std::string::npos);
   CHECK(explained.out.find("crash@fallb") != std::string::npos);
   const auto stats = RunRbs("log stats --db run/rbs.db", dir);
   CHECK(stats.exit_code == 0);
