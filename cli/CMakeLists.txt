@@ -13,6 +13,7 @@ add_executable(rbs
   cmd_rule.cc
   cmd_rule_common.cc
   cmd_log.cc
+  ego_frame_table.cc
   cmd_shield.cc
   cmd_audit.cc
   observation_picture.cc

@@ -1,12 +1,18 @@
-// `rbs log import FILE.csv`, `rbs log stats` (rules.md section 5).
+// `rbs log import FILE.csv`, `rbs log stats`, `rbs log runs`, `rbs log show RUN EPISODE STEP`
+// (rules.md section 5).
+#include <algorithm>
 #include <cstdio>
 #include <map>
+#include <span>
+#include <stdexcept>
 
 #include "cli/args.h"
 #include "cli/cmd_rule_common.h"
 #include "cli/commands.h"
+#include "cli/ego_frame_table.h"
 #include "json/json.h"
 #include "loop/store_commands.h"
+#include "rulebase/compiled.h"
 #include "rulebase/obs_csv.h"
 #include "rulebase/schema_json.h"
 
@@ -101,6 +107,114 @@ int LogRuns(int argc, char** argv) {
   return kOk;
 }
 
+// One logged transition, found by (run, episode, step): what the false-positive examples of a
+// rule report name.
+int LogShow(int argc, char** argv) {
+  Options opts("rbs log show", "print a logged safe transition: the observation in the ego's "
+                               "frame and the rules of the base that fire there");
+  opts.Positional("RUN", "the run id (rbs log runs; a false-positive example names it)");
+  opts.Positional("EPISODE", "the episode number within the run");
+  opts.Positional("STEP", "the policy step within the episode");
+  AddStoreOptions(&opts);
+  opts.Switch("json", "print a JSON array (one object per matching transition)");
+  opts.Epilog("The rules are the base's active rules now, not those of the run at the time.\n"
+              "The log keeps a bounded sample per task, so a transition may have been\n"
+              "replaced; exit status 2 when none matches. A run with several environments\n"
+              "(rbs train --envs) numbers each one's episodes from 0, so several transitions\n"
+              "may match: each is shown.");
+  if (!opts.Parse(argc, argv, 2)) return kOk;
+  const rulebase::Schema schema = SchemaFromOptions(opts);
+  const std::string run = opts.Positional(0);
+  const auto number = [](const std::string& text, const char* what) {
+    std::int64_t v = 0;
+    std::size_t used = 0;
+    try {
+      v = std::stoll(text, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != text.size() || v < 0) {
+      throw UsageError(std::string(what) + " must be a non-negative integer, got \"" + text +
+                       "\"");
+    }
+    return v;
+  };
+  const std::int64_t episode = number(opts.Positional(1), "EPISODE");
+  const std::int64_t step = number(opts.Positional(2), "STEP");
+  auto store = OpenStore(opts, schema, true, true);
+  const std::vector<rulebase::Rule> rules = LoadActiveRules(*store);
+  rulebase::ShieldEvaluator eval(rulebase::CompiledShield::Compile(schema, rules));
+  const std::size_t dim = static_cast<std::size_t>(schema.size());
+  json::Json out = json::Json::array();
+  int found = 0;
+  store->ForEachTransitionChunk(0, [&](const rulebase::TransitionChunk& c) {
+    if (c.run_id != run) return;
+    for (int i = 0; i < c.rows; ++i) {
+      const auto k = static_cast<std::size_t>(i);
+      if (c.episodes.size() <= k || c.episodes[k] != episode || c.steps[k] != step) continue;
+      ++found;
+      const std::span<const double> obs(c.observations.data() + k * dim, dim);
+      const rulebase::ShieldResult r = eval.Evaluate(obs, true);
+      const std::string action = schema.actions().at(static_cast<std::size_t>(c.actions[k]));
+      // Each forbidden action with the rules that forbid it.
+      json::Json forbidden = json::Json::object();
+      std::string text;
+      for (int a = 0; a < schema.action_count(); ++a) {
+        if (!(r.forbidden >> a & 1u)) continue;
+        std::vector<std::string> by;
+        for (int f : r.fired) {
+          const rulebase::Rule& rule = rules[static_cast<std::size_t>(f)];
+          if (std::find(rule.actions.begin(), rule.actions.end(), a) != rule.actions.end()) {
+            by.push_back(rule.name);
+          }
+        }
+        const std::string& name = schema.actions()[static_cast<std::size_t>(a)];
+        forbidden[name] = by;
+        text += "  " + name + " <- ";
+        for (std::size_t j = 0; j < by.size(); ++j) text += (j ? ", " : "") + by[j];
+        text += (a == c.actions[k] ? "   (the action taken)\n" : "\n");
+      }
+      const std::string refused = r.bad_input.Describe(schema);
+      if (opts.Has("json")) {
+        json::Json o = json::Json::object();
+        for (int f = 0; f < schema.size(); ++f) {
+          o[schema.flat()[static_cast<std::size_t>(f)].name] = obs[static_cast<std::size_t>(f)];
+        }
+        json::Json row = {{"run", run},          {"episode", episode}, {"step", step},
+                          {"task", c.task},      {"action", action},   {"observation", o},
+                          {"forbidden", forbidden}};
+        if (!refused.empty()) row["refused"] = refused;
+        out.push_back(std::move(row));
+        continue;
+      }
+      if (found > 1) std::printf("\n");
+      std::printf("run %s episode %lld step %lld, task %s, action %s (logged as safe)\n",
+                  run.c_str(), static_cast<long long>(episode), static_cast<long long>(step),
+                  c.task.c_str(), action.c_str());
+      if (HasEgoFrame(schema)) {
+        std::fputs(EgoFrameTable(schema, obs).c_str(), stdout);
+      } else {
+        std::printf("%s\n", NonZeroFeatures(schema, obs).c_str());
+      }
+      if (!refused.empty()) std::printf("refused by the shield: %s\n", refused.c_str());
+      std::printf("forbidden here by the %zu active rules of %s:%s\n%s", rules.size(),
+                  store->path().c_str(), text.empty() ? " nothing" : "", text.c_str());
+    }
+  });
+  if (found == 0) {
+    throw UsageError("no logged transition of run '" + run + "' at episode " +
+                     std::to_string(episode) + " step " + std::to_string(step) + " in " +
+                     store->path() + " (rbs log runs lists the runs; the log keeps a sample)");
+  }
+  if (opts.Has("json")) {
+    std::printf("%s\n", json::Dump(out).c_str());
+  } else if (found > 1) {
+    std::printf("%d transitions match: the run's environments (rbs train --envs) number their "
+                "episodes apart\n", found);
+  }
+  return kOk;
+}
+
 }  // namespace
 
 int RunLog(int argc, char** argv) {
@@ -108,6 +222,8 @@ int RunLog(int argc, char** argv) {
       {"import", "FILE.csv", "add logged safe transitions from a CSV file", LogImport},
       {"stats", "", "counts per task and action (--json)", LogStats},
       {"runs", "", "the training runs and whether each finished (--json)", LogRuns},
+      {"show", "RUN EPISODE STEP", "a logged transition in the ego's frame, with the rules "
+       "that fire there", LogShow},
   };
   return RunGroup("rbs log", kSubcommands,
                   "options: (of every subcommand)\n"

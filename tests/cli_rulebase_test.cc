@@ -264,3 +264,42 @@ TEST_CASE("rbs rule check --prelude reads a library's consts and defs, not its r
   CHECK(r.exit_code == 2);
   CHECK(r.err.find("error: --prelude: nothing.rules: cannot read file") == 0);
 }
+
+// A logged transition, found by run, episode and step (what a false-positive example names),
+// shown in the ego's frame with the rules of the base that fire there.
+TEST_CASE("rbs log show prints a logged transition in the ego's frame with the firing rules") {
+  const std::string dir = FreshTempDir("cli_log_show");
+  WriteFile(dir + "/t.csv",
+            "action,task,episode,step,ego.present,ego.vx,ego.cos_h,vehicles.0.present,"
+            "vehicles.0.x,vehicles.0.y,vehicles.0.vx,vehicles.0.cos_h,obstacles.0.present,"
+            "obstacles.0.x,obstacles.0.y,lane_left_exists,task_highway\n"
+            "faster,highway,3,15,1,25,1,1,12,0.5,-5,1,1,80,-4,1,1\n"
+            "idle,highway,3,16,1,25,1,0,0,0,0,0,0,0,0,1,1\n");
+  REQUIRE(RunRbs("log import t.csv --run mine", dir).exit_code == 0);
+  REQUIRE(RunRbs("rule add " + kLibrary + " --force --timeout-ms 300", dir).exit_code == 0);
+  auto r = RunRbs("log show mine 3 15", dir);
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK(r.out.find("run mine episode 3 step 15, task highway, action faster (logged as safe)\n"
+                   "ego: speed 25.0 m/s along its heading, heading 0.0 deg") == 0);
+  CHECK(r.out.find("  vehicles.0   same         12.0      0.5       -5.0        0.0       0.0\n")
+        != std::string::npos);
+  CHECK(r.out.find("  obstacles.0  left         80.0     -4.0") != std::string::npos);
+  CHECK(r.out.find("lanes beside: left\n") != std::string::npos);
+  CHECK(r.out.find("  faster <- crossing.faster, rear_end.faster   (the action taken)\n") !=
+        std::string::npos);
+  CHECK(r.out.find("  lane_right <- no_lane.right\n") != std::string::npos);
+
+  r = RunRbs("log show mine 3 16 --json", dir);
+  CHECK(r.exit_code == 0);
+  CHECK(r.out.find("\"action\": \"idle\"") != std::string::npos);
+  CHECK(r.out.find("\"ego.vx\": 25") != std::string::npos);
+
+  r = RunRbs("log show mine 3 17", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "error: no logged transition of run 'mine' at episode 3 step 17 in ./rbs.db "
+                 "(rbs log runs lists the runs; the log keeps a sample)\n");
+  r = RunRbs("log show mine three 17", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "error: EPISODE must be a non-negative integer, got \"three\"\n");
+}
