@@ -36,7 +36,7 @@ TEST_CASE("an unknown command is one line on stderr and exit 2") {
 TEST_CASE("a command of subcommands lists them on --help, and names a missing or bad one") {
   const std::vector<std::pair<std::string, std::string>> groups = {
       {"rule", "add, check, list, show, retire, export"},
-      {"log", "import, stats, runs"},
+      {"log", "import, stats, runs, show"},
       {"shield", "eval"},
       {"incident", "list, show, replay, render, explain"},
       {"sim", "run, replay, bench"}};
