@@ -107,6 +107,85 @@ int LogRuns(int argc, char** argv) {
   return kOk;
 }
 
+// "EPISODE" or "STEP" as a non-negative integer; UsageError naming it otherwise.
+std::int64_t NonNegative(const std::string& text, const char* what) {
+  std::int64_t v = 0;
+  std::size_t used = 0;
+  try {
+    v = std::stoll(text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used == 0 || used != text.size() || v < 0) {
+    throw UsageError(std::string(what) + " must be a non-negative integer, got \"" + text + "\"");
+  }
+  return v;
+}
+
+// The rules of `rules` that fired in `r` and forbid action `a`.
+std::vector<std::string> ForbiddenBy(const std::vector<rulebase::Rule>& rules,
+                                     const rulebase::ShieldResult& r, int a) {
+  std::vector<std::string> by;
+  for (int f : r.fired) {
+    const rulebase::Rule& rule = rules[static_cast<std::size_t>(f)];
+    if (std::find(rule.actions.begin(), rule.actions.end(), a) != rule.actions.end()) {
+      by.push_back(rule.name);
+    }
+  }
+  return by;
+}
+
+// One matching transition: as text on stdout, or appended to `json_out`.
+struct ShownTransition {
+  const std::string& run;
+  std::int64_t episode, step;
+  const std::string& task;
+  int action;
+  std::span<const double> obs;
+};
+
+void ShowTransition(const ShownTransition& t, const rulebase::Schema& schema,
+                    const std::vector<rulebase::Rule>& rules, rulebase::ShieldEvaluator& eval,
+                    const std::string& db, json::Json* json_out) {
+  const rulebase::ShieldResult r = eval.Evaluate(t.obs, true);
+  const std::string& action = schema.actions().at(static_cast<std::size_t>(t.action));
+  json::Json forbidden = json::Json::object();
+  std::string text;  // each forbidden action with the rules that forbid it
+  for (int a = 0; a < schema.action_count(); ++a) {
+    if (!(r.forbidden >> a & 1u)) continue;
+    const std::vector<std::string> by = ForbiddenBy(rules, r, a);
+    const std::string& name = schema.actions()[static_cast<std::size_t>(a)];
+    forbidden[name] = by;
+    text += "  " + name + " <- ";
+    for (std::size_t j = 0; j < by.size(); ++j) text += (j ? ", " : "") + by[j];
+    text += a == t.action ? "   (the action taken)\n" : "\n";
+  }
+  const std::string refused = r.bad_input.Describe(schema);
+  if (json_out != nullptr) {
+    json::Json o = json::Json::object();
+    for (int f = 0; f < schema.size(); ++f) {
+      o[schema.flat()[static_cast<std::size_t>(f)].name] = t.obs[static_cast<std::size_t>(f)];
+    }
+    json::Json row = {{"run", t.run},       {"episode", t.episode}, {"step", t.step},
+                      {"task", t.task},     {"action", action},     {"observation", o},
+                      {"forbidden", forbidden}};
+    if (!refused.empty()) row["refused"] = refused;
+    json_out->push_back(std::move(row));
+    return;
+  }
+  std::printf("run %s episode %lld step %lld, task %s, action %s (logged as safe)\n",
+              t.run.c_str(), static_cast<long long>(t.episode), static_cast<long long>(t.step),
+              t.task.c_str(), action.c_str());
+  if (HasEgoFrame(schema)) {
+    std::fputs(EgoFrameTable(schema, t.obs).c_str(), stdout);
+  } else {
+    std::printf("%s\n", NonZeroFeatures(schema, t.obs).c_str());
+  }
+  if (!refused.empty()) std::printf("refused by the shield: %s\n", refused.c_str());
+  std::printf("forbidden here by the %zu active rules of %s:%s\n%s", rules.size(), db.c_str(),
+              text.empty() ? " nothing" : "", text.c_str());
+}
+
 // One logged transition, found by (run, episode, step): what the false-positive examples of a
 // rule report name.
 int LogShow(int argc, char** argv) {
@@ -125,22 +204,8 @@ int LogShow(int argc, char** argv) {
   if (!opts.Parse(argc, argv, 2)) return kOk;
   const rulebase::Schema schema = SchemaFromOptions(opts);
   const std::string run = opts.Positional(0);
-  const auto number = [](const std::string& text, const char* what) {
-    std::int64_t v = 0;
-    std::size_t used = 0;
-    try {
-      v = std::stoll(text, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (used == 0 || used != text.size() || v < 0) {
-      throw UsageError(std::string(what) + " must be a non-negative integer, got \"" + text +
-                       "\"");
-    }
-    return v;
-  };
-  const std::int64_t episode = number(opts.Positional(1), "EPISODE");
-  const std::int64_t step = number(opts.Positional(2), "STEP");
+  const std::int64_t episode = NonNegative(opts.Positional(1), "EPISODE");
+  const std::int64_t step = NonNegative(opts.Positional(2), "STEP");
   auto store = OpenStore(opts, schema, true, true);
   const std::vector<rulebase::Rule> rules = LoadActiveRules(*store);
   rulebase::ShieldEvaluator eval(rulebase::CompiledShield::Compile(schema, rules));
@@ -149,56 +214,12 @@ int LogShow(int argc, char** argv) {
   int found = 0;
   store->ForEachTransitionChunk(0, [&](const rulebase::TransitionChunk& c) {
     if (c.run_id != run) return;
-    for (int i = 0; i < c.rows; ++i) {
-      const auto k = static_cast<std::size_t>(i);
+    for (std::size_t k = 0; k < static_cast<std::size_t>(c.rows); ++k) {
       if (c.episodes.size() <= k || c.episodes[k] != episode || c.steps[k] != step) continue;
-      ++found;
-      const std::span<const double> obs(c.observations.data() + k * dim, dim);
-      const rulebase::ShieldResult r = eval.Evaluate(obs, true);
-      const std::string action = schema.actions().at(static_cast<std::size_t>(c.actions[k]));
-      // Each forbidden action with the rules that forbid it.
-      json::Json forbidden = json::Json::object();
-      std::string text;
-      for (int a = 0; a < schema.action_count(); ++a) {
-        if (!(r.forbidden >> a & 1u)) continue;
-        std::vector<std::string> by;
-        for (int f : r.fired) {
-          const rulebase::Rule& rule = rules[static_cast<std::size_t>(f)];
-          if (std::find(rule.actions.begin(), rule.actions.end(), a) != rule.actions.end()) {
-            by.push_back(rule.name);
-          }
-        }
-        const std::string& name = schema.actions()[static_cast<std::size_t>(a)];
-        forbidden[name] = by;
-        text += "  " + name + " <- ";
-        for (std::size_t j = 0; j < by.size(); ++j) text += (j ? ", " : "") + by[j];
-        text += (a == c.actions[k] ? "   (the action taken)\n" : "\n");
-      }
-      const std::string refused = r.bad_input.Describe(schema);
-      if (opts.Has("json")) {
-        json::Json o = json::Json::object();
-        for (int f = 0; f < schema.size(); ++f) {
-          o[schema.flat()[static_cast<std::size_t>(f)].name] = obs[static_cast<std::size_t>(f)];
-        }
-        json::Json row = {{"run", run},          {"episode", episode}, {"step", step},
-                          {"task", c.task},      {"action", action},   {"observation", o},
-                          {"forbidden", forbidden}};
-        if (!refused.empty()) row["refused"] = refused;
-        out.push_back(std::move(row));
-        continue;
-      }
-      if (found > 1) std::printf("\n");
-      std::printf("run %s episode %lld step %lld, task %s, action %s (logged as safe)\n",
-                  run.c_str(), static_cast<long long>(episode), static_cast<long long>(step),
-                  c.task.c_str(), action.c_str());
-      if (HasEgoFrame(schema)) {
-        std::fputs(EgoFrameTable(schema, obs).c_str(), stdout);
-      } else {
-        std::printf("%s\n", NonZeroFeatures(schema, obs).c_str());
-      }
-      if (!refused.empty()) std::printf("refused by the shield: %s\n", refused.c_str());
-      std::printf("forbidden here by the %zu active rules of %s:%s\n%s", rules.size(),
-                  store->path().c_str(), text.empty() ? " nothing" : "", text.c_str());
+      if (++found > 1 && !opts.Has("json")) std::printf("\n");
+      ShowTransition({run, episode, step, c.task, c.actions[k],
+                      std::span<const double>(c.observations.data() + k * dim, dim)},
+                     schema, rules, eval, store->path(), opts.Has("json") ? &out : nullptr);
     }
   });
   if (found == 0) {
