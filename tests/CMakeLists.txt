@@ -119,7 +119,8 @@ if(Python3_EXECUTABLE)
 else()
   set(rbs_doc_python python3)
 endif()
-add_test(NAME doc_commands COMMAND ${rbs_doc_python} ${CMAKE_CURRENT_SOURCE_DIR}/doc_commands_test.py
+add_test(NAME doc_commands COMMAND ${rbs_doc_python}
+  ${CMAKE_CURRENT_SOURCE_DIR}/doc_commands_test.py
   --rbs $<TARGET_FILE:rbs> --source ${PROJECT_SOURCE_DIR} --build ${PROJECT_BINARY_DIR}
   --tmp ${CMAKE_CURRENT_BINARY_DIR}/tmp)
 set_tests_properties(doc_commands PROPERTIES TIMEOUT 900 LABELS doc)

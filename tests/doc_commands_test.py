@@ -431,7 +431,8 @@ SELF_TEST_FAILURES = ["self.md:7: exit status 1, expected 0",
                       "self.md:19: exit status 2, expected 0",
                       "self.md:20: exit status 0, expected 2",
                       "self.md:25: its output lacks \"not in the output\"",
-                      "self.md:34: ran longer than 3 s: mark its block <!-- doc-test: skip (why) -->",
+                      "self.md:34: ran longer than 3 s: mark its block "
+                      "<!-- doc-test: skip (why) -->",
                       "self.md:47: exit status 2, expected 0"]
 
 
@@ -451,7 +452,8 @@ def self_test(args):
             extract_blocks(os.path.join(page_dir, "bare.md"), "bare.md")
             bad = "an unlabeled block was accepted"
         except DocError as e:
-            bad = "" if str(e).startswith("bare.md:3: a fenced block without a language") else str(e)
+            expected = "bare.md:3: a fenced block without a language"
+            bad = "" if str(e).startswith(expected) else str(e)
     finally:
         shutil.rmtree(page_dir, ignore_errors=True)
     ok = runner.failures == SELF_TEST_FAILURES and runner.ran == 14 and not bad and \
