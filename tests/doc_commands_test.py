@@ -27,16 +27,16 @@ happens to it; its items are separated by ';':
 
 Commands run with `set -o pipefail`, so `rbs ... | grep x` fails when rbs does; `| head` can
 fail too (SIGPIPE, exit 141) and is best avoided. A command's own line may end in
-`# doc-test: exit N` instead of a marker. Commands that start with `make`
-are never run (they rebuild the tree the test runs from); they are counted as skipped.
+`# doc-test: exit N` instead of a marker. Commands that start with `make` are never run (they
+rebuild the tree the test runs from); they are counted as skipped.
 
 Each Markdown file gets a fresh temporary directory that looks like the source tree (its
 top-level entries are symbolic links into it, and `build` links the build directory), so
 commands such as `rbs sim replay examples/scenes/merge.json ...` or `build/cli/rbs ...` work,
 and whatever they write lands in the temporary directory. The built `rbs` is first on PATH.
 All commands of a file run in one bash, in file order, so a command can use what an earlier one
-wrote, exported or changed (cd). A command that runs
-longer than --timeout seconds (default 60) fails: mark its block skip with the reason.
+wrote, exported or changed (cd). A command that runs longer than --timeout seconds (default
+60) fails: mark its block skip with the reason.
 
 A failure names FILE:LINE of the command and shows its exit status and the end of its output.
 Usage:
@@ -424,6 +424,21 @@ rule bad.vacuous: forbid faster when ego.vx > 30 and ego.vx < 20
 ```rules
 rule bad.unknown: forbid faster when lon(v) > 3
 ```
+
+```sh
+make demo
+```
+
+<!-- doc-test: requires no/such/file -->
+```sh
+false
+```
+
+<!-- doc-test: prelude examples/rules/highway.rules; exit 1; expect "why: redundant" -->
+```rules
+rule ok.two: forbid faster when exists v in vehicles: same_lane(v) and ahead(v)
+rule ok.three: forbid faster when exists v in vehicles: same_lane(v) and ahead(v) and gap(v) < 3
+```
 """
 
 # FILE:LINE of each failure the self-test page must produce, and nothing else.
@@ -445,7 +460,7 @@ def self_test(args):
         args.timeout = 3.0
         runner = Runner(args)
         runner.run_file(os.path.join(page_dir, "self.md"), "self.md")
-        bad = extract_blocks.__name__  # an unlabeled block is refused
+        # An unlabeled block is refused.
         with open(os.path.join(page_dir, "bare.md"), "w", encoding="utf-8") as f:
             f.write("text\n\n```\nrbs --version\n```\n")
         try:
@@ -456,12 +471,14 @@ def self_test(args):
             bad = "" if str(e).startswith(expected) else str(e)
     finally:
         shutil.rmtree(page_dir, ignore_errors=True)
-    ok = runner.failures == SELF_TEST_FAILURES and runner.ran == 14 and not bad and \
-        runner.skipped == {"the self-test's skipped block": 1}
+    skipped = {"the self-test's skipped block": 1, "a make target (it rebuilds the tree)": 1,
+               "needs no/such/file, which this build does not have": 1}
+    ok = runner.failures == SELF_TEST_FAILURES and runner.ran == 15 and not bad and \
+        runner.skipped == skipped
     print("self-test:", "ok" if ok else "FAILED")
     if not ok:
         print(f"  failures: {runner.failures}\n  expected: {SELF_TEST_FAILURES}\n"
-              f"  ran {runner.ran} (expected 14), skipped {runner.skipped}, {bad}")
+              f"  ran {runner.ran} (expected 15), skipped {runner.skipped}, {bad}")
     return 0 if ok else 1
 
 
@@ -496,7 +513,6 @@ def main():
         os.makedirs(args.tmp, exist_ok=True)
     root = tempfile.mkdtemp(prefix="rbs-doc-test-", dir=args.tmp)
     args.tmp = root
-    args.source_view = make_workdir(args.source, args.build, root)  # for 'requires
     args.source_view = make_workdir(args.source, args.build, root)  # for 'requires'
     if args.self_test:
         try:
