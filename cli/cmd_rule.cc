@@ -27,9 +27,12 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
                    : "check the rules of FILE against the rule base; changes nothing");
   opts.Positional("FILE", "a .rules file");
   AddStoreOptions(&opts);
-  opts.Switch("json", "print the report as JSON (rules.md section 4)");
+  AddPreludeOption(&opts);
+  opts.Switch("json", "print the report as JSON (docs/rules.md, \"The report\")");
   opts.Flag("timeout-ms", "10000",
-            "Z3 time bound per check, ms (a check that runs out is unknown: review)");
+            "Z3's own time bound per solver call, ms; Z3 may overrun it, so the hard bound on "
+            "each check is the solver worker's watchdog, max(3 x this, this + 2000) ms (30 s "
+            "by default); a check that runs out is unknown: review");
   opts.Flag("fp-max-rate", "0.05",
             "review when the rule forbids more than this share of the logged safe "
             "transitions of its actions");
@@ -49,7 +52,9 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
   if (!opts.Parse(argc, argv, 2)) return kOk;
   const rulebase::Schema schema = SchemaFromOptions(opts);
   std::vector<rulebase::Rule> rules;
-  if (!ReadRuleFile(opts.Positional(0), schema, &rules)) return kUsage;
+  if (!ReadRuleFile(opts.Positional(0), schema, &rules, PreludeFromOptions(opts))) {
+    return kUsage;
+  }
   if (rules.empty()) {
     throw UsageError(opts.Positional(0) + " holds no rules (a rule starts with 'rule NAME:'); "
                      "nothing was " + (add ? "added" : "checked"));
@@ -133,6 +138,10 @@ int RuleList(int argc, char** argv) {
     std::printf("%-28s %-3d %-8s %-24s %-18s %s\n", r.name.c_str(), r.version,
                 r.active ? "active" : "retired", actions.c_str(), r.mistake_class.c_str(),
                 r.doc.c_str());
+    if (!r.active && !r.retired_at.empty()) {  // why it left the base, on the next line
+      std::printf("%-28s     retired %s by %s: %s\n", "", r.retired_at.c_str(),
+                  r.retired_by.empty() ? "?" : r.retired_by.c_str(), r.retired_why.c_str());
+    }
   }
   std::printf("%zu rule%s\n", rules.size(), rules.size() == 1 ? "" : "s");
   return kOk;

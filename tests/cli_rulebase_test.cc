@@ -67,6 +67,8 @@ TEST_CASE("rbs rule add commits the library; list, show, retire, export work") {
   CHECK(r.out.find(less + " rules") != std::string::npos);
   r = RunRbs("rule list --all", dir);
   CHECK(r.out.find("rear_end.idle                1   retired") != std::string::npos);
+  CHECK(r.out.find(": too strict\n") != std::string::npos);  // the line after it says why
+  CHECK(r.out.find("     retired 20") != std::string::npos);
 
   // export -> add into a new database gives the same active set.
   r = RunRbs("rule export", dir);
@@ -216,4 +218,88 @@ TEST_CASE("rbs rule and shield work on another domain with --schema FILE") {
   r = RunRbs("rule list --schema missing.json --db toy.db", dir);
   CHECK(r.exit_code == 2);
   CHECK(r.err.find("error: --schema: missing.json: cannot read file") == 0);
+}
+
+// A file may use another file's consts and defs through --prelude (the library's ego-frame
+// helpers); without it, a missing def says where defs come from. Errors keep the user's lines.
+TEST_CASE("rbs rule check --prelude reads a library's consts and defs, not its rules") {
+  const std::string dir = FreshTempDir("cli_rule_prelude");
+  WriteFile(dir + "/mine.rules",
+            "# uses left_lane, lon, CAR_LEN and MARGIN of the library\n"
+            "rule mine.left_close: forbid lane_left\n"
+            "  when exists v in vehicles: left_lane(v) and abs(lon(v)) < CAR_LEN + MARGIN\n");
+  auto r = RunRbs("rule check mine.rules", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "mine.rules:3:30: error: unknown function 'left_lane': it is not a feature, a "
+                 "built-in or a def of this file; define it before its use ('def left_lane(...) "
+                 "= ...'), or read another file's consts and defs first with --prelude FILE "
+                 "(rbs rule check|add; docs/rules.md)\n");
+
+  r = RunRbs("rule check --prelude " + kLibrary + " mine.rules", dir);
+  INFO(r.err);
+  CHECK(r.exit_code == 0);
+  CHECK(r.out.find("rule mine.left_close (forbid lane_left): accept") == 0);
+  CHECK(r.out.find("1 of 1 rules accepted") != std::string::npos);  // none of the library's
+
+  // 'library' finds the expert library from any directory (here a temporary one).
+  const auto lib = RunRbs("rule check --prelude library mine.rules", dir);
+  CHECK(lib.exit_code == 0);
+  CHECK(lib.out.find("rule mine.left_close (forbid lane_left): accept") == 0);
+
+  // add stores the rule standalone: its canonical text carries the defs it uses.
+  r = RunRbs("rule add --prelude " + kLibrary + " mine.rules", dir);
+  CHECK(r.exit_code == 0);
+  r = RunRbs("rule show mine.left_close", dir);
+  CHECK(r.out.find("def left_lane(v) = ") != std::string::npos);
+  CHECK(r.out.find("rule rear_end") == std::string::npos);
+
+  // An error in the file is at its own line; a clash with the prelude names the file's line.
+  WriteFile(dir + "/bad.rules", "const LANE_W = 3\nrule b: forbid idle when lon(v) > 1\n");
+  r = RunRbs("rule check --prelude " + kLibrary + " bad.rules", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err.find("bad.rules:1:1: error: duplicate name 'LANE_W'") == 0);
+  CHECK(r.err.find("bad.rules:2:") != std::string::npos);
+
+  r = RunRbs("rule check --prelude nothing.rules mine.rules", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err.find("error: --prelude: nothing.rules: cannot read file") == 0);
+}
+
+// A logged transition, found by run, episode and step (what a false-positive example names),
+// shown in the ego's frame with the rules of the base that fire there.
+TEST_CASE("rbs log show prints a logged transition in the ego's frame with the firing rules") {
+  const std::string dir = FreshTempDir("cli_log_show");
+  WriteFile(dir + "/t.csv",
+            "action,task,episode,step,ego.present,ego.vx,ego.cos_h,vehicles.0.present,"
+            "vehicles.0.x,vehicles.0.y,vehicles.0.vx,vehicles.0.cos_h,obstacles.0.present,"
+            "obstacles.0.x,obstacles.0.y,lane_left_exists,task_highway\n"
+            "faster,highway,3,15,1,25,1,1,12,0.5,-5,1,1,80,-4,1,1\n"
+            "idle,highway,3,16,1,25,1,0,0,0,0,0,0,0,0,1,1\n");
+  REQUIRE(RunRbs("log import t.csv --run mine", dir).exit_code == 0);
+  REQUIRE(RunRbs("rule add " + kLibrary + " --force --timeout-ms 300", dir).exit_code == 0);
+  auto r = RunRbs("log show mine 3 15", dir);
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK(r.out.find("run mine episode 3 step 15, task highway, action faster (logged as safe)\n"
+                   "ego: speed 25.0 m/s along its heading, heading 0.0 deg") == 0);
+  CHECK(r.out.find("  vehicles.0   same         12.0      0.5       -5.0        0.0       0.0\n")
+        != std::string::npos);
+  CHECK(r.out.find("  obstacles.0  left         80.0     -4.0") != std::string::npos);
+  CHECK(r.out.find("lanes beside: left\n") != std::string::npos);
+  CHECK(r.out.find("  faster <- crossing.faster, rear_end.faster   (the action taken)\n") !=
+        std::string::npos);
+  CHECK(r.out.find("  lane_right <- no_lane.right\n") != std::string::npos);
+
+  r = RunRbs("log show mine 3 16 --json", dir);
+  CHECK(r.exit_code == 0);
+  CHECK(r.out.find("\"action\": \"idle\"") != std::string::npos);
+  CHECK(r.out.find("\"ego.vx\": 25") != std::string::npos);
+
+  r = RunRbs("log show mine 3 17", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "error: no logged transition of run 'mine' at episode 3 step 17 in ./rbs.db "
+                 "(rbs log runs lists the runs; the log keeps a sample)\n");
+  r = RunRbs("log show mine three 17", dir);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err == "error: EPISODE must be a non-negative integer, got \"three\"\n");
 }
