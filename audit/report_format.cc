@@ -1,6 +1,8 @@
 // Text and JSON renderings of the submission report.
 #include <cstdio>
+#include <set>
 #include <sstream>
+#include <string>
 
 #include "audit/format_util.h"
 #include "audit/report.h"
@@ -125,16 +127,44 @@ std::string RuleJson(const RuleReport& r, const rulebase::Schema& schema) {
   return s + "}}";
 }
 
-std::string Line(const std::string& check, const CheckResult& c, const std::string& evidence) {
+// One check: its result (`shown` instead when given), time, evidence and how it was answered.
+std::string Line(const std::string& check, const CheckResult& c, const std::string& evidence,
+                 const char* shown = nullptr) {
   char b[160];
-  std::snprintf(b, sizeof b, "  %-16s %-8s", check.c_str(), solver::ResultName(c.result));
+  std::snprintf(b, sizeof b, "  %-16s %-8s", check.c_str(),
+                shown != nullptr ? shown : solver::ResultName(c.result));
   std::string s = b;
   if (c.result != Result::kSkipped) {
     std::snprintf(b, sizeof b, " %8.1f ms", c.ms);
     s += b;
   }
   if (!evidence.empty()) s += "  " + evidence;
+  if (c.result != Result::kSkipped && !c.method.empty()) s += "  (by " + c.method + ")";
   return s + "\n";
+}
+
+// What to do about a verdict's reason ("deadlock: ..." -> the next step), docs/rules.md.
+std::string NextStep(const std::string& why) {
+  const std::string check = why.substr(0, why.find(':'));
+  if (why.find(": unknown") != std::string::npos) {
+    return "the solver could not decide: simplify the condition (fewer products), or raise "
+           "--timeout-ms; the watchdog bounds each check";
+  }
+  if (check == "duplicate") return "nothing to add: the active rule says the same";
+  if (check == "stratified") return "break the cycle: a rule may not test an action whose rules test its own";
+  if (check == "vacuous") return "the condition never holds in the schema's ranges: check constants and units";
+  if (check == "tautology") return "it would forbid its actions everywhere: add the guard that makes it specific";
+  if (check == "incident") return "it does not fire on the incident's state: widen it, or submit it without --incident";
+  if (check == "redundant") return "not needed: the rules named above already forbid it wherever it fires";
+  if (check == "deadlock") {
+    return "narrow the rule (a task guard, a tighter threshold), give the rule whose action "
+           "should be kept a lower severity, or commit with --force if the deadlock is real";
+  }
+  if (check == "false_positives") {
+    return "narrow it so that the examples above are outside (rbs log show RUN EPISODE STEP "
+           "shows one), or raise --fp-max-rate with a reason";
+  }
+  return "";
 }
 
 std::string WitnessText(const rulebase::Schema& schema, const solver::DeadlockWitness& w) {
@@ -165,9 +195,14 @@ std::string RuleText(const RuleReport& r, const rulebase::Schema& schema) {
   s += Line("incident", r.incident, r.incident.reason);
   s += Line("redundant", r.redundant,
             r.redundant.rules.empty() ? "" : "implied by " + Join(r.redundant.rules));
-  s += Line(
-      "subsumes", r.subsumes,
-      r.subsumes.rules.empty() ? "none" : Join(r.subsumes.rules) + " (candidates for retirement)");
+  // Information, not a failure: the rules it makes redundant, which may be retired.
+  s += Line("subsumes", r.subsumes,
+            r.subsumes.rules.empty()
+                ? "none"
+                : Join(r.subsumes.rules) +
+                      " (candidates for retirement: redundant once it is in; rbs rule retire "
+                      "NAME --why ...)",
+            r.subsumes.result == Result::kFail ? "info" : nullptr);
   s += Line("deadlock", r.deadlock.check,
             r.deadlock.check.result == Result::kFail ? "every action forbidden in:" : "");
   if (r.deadlock.witness) {
@@ -188,7 +223,15 @@ std::string RuleText(const RuleReport& r, const rulebase::Schema& schema) {
   const FalsePositiveResult& fp = r.false_positives;
   char b[200];
   if (fp.skipped) {
-    s += "  false_positives  skipped   (no logged transitions)\n";
+    const bool degenerate =
+        r.vacuous.result == Result::kFail || r.tautology.result == Result::kFail;
+    const bool not_checked = r.duplicate.result == Result::kFail ||
+                             r.stratified.result == Result::kFail;
+    s += std::string("  false_positives  skipped   (") +
+         (degenerate     ? "not scanned: the condition is vacuous or a tautology"
+          : not_checked ? "not scanned: the rule was not checked further"
+                        : "no logged transitions") +
+         ")\n";
   } else {
     std::snprintf(b, sizeof b,
                   "  false_positives  %-8s %8.1f ms  %lld of %lld logged safe transitions of "
@@ -202,6 +245,10 @@ std::string RuleText(const RuleReport& r, const rulebase::Schema& schema) {
     std::snprintf(b, sizeof b, "                   it fires on %lld of %lld logged states\n",
                   static_cast<long long>(fp.fires_on), static_cast<long long>(fp.logged));
     s += b;
+    if (!fp.examples.empty()) {
+      s += "                   the deepest (depth: how far inside the condition the state lies, "
+           "in its comparisons' units; rbs log show RUN EPISODE STEP shows one):\n";
+    }
     for (const auto& e : fp.examples) {
       std::snprintf(b, sizeof b, " (depth %.2f)", e.depth);
       s += "      run " + e.ref.run + " episode " + std::to_string(e.ref.episode) + " step " +
@@ -209,7 +256,12 @@ std::string RuleText(const RuleReport& r, const rulebase::Schema& schema) {
            schema.actions()[e.action] + b + "\n";
     }
   }
-  for (const auto& why : r.reasons) s += "  why: " + why + "\n";
+  std::set<std::string> told;
+  for (const auto& why : r.reasons) {
+    s += "  why: " + why + "\n";
+    const std::string next = NextStep(why);
+    if (!next.empty() && told.insert(next).second) s += "  next: " + next + "\n";
+  }
   return s;
 }
 

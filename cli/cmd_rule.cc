@@ -37,9 +37,11 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
             "review when the rule forbids more than this share of the logged safe "
             "transitions of its actions");
   opts.Flag("fp-min-sample", "30", "... on at least this many of them (fewer never decide)");
+  opts.Flag("incident", "",
+            "the incident the rules answer (an id in the database): each must forbid the "
+            "crash's action in its state (the incident check)");
   if (add) {
     opts.Flag("author", "", "who submits the rules (default: $USER)");
-    opts.Flag("incident", "", "the incident the rules answer (an id in the database)");
     opts.Flag("note", "", "a note stored with the new rule set");
     opts.Switch("force", "also commit rules that need review or were rejected (recorded as an "
                          "override with the author; name or condition clashes stay refused)");
@@ -73,8 +75,12 @@ int RuleCheckOrAdd(int argc, char** argv, bool add) {
     store = OpenStore(opts, schema, /*read_only=*/!add, /*must_exist=*/false);
   }
   std::optional<std::int64_t> incident;
-  if (add && opts.Has("incident")) {
+  if (opts.Has("incident")) {
     incident = opts.GetInt("incident", 1, INT64_MAX);
+    if (store == nullptr) {
+      throw UsageError("--incident " + std::to_string(*incident) +
+                       ": no database to read it from (--db, default ./rbs.db)");
+    }
     if (!store->GetIncident(*incident)) {
       throw UsageError("--incident " + std::to_string(*incident) + ": no such incident in " +
                        store->path());

@@ -116,6 +116,10 @@ set_tests_properties(experiment_resume PROPERTIES TIMEOUT 600 LABELS experiment)
 
 # The doc test: every command of the README and docs/*.md that runs in under a minute, and every
 # rule example, in a temporary directory (tests/doc_commands_test.py describes the markers).
+# Not in the sanitized build: its commands' one-minute limits hold for the release binary (a
+# 100k-step training run takes 10 s there and several minutes under ASan), and what it checks is
+# the docs, which the release build's run covers.
+if(NOT (RBS_SANITIZE OR RBS_BUILD_FUZZERS))
 if(Python3_EXECUTABLE)
   set(rbs_doc_python ${Python3_EXECUTABLE})
 else()
@@ -132,6 +136,7 @@ add_test(NAME doc_commands_self_test COMMAND ${rbs_doc_python}
   --rbs $<TARGET_FILE:rbs> --source ${PROJECT_SOURCE_DIR} --build ${PROJECT_BINARY_DIR}
   --tmp ${CMAKE_CURRENT_BINARY_DIR}/tmp)
 set_tests_properties(doc_commands_self_test PROPERTIES TIMEOUT 120 LABELS doc)
+endif()
 
 add_test(NAME layering COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_layering.sh ${PROJECT_SOURCE_DIR})
 add_test(NAME layering_self_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_layering.sh --self-test)

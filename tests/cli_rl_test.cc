@@ -13,6 +13,7 @@
 using rbs::test::FreshTempDir;
 using rbs::test::RunRbs;
 using rbs::test::Slurp;
+using rbs::test::WriteFile;
 
 namespace {
 
@@ -239,6 +240,13 @@ TEST_CASE("rbs train --agents: a shared rule base for all agents, or one each") 
     const auto replay = RunRbs("incident replay 1 --db shared/rbs.db", dir);
     CHECK(replay.exit_code == 0);
     CHECK(replay.out.find("incident 1: crash reproduced") != std::string::npos);
+    // rbs rule check --incident: the incident check runs without committing anything.
+    WriteFile(dir + "/all.rules",
+              "rule all: forbid lane_left, idle, lane_right, faster, slower when ego.vx >= 0\n");
+    const auto check = RunRbs("rule check --db shared/rbs.db --incident 1 all.rules", dir);
+    CHECK(check.exit_code == 1);  // a tautology: rejected
+    CHECK(check.out.find("  incident         pass") != std::string::npos);
+    CHECK(RunRbs("rule check --db shared/rbs.db --incident 99999 all.rules", dir).exit_code == 2);
     const auto show = RunRbs("incident show 1 --db shared/rbs.db", dir);
     CHECK(show.exit_code == 0);
     CHECK(show.out.find("crash at step") != std::string::npos);
