@@ -97,7 +97,7 @@ bool TestsAllowed(const rulebase::Expr& e, bool negated = false) {
 // The declared deadlock semantics at a deadlock witness: resolved, and seen nowhere, is
 // information; unresolved or observed goes to review.
 void JudgeDeadlock(const rulebase::Schema& schema, const std::vector<rulebase::Rule>& base,
-                   const rulebase::Rule& rule, bool seen, RuleReport* rr) {
+                   const rulebase::Rule& rule, bool often, RuleReport* rr) {
   if (rr->deadlock.check.result != Result::kFail || !rr->deadlock.witness) return;
   std::vector<rulebase::Rule> with = base;
   with.push_back(rule);
@@ -113,8 +113,10 @@ void JudgeDeadlock(const rulebase::Schema& schema, const std::vector<rulebase::R
                                    std::to_string(rulebase::kUnresolvedSeverity) + " and above";
     return;
   }
-  if (seen) {
-    rr->deadlock_unresolved_why = "resolved there, but an observed state shows the deadlock";
+  if (often) {
+    rr->deadlock_unresolved_why =
+        "resolved there, but " + std::to_string(rr->deadlock_observed) +
+        " observed states show the deadlock: the base meets it often";
     return;
   }
   // Resolved at the witness is not enough: the verifier must have shown that the severities
@@ -130,7 +132,11 @@ void JudgeDeadlock(const rulebase::Schema& schema, const std::vector<rulebase::R
   rr->deadlock.check.result = Result::kPass;
   rr->deadlock.check.reason = "new deadlock states, each resolved by the base's severities "
                               "(proven for every state); at the witness " +
-                              rr->deadlock_choice + " allowed";
+                              rr->deadlock_choice + " allowed" +
+                              (rr->deadlock_observed > 0
+                                   ? "; seen in " + std::to_string(rr->deadlock_observed) +
+                                         " observed state(s)"
+                                   : std::string());
 }
 
 }  // namespace
@@ -203,11 +209,22 @@ SubmissionReport CheckSubmission(const rulebase::Schema& schema, solver::Checker
       rr.subsumes =
           checker.Subsumes(rule, FindStillNeeded(schema, base, rule, nullptr, incident_obs));
       // An observed state settles a deadlock in milliseconds; the solver is asked otherwise.
+      // Seen often, it is a review without the solver; seen rarely, the solver still has to
+      // show that the severities resolve every new deadlock state.
       std::optional<solver::DeadlockResult> observed =
-          FindObservedDeadlock(schema, base, rule, options.log, incident_obs);
-      const bool seen = observed.has_value();
-      rr.deadlock = observed ? std::move(*observed) : checker.Deadlock(rule);
-      JudgeDeadlock(schema, base, rule, seen, &rr);
+          FindObservedDeadlock(schema, base, rule, options.log, incident_obs,
+                               options.often_observed, &rr.deadlock_observed);
+      const bool often = observed.has_value() && rr.deadlock_observed >= options.often_observed;
+      if (often) {
+        rr.deadlock = std::move(*observed);
+      } else {
+        rr.deadlock = checker.Deadlock(rule);
+        // The solver gave no deadlock (unknown), but a state shows one: that state decides.
+        if (observed && rr.deadlock.check.result != Result::kFail) {
+          rr.deadlock = std::move(*observed);
+        }
+      }
+      JudgeDeadlock(schema, base, rule, often, &rr);
       if (options.log) {
         rr.false_positives =
             ScanFalsePositives(schema, rulebase::FlattenAgainst(rule, base), *options.log,

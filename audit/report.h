@@ -50,6 +50,10 @@ struct SubmissionOptions {
   // Accepted rules of the submission join the checker's base, so later rules of the same file
   // are checked against them (what `rule add` commits). The checker's base changes either way.
   bool chain = true;
+  // A new deadlock that the declared semantics resolve in every state is information, unless
+  // at least this many observed states (the incident's and the logged ones) show it: then the
+  // base meets it often, and it goes to review like an unresolved one.
+  int often_observed = 3;
 };
 
 struct RuleReport {
@@ -64,11 +68,13 @@ struct RuleReport {
   // The rule tests allowed(a): adding it may allow an action its base forbade before.
   bool may_allow = false;
   // A deadlock witness: what the base's declared semantics (rulebase/deadlock.h) allows there,
-  // e.g. "idle, slower (severity 1)". `deadlock_resolved`: the semantics resolves it and no
-  // observed state (the incident, a logged transition) shows it, so it is information and the
+  // e.g. "idle, slower (severity 1)". `deadlock_resolved`: the semantics resolves every new
+  // deadlock state (the verifier showed it) and fewer than SubmissionOptions::often_observed
+  // observed states (the incident, logged transitions) show one, so it is information and the
   // check passes; otherwise it goes to review.
   std::string deadlock_choice;
   bool deadlock_resolved = false;
+  int deadlock_observed = 0;  // observed states showing the new deadlock (up to often_observed)
   // When the deadlock goes to review: why the declared semantics did not settle it ("a tie:
   // ...", "seen in an observed state", "not shown for every new deadlock state").
   std::string deadlock_unresolved_why;

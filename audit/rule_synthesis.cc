@@ -12,6 +12,7 @@
 #include <span>
 #include <stdexcept>
 
+#include "rulebase/deadlock.h"
 #include "rulebase/eval_exact.h"
 #include "rulebase/rules.h"
 
@@ -320,7 +321,10 @@ std::string RuleText(const SynthesizedRule& r, std::int64_t id) {
   doc += ": " + r.what;
   return std::string(kPrelude) + "\nrule synth." + r.klass + "." + r.action + ".i" +
          std::to_string(id) + " \"" + Sanitize(doc) + "\":\n  forbid " + r.action +
-         "\n  when " + r.when + "\n  class " + r.klass + "\n";
+         "\n  when " + r.when + "\n  class " + r.klass + "\n" +
+         (r.severity != rulebase::kDefaultSeverity
+              ? "  severity " + std::to_string(r.severity) + "\n"
+              : std::string());
 }
 
 // Fills the parts of `r` for candidate `c` (nullptr: T0).
@@ -645,6 +649,28 @@ void SetIncident(SynthesizedRule* r, std::int64_t id, const rulebase::Schema& sc
     throw std::logic_error("a renamed synthesized rule does not parse: " + parsed.ErrorText());
   }
   r->rule = std::move(parsed.rules[0]);
+}
+
+int LibrarySeverity(const std::vector<rulebase::Rule>& library, const rulebase::Schema& schema,
+                    const std::string& klass, const std::string& action) {
+  const auto& names = schema.actions();
+  const auto at = std::find(names.begin(), names.end(), action);
+  const int a = at == names.end() ? -1 : static_cast<int>(at - names.begin());
+  auto forbids = [a](const rulebase::Rule& r) {
+    return std::find(r.actions.begin(), r.actions.end(), a) != r.actions.end();
+  };
+  int both = -1, same_class = -1, same_action = -1;
+  for (const rulebase::Rule& r : library) {
+    if (r.mistake_class == klass && forbids(r)) both = std::max(both, r.severity);
+    if (r.mistake_class == klass) same_class = std::max(same_class, r.severity);
+    if (forbids(r) && r.severity < rulebase::kUnresolvedSeverity) {
+      same_action = std::max(same_action, r.severity);
+    }
+  }
+  if (both >= 0) return both;
+  if (same_class >= 0) return same_class;
+  if (same_action >= 0) return same_action;
+  return rulebase::kDefaultSeverity;
 }
 
 const std::vector<std::string>& SynthesisTerms() {

@@ -102,6 +102,10 @@ struct SynthesizedRule {
   int candidates = 0, feasible = 0;  // how many candidates were tried and were feasible
   // The parts the text is built from (SetIncident rebuilds it for another incident id).
   std::string klass, action, when, what, incident_text;
+  // The `severity` clause (rulebase/deadlock.h); the default writes none. The synthesis
+  // analyst takes it from the library's rules of the same class and action
+  // (LibrarySeverity), so that the base's deadlock semantics stay consistent.
+  int severity = rulebase::kDefaultSeverity;
 };
 
 // Precondition: `schema` has the highway rows (ego with x, y, vx, vy, cos_h, sin_h; vehicles
@@ -114,6 +118,13 @@ SynthesizedRule SynthesizeRule(const rulebase::Schema& schema, const SynthesisTa
 // Renames a found rule for incident `id` (its name synth.<class>.<action>.i<id> and its doc)
 // and re-parses it. Precondition: rule.found.
 void SetIncident(SynthesizedRule* rule, std::int64_t id, const rulebase::Schema& schema);
+
+// The severity a rule of mistake class `klass` forbidding `action` gets from `library`: the
+// largest among the library's rules of that class that forbid the action, else among its rules
+// of that class, else among its rules that forbid the action below kUnresolvedSeverity (a
+// deadlock entry forbids driving on towards what the other rules guard), else the default.
+int LibrarySeverity(const std::vector<rulebase::Rule>& library, const rulebase::Schema& schema,
+                    const std::string& klass, const std::string& action);
 
 // The vocabulary's term names, in preference order.
 const std::vector<std::string>& SynthesisTerms();

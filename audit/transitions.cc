@@ -122,8 +122,10 @@ std::optional<solver::DeadlockResult> ObservedDeadlock(const rulebase::Schema& s
                                                        const std::vector<rulebase::Rule>& given,
                                                        bool must_fire_last,
                                                        const TransitionLog* log,
-                                                       std::span<const double> incident) {
+                                                       std::span<const double> incident,
+                                                       int want = 1, int* count = nullptr) {
   const auto t0 = std::chrono::steady_clock::now();
+  int seen = 0;  // observed deadlock states, up to `want`
   const int actions = schema.action_count();
   const std::uint32_t all = actions >= 32 ? ~0u : (1u << actions) - 1u;
   if (given.empty()) return std::nullopt;
@@ -145,7 +147,7 @@ std::optional<solver::DeadlockResult> ObservedDeadlock(const rulebase::Schema& s
   // Compiled evaluation never forbids less than the exact semantics: a candidate is confirmed
   // exactly, action by action.
   auto consider = [&](std::span<const double> obs) {
-    if (found || obs.size() != width) return false;
+    if (seen >= want || obs.size() != width) return false;
     // The new rule alone first: it fires on few states, the whole base is costlier.
     if (must_fire != nullptr && only_rule->Forbidden(obs) == 0) return false;
     if ((with_rule.Forbidden(obs) & all) != all) return false;
@@ -165,6 +167,8 @@ std::optional<solver::DeadlockResult> ObservedDeadlock(const rulebase::Schema& s
       }
       if (w.fired[a].empty()) return false;  // within a compiled margin only
     }
+    ++seen;
+    if (found) return false;  // counted; the first one is the witness
     w.exact = true;
     found.emplace();
     found->check.result = solver::Result::kFail;
@@ -172,9 +176,9 @@ std::optional<solver::DeadlockResult> ObservedDeadlock(const rulebase::Schema& s
     return true;
   };
   if (consider(incident)) where = "the incident's observation";
-  if (!found && log != nullptr) {
+  if (seen < want && log != nullptr) {
     log->ForEachBatch([&](const TransitionBatch& b) {
-      for (int i = 0; i < b.count && !found; ++i) {
+      for (int i = 0; i < b.count && seen < want; ++i) {
         if (consider(b.observations.subspan(i * width, width))) {
           const TransitionRef ref = b.ref ? b.ref(i) : TransitionRef{};
           where = "a logged state";
@@ -187,6 +191,7 @@ std::optional<solver::DeadlockResult> ObservedDeadlock(const rulebase::Schema& s
       }
     });
   }
+  if (count != nullptr) *count = seen;
   if (!found) return std::nullopt;
   found->check.method = "observed";
   found->check.reason = (must_fire != nullptr ? "it creates a state where every action is "
@@ -254,10 +259,11 @@ std::vector<std::string> SoleForbidders(const rulebase::Schema& schema,
 
 std::optional<solver::DeadlockResult> FindObservedDeadlock(
     const rulebase::Schema& schema, const std::vector<rulebase::Rule>& base,
-    const rulebase::Rule& rule, const TransitionLog* log, std::span<const double> incident) {
+    const rulebase::Rule& rule, const TransitionLog* log, std::span<const double> incident,
+    int want, int* count) {
   std::vector<rulebase::Rule> rules = base;
   rules.push_back(rule);
-  return ObservedDeadlock(schema, rules, true, log, incident);
+  return ObservedDeadlock(schema, rules, true, log, incident, std::max(want, 1), count);
 }
 
 std::optional<solver::DeadlockResult> FindObservedBaseDeadlock(

@@ -114,9 +114,12 @@ FalsePositiveResult ScanFalsePositives(const rulebase::Schema& schema, const rul
 // new deadlock, as solver::Checker::Deadlock asks), confirmed by the exact evaluator. Such a state
 // is a witness of the same question the solver answers (solver::Checker::Deadlock), found in
 // milliseconds instead of seconds. nullopt when none is found (the solver decides then).
+// `count`, when given, receives how many observed states show such a deadlock, counting on
+// past the first up to `want`.
 std::optional<solver::DeadlockResult> FindObservedDeadlock(
     const rulebase::Schema& schema, const std::vector<rulebase::Rule>& base,
-    const rulebase::Rule& rule, const TransitionLog* log, std::span<const double> incident);
+    const rulebase::Rule& rule, const TransitionLog* log, std::span<const double> incident,
+    int want = 1, int* count = nullptr);
 
 // The same questions for a whole base (the audit): a state where `rules` forbid every action,
 // and the rules that are the only one forbidding one of their actions somewhere (so not

@@ -351,6 +351,10 @@ SynthMae::Attempt SynthMae::TryRule(Pending* p, std::vector<rulebase::Rule>* bas
                            : store_->AddIncident(*current_, scenario_, current_task_,
                                                  current_step_, rule.klass);
   }
+  if (library_analyst_) {
+    rule.severity =
+        audit::LibrarySeverity(library_analyst_->library(), schema_, rule.klass, rule.action);
+  }
   audit::SetIncident(&rule, id, schema_);
   ++stats_.synthesized;
   if (out->mistake_class.empty()) out->mistake_class = rule.klass;

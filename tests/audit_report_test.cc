@@ -247,7 +247,8 @@ TEST_CASE("a deadlock seen in the logged states is reported without asking the s
   // Without the rule that completes it, the base alone is not reported (the rule must fire).
   const auto other = One("rule far: forbid slower when ego.vx > 39");
   CHECK_FALSE(FindObservedDeadlock(schema, active, other, &log, {}));
-  // The report uses it: the same verdict as the solver's, with the logged state as witness.
+  // Seen once, the solver still decides whether the severities resolve every such state (here
+  // they declare nothing: review), and the report counts the observed state.
   solver::Verifier v(schema);
   v.SetBase(active);
   SubmissionOptions o;
@@ -255,7 +256,21 @@ TEST_CASE("a deadlock seen in the logged states is reported without asking the s
   const SubmissionReport r = CheckSubmission(schema, v, active, {jam}, o);
   REQUIRE(r.rules.size() == 1);
   CHECK(r.rules[0].verdict == Verdict::kReview);
-  CHECK(r.rules[0].deadlock.check.reason.find("a logged state") != std::string::npos);
+  CHECK(r.rules[0].deadlock_observed == 1);
+  // Seen often (3 observed states), the report uses the logged state without the solver.
+  int count = 0;
+  log.Add(boxed, 1, {"run8", 4, 5, "highway"});
+  log.Add(boxed, 1, {"run8", 5, 5, "highway"});
+  CHECK(FindObservedDeadlock(schema, active, jam, &log, {}, 3, &count));
+  CHECK(count == 3);
+  solver::Verifier v2(schema);
+  v2.SetBase(active);
+  const SubmissionReport r2 = CheckSubmission(schema, v2, active, {jam}, o);
+  REQUIRE(r2.rules.size() == 1);
+  CHECK(r2.rules[0].verdict == Verdict::kReview);
+  CHECK(r2.rules[0].deadlock_observed == 3);
+  CHECK(r2.rules[0].deadlock.check.reason.find("a logged state") != std::string::npos);
+  CHECK(r2.rules[0].deadlock_unresolved_why.rfind("a tie", 0) == 0);  // toy rules: severity 1
   solver::Verifier fresh(schema);
   fresh.SetBase(active);
   CHECK(fresh.Deadlock(jam).check.result == Result::kFail);

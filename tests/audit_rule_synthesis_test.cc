@@ -2,6 +2,7 @@
 #include <catch2/catch.hpp>
 
 #include "audit/rule_synthesis.h"
+#include "rulebase/deadlock.h"
 #include "rulebase/eval_exact.h"
 #include "rulebase/rules.h"
 #include "rulebase/schema_json.h"
@@ -243,6 +244,30 @@ TEST_CASE("a synthesized rule's text parses back to the same rule", "[synth]") {
   SetIncident(&r, 97, Highway());
   CHECK(r.rule.name == "synth.rear_end.idle.i97");
   CHECK(rulebase::RuleKey(r.rule, Highway()) == key);
+  // A severity (the library's, for the class and action) is written and parsed back.
+  r.severity = 2;
+  SetIncident(&r, 98, Highway());
+  CHECK(r.rule.severity == 2);
+  CHECK(r.text.find("\n  severity 2\n") != std::string::npos);
+}
+
+TEST_CASE("a synthesized rule takes the severity the library gives its class and action") {
+  const std::vector<rulebase::Rule> library = rulebase::ParseRules(R"(
+rule a: forbid idle when ego.vx > 30 class rear_end severity 2
+rule b: forbid slower when ego.vx > 35 class rear_end
+rule c: forbid faster when ego.vx > 25 class obstacle severity 3
+rule d: forbid lane_left when not lane_left_exists class no_lane severity 5
+)", "lib.rules", Highway()).rules;
+  REQUIRE(library.size() == 4);
+  CHECK(LibrarySeverity(library, Highway(), "rear_end", "idle") == 2);    // class and action
+  CHECK(LibrarySeverity(library, Highway(), "rear_end", "slower") == 1);  // b: the default
+  CHECK(LibrarySeverity(library, Highway(), "rear_end", "faster") == 2);  // the class's largest
+  CHECK(LibrarySeverity(library, Highway(), "deadlock_entry", "faster") == 3);  // the action's
+  // Leaving the road's severity is not taken for an action by another class.
+  CHECK(LibrarySeverity(library, Highway(), "deadlock_entry", "lane_left") ==
+        rulebase::kDefaultSeverity);
+  CHECK(LibrarySeverity(library, Highway(), "no_lane", "lane_left") == 5);
+  CHECK(LibrarySeverity({}, Highway(), "rear_end", "idle") == rulebase::kDefaultSeverity);
 }
 
 }  // namespace

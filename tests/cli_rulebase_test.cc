@@ -23,8 +23,9 @@ const char* kObsCsv =
 
 }  // namespace
 
-// The library has states where every action is forbidden (the verifier's deadlock check says
-// so, verdict "review"), so adding it takes --force; every rule is committed, so it exits 0.
+// The library has states where every action is forbidden, all resolved to braking by its
+// severities (information); a check that runs out of its short bound is a review, so the test
+// adds it with --force; every rule is committed, so it exits 0.
 TEST_CASE("rbs rule add commits the library; list, show, retire, export work") {
   const std::string dir = FreshTempDir("cli_rule");
   // A short solver bound keeps the test fast; a check that runs out is unknown -> review.
@@ -35,7 +36,7 @@ TEST_CASE("rbs rule add commits the library; list, show, retire, export work") {
   INFO(r.err);
   REQUIRE(r.exit_code == 0);
   CHECK(r.out.find("committed " + n + " of " + n + " rules to ./rbs.db") != std::string::npos);
-  CHECK(r.out.find(": review") != std::string::npos);  // the reasons are still reported
+  CHECK(r.out.find("rule rear_end.faster (forbid faster): ") != std::string::npos);
 
   r = RunRbs("rule list --json", dir);
   CHECK(r.exit_code == 0);
