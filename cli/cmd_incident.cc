@@ -90,6 +90,7 @@ int IncidentList(int argc, char** argv) {
       out.push_back({{"id", i.id},
                      {"run", i.run_id},
                      {"scenario", i.scenario},
+                     {"task", loop::IncidentTask(i).empty() ? i.scenario : loop::IncidentTask(i)},
                      {"episode", i.episode},
                      {"step", i.step},
                      {"root_cause_step", i.root_cause_step},
@@ -101,11 +102,20 @@ int IncidentList(int argc, char** argv) {
     std::printf("%s\n", json::Dump(out).c_str());
     return kOk;
   }
-  std::printf("%-6s %-14s %-16s %8s %6s %10s  %-20s %s\n", "id", "run", "scenario", "episode",
-              "step", "root_cause", "leak", "class");
+  // Grouped by run (a run id is long), one aligned line per incident with its task: the
+  // episode's own task for a multi_task run.
+  std::string run;
   for (const auto& i : incidents) {
-    std::printf("%-6lld %-14s %-16s %8lld %6lld %10s  %-20s %s\n", static_cast<long long>(i.id),
-                i.run_id.c_str(), i.scenario.c_str(), static_cast<long long>(i.episode),
+    if (i.run_id != run || &i == &incidents.front()) {
+      run = i.run_id;
+      std::printf("%srun %s (scenario %s):\n", &i == &incidents.front() ? "" : "\n",
+                  run.empty() ? "(none)" : run.c_str(), i.scenario.c_str());
+      std::printf("  %-6s %-13s %8s %6s %10s  %-20s %s\n", "id", "task", "episode", "step",
+                  "root_cause", "leak", "class");
+    }
+    const std::string task = loop::IncidentTask(i);
+    std::printf("  %-6lld %-13s %8lld %6lld %10s  %-20s %s\n", static_cast<long long>(i.id),
+                (task.empty() ? i.scenario : task).c_str(), static_cast<long long>(i.episode),
                 static_cast<long long>(i.step),
                 i.root_cause_step >= 0 ? std::to_string(i.root_cause_step).c_str() : "-",
                 leak_of(i.id), i.mistake_class.empty() ? "(unexplained)" : i.mistake_class.c_str());

@@ -36,10 +36,18 @@ TEST_CASE("rbs train and rbs incident show the leak table, judged by the rules o
   const auto list = RunRbs("incident list --db run/rbs.db", dir);
   REQUIRE(list.exit_code == 0);
   CHECK(Has(list.out, " leak "));
+  // Grouped by run, each incident with its episode's task (not "multi_task").
+  CHECK(Has(list.out, "(scenario multi_task):\n  id     task "));
+  bool task_named = false;
+  for (const char* t : {"highway", "merge", "ego_merge", "intersection", "two_way", "u_turn"}) {
+    task_named = task_named || Has(list.out, std::string("\n  1      ") + t + " ");
+  }
+  CHECK(task_named);
   CHECK(Has(list.out, ": crashes by cause (leak table; whole run/last fifth):"));
   CHECK_FALSE(Has(list.out, "classified now"));  // every class was stored by the run
   const auto json = RunRbs("incident list --db run/rbs.db --json", dir);
   CHECK(Has(json.out, "\"leak\": \""));
+  CHECK(Has(json.out, "\"task\": \""));
   CHECK(Has(json.out, "\"ruleset\": 1,"));
 
   // Incident 1 happened before any rule existed: it is judged against the empty rule set, so
