@@ -669,6 +669,16 @@ class AgentRun {
       sum.notes.push_back("the learned shield trained " + std::to_string(sum.learned_updates) +
                           " times on " + std::to_string(sum.active_rules) + " unsafe pairs");
     }
+    if (const std::int64_t batch = config_.BatchSize();
+        batch > 0 && config_.total_steps % batch != 0) {
+      // PPO trains in whole batches: say so rather than silently run fewer steps.
+      sum.notes.push_back("--steps " + std::to_string(config_.total_steps) + " ran as " +
+                          std::to_string(config_.total_steps / batch * batch) +
+                          ": whole batches of " +
+                          std::to_string(batch) + " steps (" +
+                          std::to_string(config_.num_steps) + " per env x " +
+                          std::to_string(config_.num_envs) + " envs)");
+    }
     if (o_.algo == "ppo-lag") {
       std::ostringstream n;
       n << "final penalty lambda " << sum.lagrange_multiplier << " (cost limit "

@@ -71,6 +71,12 @@ TEST_CASE("rbs train on cartpole writes the logs, the policy and a summary; eval
   REQUIRE(doc.has_value());
   CHECK((*doc)["policy"].get<std::string>() == odd);
   CHECK((*doc)["episodes"].get<int>() == 2);
+  // Steps that are not whole batches: the run says how many it ran.
+  const auto part = RunRbs("train --algo ppo --env cartpole --steps 1000 --envs 2 --out part", dir);
+  REQUIRE(part.exit_code == 0);
+  CHECK(part.out.find("note: --steps 1000 ran as 768: whole batches of 256 steps (128 per env x "
+                      "2 envs)\n") != std::string::npos);
+  CHECK(r.out.find("note: --steps") == std::string::npos);  // 4096 is 8 batches
   // The same run again is bit-identical (determinism through the command line).
   const auto again = RunRbs("train --algo ppo --env cartpole --steps 4096 --seed 3 --out run2 "
                             "--quiet", dir);
