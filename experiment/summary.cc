@@ -60,6 +60,26 @@ std::string DistinctRules(const Group& g) {
   return std::to_string(all.size());
 }
 
+// The training summary's rate (run.txt crash_rate.last_fifth): catastrophes per episode over
+// the episodes that ended in the last fifth of the run's steps, one value per run (agent 0).
+std::vector<double> LastFifthRates(const Group& g) {
+  std::vector<double> out;
+  for (const RunData* r : g.runs) {
+    if (r->agent_episodes.empty()) continue;
+    std::int64_t last_step = 0;
+    for (const Episode& e : r->agent_episodes.front()) last_step = std::max(last_step, e.step);
+    const std::int64_t total = std::max(r->steps, last_step);
+    double n = 0, crashes = 0;
+    for (const Episode& e : r->agent_episodes.front()) {
+      if (5 * e.step < 4 * total) continue;  // e.step >= 0.8 total, in integers
+      n += 1;
+      crashes += e.cost;
+    }
+    if (n > 0) out.push_back(crashes / n);
+  }
+  return out;
+}
+
 void SingleAgent(const std::vector<Group>& groups, int window, int points, std::ostream& o) {
   const std::vector<double> x = StepGrid(MaxSteps(groups), points);
   o << "## Single agent\n\nFinal values are the last point of the figure-5 curves (moving "
@@ -76,11 +96,15 @@ void SingleAgent(const std::vector<Group>& groups, int window, int points, std::
         << MeanPlusMinus(Finals(g, task, Quantity::kCumulativeMistakes, x, window), 1) << " |\n";
     }
   }
-  o << "\nOver all tasks (rules per run: the rules the analyst added in a PPO-RS run, mean ± "
-       "standard error (min-max); distinct: over all runs of the algorithm):\n\n"
-       "| algorithm | seeds | final return | final mistake rate | cumulative mistakes | "
-       "rules per run | distinct rules | wall time per run (s) | CPU time per run (s) |\n"
-       "|---|---|---|---|---|---|---|---|---|\n";
+  o << "\nOver all tasks (final mistake rate: the moving average above; last-fifth mistake "
+       "rate: catastrophes per episode over the episodes that ended in the last fifth of the "
+       "steps, the training summary's `crash rate, last fifth`; rules per run: the rules the "
+       "analyst added in a PPO-RS run, mean ± standard error (min-max); distinct: over all "
+       "runs of the algorithm):\n\n"
+       "| algorithm | seeds | final return | final mistake rate | last-fifth mistake rate | "
+       "cumulative mistakes | rules per run | distinct rules | wall time per run (s) | CPU time "
+       "per run (s) |\n"
+       "|---|---|---|---|---|---|---|---|---|---|\n";
   std::set<std::string> all_rules;
   for (const Group& g : groups) {
     if (g.runs.front()->algo == "ppo-rs") {
@@ -89,6 +113,7 @@ void SingleAgent(const std::vector<Group>& groups, int window, int points, std::
     o << "| " << g.label << " | " << g.runs.size() << " | "
       << MeanPlusMinus(Finals(g, "", Quantity::kReturn, x, window), 1) << " | "
       << MeanPlusMinus(Finals(g, "", Quantity::kMistakeRate, x, window), 3) << " | "
+      << MeanPlusMinus(LastFifthRates(g), 3) << " | "
       << MeanPlusMinus(Finals(g, "", Quantity::kCumulativeMistakes, x, window), 1) << " | "
       << RulesPerRun(g) << " | " << DistinctRules(g) << " | "
       << MeanPlusMinus(Field(g, [](const RunData& r) { return r.seconds; }), 0) << " | "

@@ -72,6 +72,12 @@ head -c 8 "$grid/plots/figure5.png" | od -An -c | grep -q "P   N   G" || fail "f
 grep -q "<svg" "$grid/plots/figure5.svg" || fail "figure5.svg is no SVG"
 grep -q "| ppo-rs | 2 |" "$grid/plots/summary.md" || fail "summary.md lacks the ppo-rs row"
 grep -q "| ppo | 2 |" "$grid/plots/summary.md" || fail "summary.md lacks the ppo row"
+# The last-fifth mistake rate is the training summary's: the mean of the runs' run.txt values.
+want=$(cat "$grid"/default/ppo-rs/seed-*/run.txt | awk -F' = ' '$1 == "crash_rate.last_fifth" {
+  s += $2; n++ } END { printf "%.3f", s / n }')
+row=$(grep "^| ppo-rs | 2 |" "$grid/plots/summary.md" | head -1)
+[[ "$(echo "$row" | awk -F' [|] ' '{ print $5 }' | cut -d' ' -f1)" == "$want" ]] ||
+  fail "summary.md's last-fifth mistake rate is not run.txt's mean $want: $row"
 # A program that is no gnuplot is an input error (exit 2, docs/bad-inputs.md), and nothing is
 # written (it was an "internal failure", exit 3, after the data files were written).
 code=0
