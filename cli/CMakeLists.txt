@@ -19,6 +19,7 @@ add_executable(rbs
   cmd_incident.cc
   cmd_experiment.cc
   cmd_plot.cc
+  cmd_falsify.cc
 )
 target_include_directories(rbs PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(rbs PRIVATE rbs_loop rbs_json rbs_experiment Threads::Threads)

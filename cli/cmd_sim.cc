@@ -8,6 +8,7 @@
 
 #include "cli/args.h"
 #include "cli/commands.h"
+#include "loop/falsify.h"
 #include "sim/benchmark.h"
 #include "sim/render.h"
 #include "sim/scene.h"
@@ -136,6 +137,9 @@ int SimReplay(int argc, char** argv) {
   opts.Flag("compare", "", "a reference trace (e.g. from highway-env v1.5): exit 1 at the first "
                            "difference (x, y, heading, speed within --tolerance; labels exact)");
   opts.Flag("tolerance", "0.01", "tolerance of --compare (m, rad, m/s)");
+  opts.Flag("policy", "", "let this policy (rbs train's policy.bin) choose the actions instead, "
+                          "greedy, as rbs eval runs it; exit 1 when they differ from the scene's");
+  opts.Flag("db", "", "--policy: shield it with this rule base's active rules (fallback declared)");
   opts.Epilog("Errors in the scene name the JSON path, e.g. \"$.vehicles[1].speed: must be a "
               "number\" (exit 2).");
   if (!opts.Parse(argc, argv, 2)) return kOk;
@@ -147,6 +151,28 @@ int SimReplay(int argc, char** argv) {
   sim::Scene scene;
   std::string error;
   if (!sim::ParseScene(ss.str(), &scene, &error)) throw UsageError(path + ": " + error);
+  if (opts.Has("db") && !opts.Has("policy")) throw UsageError("--db needs --policy");
+  // --policy: the shielded policy's actions from the scene's start (rbs falsify's episode).
+  int policy_differs_at = -1;
+  std::size_t policy_steps = 0;
+  const bool scene_had_actions = !scene.actions.empty();
+  if (opts.Has("policy")) {
+    const loop::ShieldedPolicy policy(opts.Get("policy"), opts.Get("db"));
+    const std::unique_ptr<rl::Shield> shield = policy.MakeShield();
+    const loop::ScenarioEpisode run =
+        policy.Run(scene.world, shield.get(), rl::ShieldFallback::kDeclared, 4);
+    std::vector<sim::Action> chosen;
+    for (int a : run.actions) chosen.push_back(static_cast<sim::Action>(a));
+    if (!scene.actions.empty() && chosen != scene.actions) {
+      std::size_t k = 0;
+      while (k < std::min(chosen.size(), scene.actions.size()) && chosen[k] == scene.actions[k]) {
+        ++k;
+      }
+      policy_differs_at = static_cast<int>(k);
+    }
+    policy_steps = chosen.size();
+    scene.actions = std::move(chosen);
+  }
   // The reference is read before anything is written: a bad one is an input error (exit 2),
   // not a difference (exit 1).
   std::string reference;
@@ -185,11 +211,20 @@ int SimReplay(int argc, char** argv) {
     if (!diff.empty()) throw NoError("trace differs from " + opts.Get("compare") + ": " + diff);
     std::printf("trace agrees with %s\n", opts.Get("compare").c_str());
   }
+  if (opts.Has("policy")) {
+    if (policy_differs_at >= 0) {
+      std::printf("the policy's actions differ from the scene's at step %d\n", policy_differs_at);
+    } else if (scene_had_actions) {
+      std::printf("the policy chose the scene's actions (%zu steps)\n", policy_steps);
+    } else {
+      std::printf("the policy chose %zu actions\n", policy_steps);
+    }
+  }
   const sim::Vehicle& ego = scene.world.ego();
   std::printf("replayed %s: scenario %s, %zu vehicles, %zu steps, ego at (%.3f, %.3f) %.3f m/s%s\n",
               path.c_str(), scene.scenario.c_str(), scene.vehicles.size(), scene.actions.size(),
               ego.position.x, ego.position.y, ego.speed, ego.crashed ? ", crashed" : "");
-  return kOk;
+  return policy_differs_at >= 0 ? kNo : kOk;
 }
 
 int SimBench(int argc, char** argv) {

@@ -15,6 +15,7 @@ std::span<const Command> Commands() {
       {"shield", "evaluate the shield on observations from a CSV file", RunShield},
       {"incident", "list, show, replay and render stored incidents", RunIncident},
       {"audit", "audit the whole rule base: redundancy, deadlock, incidents (--html)", RunAudit},
+      {"falsify", "search the simulator for crashes a shielded policy still makes", RunFalsify},
       {"experiment", "run a grid of training runs over K cores (resumable)", RunExperiment},
       {"plot", "the paper's figures and a summary table from a grid folder", RunPlot},
       {"version", "print the versions of rbs, Z3, SQLite and Eigen", RunVersion},

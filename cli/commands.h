@@ -33,5 +33,6 @@ int RunAudit(int argc, char** argv);   // cli/cmd_audit.cc
 int RunIncident(int argc, char** argv);  // cli/cmd_incident.cc
 int RunExperiment(int argc, char** argv);  // cli/cmd_experiment.cc
 int RunPlot(int argc, char** argv);        // cli/cmd_plot.cc
+int RunFalsify(int argc, char** argv);     // cli/cmd_falsify.cc
 
 }  // namespace rbs::cli

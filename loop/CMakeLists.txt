@@ -5,6 +5,8 @@ add_library(rbs_loop STATIC
   data.cc
   deadlock_entry.cc
   evaluation.cc
+  falsify.cc
+  falsify_report.cc
   incident_leaks.cc
   incident_replay.cc
   interactive_analyst.cc
@@ -12,6 +14,7 @@ add_library(rbs_loop STATIC
   library_mae.cc
   rule_shield.cc
   rule_verification.cc
+  scenario_space.cc
   sim_env.cc
   store_commands.cc
   synth_mae.cc

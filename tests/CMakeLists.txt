@@ -85,6 +85,13 @@ target_link_libraries(tests_audit PRIVATE rbs_json)
 rbs_add_test_binary(tests_loop rbs_loop loop_synth_test.cc loop_leak_test.cc loop_front_end_test.cc
   loop_deadlock_entry_test.cc loop_commit_guard_test.cc)
 
+# Falsification (rbs falsify): the scenario space, the searches, crash scenes that replay; the
+# command line end to end.
+rbs_add_test_binary(tests_falsify rbs_loop loop_falsify_test.cc cli_falsify_test.cc cli_run.cc)
+target_link_libraries(tests_falsify PRIVATE rbs_json)
+target_compile_definitions(tests_falsify PRIVATE RBS_BINARY="$<TARGET_FILE:rbs>")
+add_dependencies(tests_falsify rbs)
+
 # Experiment grids and their statistics (rbs experiment, rbs plot).
 rbs_add_test_binary(tests_experiment rbs_experiment experiment_test.cc)
 
