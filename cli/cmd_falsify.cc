@@ -19,7 +19,11 @@ int RunFalsify(int argc, char** argv) {
             "highway | merge | ego_merge | intersection | two_way | u_turn | multi_task (the "
             "budget split evenly over the six)");
   opts.Flag("budget", "1000", "simulated episodes, all tasks together");
-  opts.Flag("method", "cem", "random (uniform points, the baseline) | cem (cross-entropy)");
+  opts.Flag("method", "cem",
+            "random (uniform points of the space) | cem (cross-entropy) | seeds (the task's own "
+            "random episodes, as training meets them)");
+  opts.Flag("objective", "ttc",
+            "robustness: ttc (time to collision, s) | separation (distance, m); -1 on a crash");
   opts.Flag("seed", "1", "search seed");
   opts.Flag("out", "falsify", "output directory: crashes/*.json, report.json, report.md");
   opts.Flag("jobs", "2", "threads (the result does not depend on it)");
@@ -37,8 +41,9 @@ int RunFalsify(int argc, char** argv) {
   opts.Switch("space", "print the scenario space of --task (every dimension and its range) "
                        "and exit");
   opts.Epilog(
-      "The objective is the robustness of \"no collision\": the smallest distance (m) between\n"
-      "the ego and any other vehicle or obstacle over the episode, -1 on a crash. Each crash is\n"
+      "The objective is the robustness of \"no collision\": the smallest time to collision (s)\n"
+      "or distance (m) between the ego and any other vehicle or obstacle over the episode, -1 on\n"
+      "a crash. Each crash is\n"
       "written as a scene that `rbs sim replay` reproduces (the policy's actions are in it),\n"
       "classified (gap, fallback-resolvable, fallback-inevitable, unavoidable, undecided: the\n"
       "counterfactual search of rbs incident explain) and grouped by root cause and rules.\n"
@@ -70,6 +75,8 @@ int RunFalsify(int argc, char** argv) {
   c.db = opts.Get("db");
   c.budget = static_cast<int>(opts.GetInt("budget", 1, 100000000));
   c.method = *loop::ParseFalsifyMethod(opts.GetChoice("method", loop::FalsifyMethodNames()));
+  c.objective =
+      *loop::ParseFalsifyObjective(opts.GetChoice("objective", loop::FalsifyObjectiveNames()));
   c.seed = opts.GetSeed("seed");
   c.jobs = static_cast<int>(opts.GetInt("jobs", 1, 256));
   c.population = static_cast<int>(opts.GetInt("population", 2, 100000));
@@ -84,10 +91,11 @@ int RunFalsify(int argc, char** argv) {
   if (out.empty()) throw UsageError("--out must name a directory, got \"\"");
   loop::Falsifier falsifier(c);
   const bool quiet = opts.Has("quiet") || opts.Has("json");
+  const char* unit = c.objective == loop::FalsifyObjective::kSeparation ? "m" : "s";
   loop::FalsifyResult result = falsifier.Run([&](const loop::FalsifyProgress& p) {
     if (quiet) return;
-    std::fprintf(stderr, "%-12s %6d/%d episodes  %5d crashes  best robustness %.3f m\n",
-                 p.task.c_str(), p.episodes, p.budget, p.crashes, p.best_robustness);
+    std::fprintf(stderr, "%-12s %6d/%d episodes  %5d crashes  best robustness %.3f %s\n",
+                 p.task.c_str(), p.episodes, p.budget, p.crashes, p.best_robustness, unit);
   });
   loop::WriteFalsifyReport(c, &result, out);
   if (opts.Has("json")) {
@@ -95,16 +103,17 @@ int RunFalsify(int argc, char** argv) {
     return result.crashes.empty() ? kOk : kNo;
   }
   const std::vector<loop::CrashGroup> groups = loop::GroupCrashes(result);
-  std::printf("falsify %s: %d episodes in %.1f s, %d rules, method %s, seed %llu\n",
+  std::printf("falsify %s: %d episodes in %.1f s, %d rules, method %s, objective %s, seed %llu\n",
               c.task.c_str(), result.episodes, result.seconds, result.rules,
-              loop::FalsifyMethodName(c.method), static_cast<unsigned long long>(c.seed));
+              loop::FalsifyMethodName(c.method), loop::FalsifyObjectiveName(c.objective),
+              static_cast<unsigned long long>(c.seed));
   std::printf("\n%-14s %5s %9s %8s %7s %16s\n", "task", "dims", "episodes", "crashes", "groups",
               "best robustness");
   for (const loop::TaskSearch& t : result.tasks) {
     int g = 0;
     for (const loop::CrashGroup& cg : groups) g += cg.task == t.task ? 1 : 0;
-    std::printf("%-14s %5d %9d %8d %7d %14.3f m\n", t.task.c_str(), t.dims, t.episodes,
-                t.crashes, g, t.best_robustness);
+    std::printf("%-14s %5d %9d %8d %7d %14.3f %s\n", t.task.c_str(), t.dims, t.episodes,
+                t.crashes, g, t.best_robustness, unit);
   }
   std::map<std::string, int> classes;
   int replayed = 0;

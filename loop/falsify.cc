@@ -10,6 +10,7 @@
 #include <set>
 #include <thread>
 
+#include "json/json.h"
 #include "loop/errors.h"
 #include "loop/rule_shield.h"
 #include "loop/sim_env.h"
@@ -25,17 +26,38 @@
 namespace rbs::loop {
 
 const char* FalsifyMethodName(FalsifyMethod method) {
-  return method == FalsifyMethod::kRandom ? "random" : "cem";
+  switch (method) {
+    case FalsifyMethod::kRandom: return "random";
+    case FalsifyMethod::kCem: return "cem";
+    case FalsifyMethod::kSeeds: return "seeds";
+  }
+  return "?";
 }
 
 std::optional<FalsifyMethod> ParseFalsifyMethod(std::string_view name) {
   if (name == "random") return FalsifyMethod::kRandom;
   if (name == "cem") return FalsifyMethod::kCem;
+  if (name == "seeds") return FalsifyMethod::kSeeds;
   return std::nullopt;
 }
 
 const std::vector<std::string>& FalsifyMethodNames() {
-  static const std::vector<std::string> kNames = {"random", "cem"};
+  static const std::vector<std::string> kNames = {"random", "cem", "seeds"};
+  return kNames;
+}
+
+const char* FalsifyObjectiveName(FalsifyObjective objective) {
+  return objective == FalsifyObjective::kSeparation ? "separation" : "ttc";
+}
+
+std::optional<FalsifyObjective> ParseFalsifyObjective(std::string_view name) {
+  if (name == "separation") return FalsifyObjective::kSeparation;
+  if (name == "ttc") return FalsifyObjective::kTimeToCollision;
+  return std::nullopt;
+}
+
+const std::vector<std::string>& FalsifyObjectiveNames() {
+  static const std::vector<std::string> kNames = {"separation", "ttc"};
   return kNames;
 }
 
@@ -137,6 +159,32 @@ double EgoSeparation(const sim::World& world) {
   return best;
 }
 
+double EgoTimeToCollision(const sim::World& world) {
+  const sim::Vehicle& ego = world.ego();
+  const Corners e = RectCorners(ego);
+  double best = kFarTimeToCollision;
+  auto consider = [&](const sim::Vehicle& v) {
+    const sim::Vec2 dp = v.position - ego.position;
+    const double dist = sim::Norm(dp);
+    if (dist <= 0) {
+      best = 0;
+      return;
+    }
+    const sim::Vec2 dv = (v.is_obstacle() ? sim::Vec2{0, 0} : v.velocity()) - ego.velocity();
+    const double closing = -sim::Dot(dp, dv) / dist;
+    if (closing <= 1e-6) return;
+    const double bound = dist - 0.5 * (v.diagonal() + ego.diagonal());
+    if (bound / closing >= best) return;
+    best = std::min(best, RectDistance(e, RectCorners(v)) / closing);
+  };
+  const auto& vehicles = world.road().vehicles();
+  for (int i = 0; i < static_cast<int>(vehicles.size()); ++i) {
+    if (i != world.ego_index()) consider(vehicles[i]);
+  }
+  for (const sim::Vehicle& o : world.road().objects()) consider(o);
+  return best;
+}
+
 // ---- The shielded episode of a scene ----------------------------------------------------
 
 namespace {
@@ -152,12 +200,16 @@ class SceneEnv : public rl::Env {
   void Reset(std::uint64_t, std::span<double> obs) override {
     world_ = start_;
     separation_ = EgoSeparation(world_);
+    ttc_ = EgoTimeToCollision(world_);
     world_.Observation(obs);
   }
   rl::StepResult Step(int action, std::span<double> obs) override {
     const sim::StepResult r = world_.StepWithFrames(
         static_cast<sim::Action>(action),
-        [&](int) { separation_ = std::min(separation_, EgoSeparation(world_)); });
+        [&](int) {
+          separation_ = std::min(separation_, EgoSeparation(world_));
+          ttc_ = std::min(ttc_, EgoTimeToCollision(world_));
+        });
     world_.Observation(obs);
     rl::StepResult out;
     out.reward = r.reward;
@@ -169,11 +221,13 @@ class SceneEnv : public rl::Env {
   }
   std::uint32_t ValidActions() const override { return world_.ValidActions(); }
   double separation() const { return separation_; }
+  double time_to_collision() const { return ttc_; }
   const sim::World& world() const { return world_; }
 
  private:
   sim::World start_, world_;
   double separation_ = kFarSeparation;
+  double ttc_ = kFarTimeToCollision;
 };
 
 }  // namespace
@@ -229,7 +283,8 @@ std::shared_ptr<const rulebase::CompiledShield> ShieldedPolicy::rules() const {
 int ShieldedPolicy::rule_count() const { return impl_->rule_count; }
 
 ScenarioEpisode ShieldedPolicy::Run(const sim::World& start, rl::Shield* shield,
-                                    rl::ShieldFallback fallback, int fallback_action) const {
+                                    rl::ShieldFallback fallback, int fallback_action,
+                                    FalsifyObjective objective) const {
   SceneEnv env(start);
   ScenarioEpisode out;
   rl::EvalConfig cfg;
@@ -249,7 +304,11 @@ ScenarioEpisode ShieldedPolicy::Run(const sim::World& start, rl::Shield* shield,
   out.length = e.length;
   out.fallback_steps = e.fallback_steps;
   out.crashed_on_fallback = out.crashed && e.crashed_on_fallback;
-  out.robustness = out.crashed ? -1.0 : env.separation();
+  out.separation = env.separation();
+  out.time_to_collision = env.time_to_collision();
+  const double value =
+      objective == FalsifyObjective::kSeparation ? out.separation : out.time_to_collision;
+  out.robustness = out.crashed ? -1.0 : value;
   out.final_digest = env.world().Digest();
   return out;
 }
@@ -277,12 +336,20 @@ std::string ActionText(int a) {
 
 // Replays the crash scene, classifies the crash and names its group.
 void Explain(const ShieldedPolicy& policy, const sim::World& start,
-             const CounterfactualOptions& options, FoundCrash* c) {
-  sim::Scene scene;
-  std::string error;
-  if (sim::ParseScene(c->scene_text, &scene, &error)) {
-    sim::ReplayScene(&scene, false, [](int, const sim::World&) {});
-    c->replayed = scene.world.ego().crashed && scene.world.Digest() == c->run.final_digest;
+             const CounterfactualOptions& options, bool from_seed, FoundCrash* c) {
+  if (from_seed) {
+    std::vector<sim::Action> actions;
+    for (int a : c->run.actions) actions.push_back(static_cast<sim::Action>(a));
+    const sim::EpisodeReplay r = sim::ReplayEpisode(start, c->episode_seed, actions);
+    c->replayed = r.crashed && r.crash_step == c->run.length &&
+                  r.final_digest == c->run.final_digest;
+  } else {
+    sim::Scene scene;
+    std::string error;
+    if (sim::ParseScene(c->scene_text, &scene, &error)) {
+      sim::ReplayScene(&scene, false, [](int, const sim::World&) {});
+      c->replayed = scene.world.ego().crashed && scene.world.Digest() == c->run.final_digest;
+    }
   }
   c->leak = ClassifyLeak(start, c->run.actions, c->run.observations, policy.rules(), options);
   const int t = c->leak.step;
@@ -321,6 +388,8 @@ class TaskSearcher {
   TaskSearch Run(int budget, FalsifyResult* result,
                  const std::function<void(const FalsifyProgress&)>& progress) {
     TaskSearch s;
+    s.best_robustness =
+        config_.objective == FalsifyObjective::kSeparation ? kFarSeparation : kFarTimeToCollision;
     s.task = std::string(sim::TaskName(space_.task()));
     s.dims = space_.size();
     const int d = space_.size();
@@ -331,13 +400,16 @@ class TaskSearcher {
     int streak = 0;
     while (s.episodes < budget) {
       const int n = std::min(config_.population, budget - s.episodes);
-      std::vector<std::vector<double>> points(n, std::vector<double>(d));
-      for (auto& p : points) {
-        for (int j = 0; j < d; ++j) {
-          p[j] = uniform ? rng.Uniform01() : Reflect(mean[j] + sigma[j] * rng.Normal());
+      const bool from_seed = config_.method == FalsifyMethod::kSeeds;
+      std::vector<std::vector<double>> points(n, std::vector<double>(from_seed ? 0 : d));
+      std::vector<std::uint64_t> seeds(n);
+      for (int i = 0; i < n; ++i) {
+        if (from_seed) seeds[i] = rng.NextU64();
+        for (int j = 0; j < static_cast<int>(points[i].size()); ++j) {
+          points[i][j] = uniform ? rng.Uniform01() : Reflect(mean[j] + sigma[j] * rng.Normal());
         }
       }
-      const std::vector<Outcome> outcomes = Evaluate(points, s.episodes, s.generations);
+      const std::vector<Outcome> outcomes = Evaluate(points, seeds, s.episodes, s.generations);
       for (const Outcome& o : outcomes) {
         s.best_robustness = std::min(s.best_robustness, o.run.robustness);
         if (o.crash) {
@@ -391,23 +463,42 @@ class TaskSearcher {
     return all_crashed;
   }
 
-  Outcome EvaluateOne(const std::vector<double>& point, rl::Shield* shield) const {
+  Outcome EvaluateOne(const std::vector<double>& point, std::uint64_t episode_seed,
+                      rl::Shield* shield) const {
     Outcome o;
-    const sim::World start = SceneWorld(space_.SceneText(point, {}));
-    o.run = policy_.Run(start, shield, config_.fallback, config_.fallback_action);
+    const bool from_seed = config_.method == FalsifyMethod::kSeeds;
+    sim::World start = from_seed ? sim::World(space_.task(), sim::DefaultConfig(space_.task()))
+                                 : SceneWorld(space_.SceneText(point, {}));
+    if (from_seed) start.Reset(episode_seed);
+    o.run = policy_.Run(start, shield, config_.fallback, config_.fallback_action,
+                        config_.objective);
     if (!o.run.crashed) return o;
     FoundCrash c;
     c.task = std::string(sim::TaskName(space_.task()));
-    c.point = point;
-    c.scene_text = space_.SceneText(point, o.run.actions);
     c.run = o.run;
-    Explain(policy_, start, config_.explain, &c);
+    if (from_seed) {
+      c.episode_seed = episode_seed;
+      json::Json record = json::Json::object();
+      record["task"] = c.task;
+      record["seed"] = episode_seed;
+      json::Json names = json::Json::array();
+      for (int a : o.run.actions) {
+        names.push_back(std::string(sim::ActionName(static_cast<sim::Action>(a))));
+      }
+      record["actions"] = std::move(names);
+      c.scene_text = json::Dump(record);
+    } else {
+      c.point = point;
+      c.scene_text = space_.SceneText(point, o.run.actions);
+    }
+    Explain(policy_, start, config_.explain, from_seed, &c);
     o.crash = std::move(c);
     return o;
   }
 
   // Runs the batch in config_.jobs threads; results in index order.
-  std::vector<Outcome> Evaluate(const std::vector<std::vector<double>>& points, int first_episode,
+  std::vector<Outcome> Evaluate(const std::vector<std::vector<double>>& points,
+                                const std::vector<std::uint64_t>& seeds, int first_episode,
                                 int generation) {
     const int n = static_cast<int>(points.size());
     std::vector<Outcome> out(n);
@@ -415,7 +506,9 @@ class TaskSearcher {
     std::vector<std::exception_ptr> errors(shields_->size());
     auto work = [&](int w) {
       try {
-        for (int i = next++; i < n; i = next++) out[i] = EvaluateOne(points[i], (*shields_)[w].get());
+        for (int i = next++; i < n; i = next++) {
+          out[i] = EvaluateOne(points[i], seeds[i], (*shields_)[w].get());
+        }
       } catch (...) {
         errors[w] = std::current_exception();
       }

@@ -8,11 +8,21 @@
 //   FalsifyResult result = falsifier.Run(nullptr);
 //   WriteFalsifyReport(config, result, "falsify");   // crash scenes, report.json, report.md
 //
-// The objective is the robustness of "no collision" over the episode: the smallest distance
-// between the ego's rectangle and any other vehicle's or obstacle's, in metres, over every
-// simulation frame (at most kFarSeparation), and -1 when the ego crashes. Deterministic for a
-// scene. The search minimizes it:
+// The objective is the robustness of "no collision" over the episode, -1 when the ego crashes,
+// else (FalsifyObjective) the smallest over every simulation frame of
+//   separation  the distance between the ego's rectangle and any other vehicle's or obstacle's
+//               (m, at most kFarSeparation);
+//   ttc         the time to collision: that distance over the closing speed of the two centres,
+//               for every pair that closes in (s, at most kFarTimeToCollision). A vehicle driving
+//               alongside in the next lane is 2 m away but never closes in: it counts for
+//               separation, not for ttc.
+// Deterministic for a scene. The search minimizes it:
 //   random  uniform points of the unit cube (the baseline);
+//   seeds   the task's own random episodes (sim::World::Reset with episode seeds drawn from the
+//           search seed), as training and `rbs eval` meet them: the baseline of training's
+//           seeds. Its crashes are (task, seed, actions) records, not scenes (the intersection
+//           spawns traffic during an episode, which a scene does not), replayed by
+//           sim::ReplayEpisode; they are classified and grouped like the others;
 //   cem     the cross-entropy method: the first generation uniform, then points from a
 //           per-dimension normal (reflected into [0, 1]) whose mean and deviation move toward
 //           the generation's elite (the lowest robustness, ties by index) with a smoothing
@@ -47,15 +57,22 @@
 
 namespace rbs::loop {
 
-inline constexpr double kFarSeparation = 100.0;  // m: the robustness cap
+inline constexpr double kFarSeparation = 100.0;      // m: the separation cap
+inline constexpr double kFarTimeToCollision = 20.0;  // s: the time-to-collision cap
 inline constexpr double kCemMinSigma = 0.02;     // in unit-cube coordinates
 inline constexpr int kCemRestartAfter = 3;
 
-enum class FalsifyMethod { kRandom, kCem };
-// "random", "cem".
+enum class FalsifyMethod { kRandom, kCem, kSeeds };
+// "random", "cem", "seeds".
 const char* FalsifyMethodName(FalsifyMethod method);
 std::optional<FalsifyMethod> ParseFalsifyMethod(std::string_view name);
 const std::vector<std::string>& FalsifyMethodNames();
+
+enum class FalsifyObjective { kSeparation, kTimeToCollision };
+// "separation", "ttc".
+const char* FalsifyObjectiveName(FalsifyObjective objective);
+std::optional<FalsifyObjective> ParseFalsifyObjective(std::string_view name);
+const std::vector<std::string>& FalsifyObjectiveNames();
 
 struct FalsifyConfig {
   std::string policy;              // rbs train's policy.bin (an 88-feature highway policy)
@@ -64,6 +81,7 @@ struct FalsifyConfig {
   int budget = 1000;               // simulated episodes, >= 1 (per run, all tasks together)
   std::uint64_t seed = 1;
   FalsifyMethod method = FalsifyMethod::kCem;
+  FalsifyObjective objective = FalsifyObjective::kTimeToCollision;
   int jobs = 2;                    // threads, 1..256
   int population = 50;             // points per generation (random: per batch), 2..100000
   double elite_fraction = 0.2;     // cem: share of a generation that is elite, (0, 1]
@@ -77,7 +95,9 @@ struct FalsifyConfig {
 
 // One simulated episode of a scene under the shielded policy.
 struct ScenarioEpisode {
-  double robustness = kFarSeparation;  // see the header comment
+  double robustness = kFarSeparation;  // of the config's objective (see the header comment)
+  double separation = kFarSeparation;  // m, the smallest over the frames (0 after a crash)
+  double time_to_collision = kFarTimeToCollision;  // s, the smallest over the frames
   bool crashed = false;
   int length = 0;                      // policy steps
   std::vector<int> actions;            // the ego's actions, in order
@@ -90,6 +110,10 @@ struct ScenarioEpisode {
 // The smallest distance (m) between the ego's rectangle and any other vehicle's or obstacle's
 // in `world` (0 when they overlap), at most kFarSeparation.
 double EgoSeparation(const sim::World& world);
+// The smallest time to collision (s) of the ego with any vehicle or obstacle that closes in on
+// it in `world` (distance as EgoSeparation, over the closing speed of the centres), at most
+// kFarTimeToCollision.
+double EgoTimeToCollision(const sim::World& world);
 
 // A policy shielded by a base's active rules: loaded once, shared by the worker threads (each
 // makes its own shield with MakeShield).
@@ -106,8 +130,10 @@ class ShieldedPolicy {
   bool shielded() const { return shielded_; }
   // Runs the policy from `start` (a scene's world) as rl::Evaluate does, greedy, with
   // `shield` (may be null) and the fallback, until the episode ends or kMaxEpisodeSteps.
+  // robustness is set for `objective`.
   ScenarioEpisode Run(const sim::World& start, rl::Shield* shield, rl::ShieldFallback fallback,
-                      int fallback_action) const;
+                      int fallback_action,
+                      FalsifyObjective objective = FalsifyObjective::kTimeToCollision) const;
 
  private:
   struct Impl;
@@ -122,11 +148,14 @@ struct FoundCrash {
   std::string task;
   int episode = 0;               // index among the task's episodes of the search
   int generation = 0;
-  std::vector<double> point;     // unit-cube coordinates
-  std::string scene_text;        // the scene with the chosen actions
-  std::string file;              // "crashes/<task>-<episode>.json" (set by the report writer)
+  std::vector<double> point;     // unit-cube coordinates (empty for --method seeds)
+  std::uint64_t episode_seed = 0;  // --method seeds: the World::Reset seed
+  std::string scene_text;        // the scene with the chosen actions (seeds: the JSON record
+                                 // {"task", "seed", "actions"})
+  std::string file;              // "crashes/<task>-<episode>.json" ("-seed.json" for seeds;
+                                 // set by the report writer)
   ScenarioEpisode run;
-  bool replayed = false;         // the scene's replay ended with the same digest, crashed
+  bool replayed = false;         // the replay ended crashed, with the same final digest
   LeakJudgement leak;
   std::vector<std::string> rules;  // rules forbidding a_t or the alternative at the judged step
   std::string group;             // the grouping key
@@ -141,7 +170,7 @@ struct TaskSearch {
 struct FalsifyProgress {
   std::string task;
   int episodes = 0, budget = 0, crashes = 0;  // of this task so far
-  double best_robustness = kFarSeparation;
+  double best_robustness = kFarSeparation;    // in the objective's unit
 };
 
 struct FalsifyResult {

@@ -27,7 +27,9 @@ void WriteText(const std::filesystem::path& path, const std::string& text) {
 
 std::string CrashFile(const FoundCrash& c) {
   char buf[64];
-  std::snprintf(buf, sizeof buf, "crashes/%s-%05d.json", c.task.c_str(), c.episode);
+  // A --method seeds crash is a (task, seed, actions) record, not a scene.
+  std::snprintf(buf, sizeof buf, "crashes/%s-%05d%s.json", c.task.c_str(), c.episode,
+                c.point.empty() ? "-seed" : "");
   return buf;
 }
 
@@ -39,6 +41,7 @@ Json ConfigJson(const FalsifyConfig& c) {
   o["db"] = c.db;
   o["task"] = c.task;
   o["method"] = FalsifyMethodName(c.method);
+  o["objective"] = FalsifyObjectiveName(c.objective);
   o["budget"] = c.budget;
   o["seed"] = c.seed;
   o["jobs"] = c.jobs;
@@ -87,9 +90,9 @@ std::string FalsifyReportJson(const FalsifyConfig& config, const FalsifyResult& 
   doc["crashes_per_1000_episodes"] =
       result.episodes > 0 ? 1000.0 * static_cast<double>(result.crashes.size()) / result.episodes
                           : 0.0;
-  double best = kFarSeparation;
+  double best = 1e300;
   for (const TaskSearch& t : result.tasks) best = std::min(best, t.best_robustness);
-  doc["best_robustness"] = Robustness(best);
+  doc["best_robustness"] = Robustness(result.tasks.empty() ? kFarSeparation : best);
   std::array<int, kLeakClassCount> classes{};
   int replayed = 0;
   for (const FoundCrash& c : result.crashes) {
@@ -168,9 +171,11 @@ void WriteFalsifyReport(const FalsifyConfig& config, FalsifyResult* result,
   std::string md = "# rbs falsify report\n\n";
   md += "policy `" + config.policy + "`, base `" + config.db + "` (" +
         std::to_string(result->rules) + " active rules), task " + config.task + ", method " +
-        FalsifyMethodName(config.method) + ", seed " + std::to_string(config.seed) + ", " +
+        FalsifyMethodName(config.method) + ", objective " +
+        FalsifyObjectiveName(config.objective) + ", seed " + std::to_string(config.seed) + ", " +
         std::to_string(result->episodes) + " episodes.\n\n";
-  md += "| task | dims | episodes | crashes | groups | best robustness (m) |\n";
+  md += std::string("| task | dims | episodes | crashes | groups | best robustness (") +
+        (config.objective == FalsifyObjective::kSeparation ? "m" : "s") + ") |\n";
   md += "|---|---|---|---|---|---|\n";
   char buf[256];
   for (const TaskSearch& t : result->tasks) {
@@ -190,7 +195,8 @@ void WriteFalsifyReport(const FalsifyConfig& config, FalsifyResult* result,
           DescribeLeak(first.leak) + " | `" + first.file + "` |\n";
   }
   md += "\nReplay a scene: `rbs sim replay DIR/crashes/FILE.json` (the recorded actions), or\n"
-        "`rbs sim replay FILE --policy POLICY --db DB` (the policy chooses again).\n";
+        "`rbs sim replay FILE --policy POLICY --db DB` (the policy chooses again). A `-seed`\n"
+        "file (--method seeds) is the task, the World::Reset seed and the actions instead.\n";
   WriteText(root / "report.md", md);
 }
 

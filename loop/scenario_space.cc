@@ -72,11 +72,20 @@ std::string Prefix(int k) { return "vehicles." + std::to_string(k) + "."; }
 double SpeedLo(double v, double d) { return std::max(0.0, v - d); }
 double SpeedHi(double v, double d) { return std::min(kMaxSpeed, v + d); }
 
-// The IDM dimensions every traffic vehicle has: target speed, delta, timer.
-void IdmDims(Reader& r, int k, double target_lo, double target_hi, const std::string& source,
-             VehicleSpec* v) {
+// The IDM dimensions every traffic vehicle has: its target speed, delta and timer. The target
+// is the start speed + an offset in [-1, 1] m/s (the task sets the one to the other), or, for a
+// vehicle whose target the task fixes apart (the merging vehicles' 30 m/s), that value +- 1.
+constexpr double kNoFixedTarget = -1.0;
+void IdmDims(Reader& r, int k, double fixed_target, VehicleSpec* v) {
   const std::string p = Prefix(k);
-  v->target_speed = r.Real(p + "target_speed", target_lo, target_hi, "m/s", source);
+  if (fixed_target == kNoFixedTarget) {
+    const double offset = r.Real(p + "target_offset", -1.0, 1.0, "m/s",
+                                 "target speed - start speed: the task's 0, +- 1");
+    v->target_speed = std::clamp(v->speed + offset, 0.0, kMaxSpeed);
+  } else {
+    v->target_speed = r.Real(p + "target_speed", SpeedLo(fixed_target, 1),
+                             SpeedHi(fixed_target, 1), "m/s", "the task's fixed target, +- 1");
+  }
   v->delta = r.Real(p + "delta", 3.5, 4.5, "", kDeltaSource);
   v->timer = r.Real(p + "timer", 0.0, std::nextafter(1.0, 0.0), "s", kTimerSource);
 }
@@ -122,7 +131,7 @@ SceneSpec Highway(Reader& r) {
     v.s = front + gap;
     front = v.s;
     v.speed = r.Real(p + "speed", v_lo, v_hi, "m/s", "create_random: U[0.7, 0.8] x 30 m/s");
-    IdmDims(r, k, v_lo, v_hi, "= the start speed (create_random)", &v);
+    IdmDims(r, k, kNoFixedTarget, &v);
     v.check_collisions = c.other_vehicles_check_collisions;
     out.vehicles.push_back(v);
   }
@@ -160,9 +169,7 @@ SceneSpec Merge(Reader& r, bool ego_on_ramp) {
     v.lane_id = ego_on_ramp ? n.lane : r.Choice(p + "lane", 2, "a uniform lane of 2");
     v.s = r.Real(p + "s", std::max(0.0, n.s - 5), n.s + 5, "m", "nominal + U[-5, 5]");
     v.speed = r.Real(p + "speed", n.v - 1, n.v + 1, "m/s", "nominal + U[-1, 1]");
-    const bool fixed_target = n.target != n.v;
-    IdmDims(r, k, fixed_target ? n.target - 1 : n.v - 1, fixed_target ? n.target + 1 : n.v + 1,
-            fixed_target ? "fixed 30 m/s, +- 1" : "= the start speed", &v);
+    IdmDims(r, k, n.target != n.v ? n.target : kNoFixedTarget, &v);
     out.vehicles.push_back(v);
     ++k;
   }
@@ -172,7 +179,7 @@ SceneSpec Merge(Reader& r, bool ego_on_ramp) {
     v.from = "j", v.to = "k", v.lane_id = 0;
     v.s = r.Real(p + "s", 105, 115, "m", "the merging vehicle: fixed 110 m, +- 5");
     v.speed = r.Real(p + "speed", 19, 21, "m/s", "fixed 20 m/s, +- 1");
-    IdmDims(r, k, 29, 31, "fixed 30 m/s, +- 1", &v);
+    IdmDims(r, k, 30.0, &v);
     out.vehicles.push_back(v);
   }
   VehicleSpec obstacle;
@@ -201,7 +208,7 @@ SceneSpec TwoWay(Reader& r) {
     v.s = r.Real(p + "s", s0 - 30, s0 + 30, "m", "N(nominal, 10 m), +- 3 sd");
     v.speed = r.Real(p + "speed", SpeedLo(v0, 3 * sd_v), SpeedHi(v0, 3 * sd_v), "m/s",
                      oncoming ? "N(20, 5 m/s), +- 3 sd" : "N(24, 2 m/s), +- 3 sd");
-    IdmDims(r, k, SpeedLo(v0, 3 * sd_v), SpeedHi(v0, 3 * sd_v), "= the start speed", &v);
+    IdmDims(r, k, kNoFixedTarget, &v);
     v.lane_change = false;
     out.vehicles.push_back(v);
   }
@@ -238,7 +245,7 @@ SceneSpec UTurn(Reader& r) {
                  "N(nominal, 2 m), +- 3 sd, on the lane");
     v.speed = r.Real(p + "speed", SpeedLo(n.v, 6), SpeedHi(n.v, 6), "m/s",
                      "N(nominal, 2 m/s), +- 3 sd");
-    IdmDims(r, k, SpeedLo(n.v, 6), SpeedHi(n.v, 6), "= the start speed", &v);
+    IdmDims(r, k, kNoFixedTarget, &v);
     if (std::string(n.from) == "a") v.route = {"a", "b", "c", "d"};
     if (std::string(n.from) == "b") v.route = {"b", "c", "d"};
     if (std::string(n.from) == "c") v.route = {"c", "d"};
@@ -276,7 +283,7 @@ SceneSpec Intersection(Reader& r) {
                               "spawned at 5..85 m + N(0, 1 m), then 3 s of warm-up: the lane");
     v.speed = challenger ? r.Real(p + "speed", 7, 9, "m/s", "the challenger: fixed 8, +- 1")
                          : r.Real(p + "speed", 5, 11, "m/s", "N(8, 1 m/s), +- 3 sd");
-    IdmDims(r, k, challenger ? 7 : 5, challenger ? 9 : 11, "= the start speed", &v);
+    IdmDims(r, k, kNoFixedTarget, &v);
     v.route = {v.from, v.to, "il" + std::to_string(r1), "o" + std::to_string(r1)};
     traffic.push_back(v);
   }

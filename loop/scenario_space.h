@@ -17,8 +17,9 @@
 //     gets the jitter the merge tasks give their traffic: +- 5 m and +- 1 m/s;
 //   * a vehicle's lane is a dimension where the task draws it (highway ego and traffic, merge
 //     traffic, intersection entries and exits), else the task's lane;
-//   * the IDM target speed has the range of the vehicle's start speed (the task sets the one
-//     to the other; the merging vehicles' 30 m/s target gets +- 1 m/s);
+//   * the IDM target speed is the start speed + an offset in [-1, 1] m/s (the task sets the one
+//     to the other: a fixed relation, with the fixed values' jitter), the merging vehicles'
+//     fixed 30 m/s target 30 +- 1 m/s;
 //   * the MOBIL timer is in [0, 1) s (IDMVehicle.__init__: (x + y) * pi mod LANE_CHANGE_DELAY);
 //     MOBIL's politeness and thresholds are highway-env class constants, never drawn, so they
 //     are not dimensions.
@@ -41,7 +42,7 @@
 namespace rbs::loop {
 
 struct ScenarioDim {
-  std::string name;     // "ego.s", "vehicles.3.speed", "vehicles.0.lane"
+  std::string name;     // "ego.s", "vehicles.3.speed", "vehicles.0.target_offset"
   double lo = 0, hi = 0;  // the range in physical units (a choice: 0 .. choices - 1)
   int choices = 0;      // > 0: an integer choice among this many values
   std::string unit;     // "m", "m/s", "s", "" (a choice or delta)
