@@ -398,6 +398,7 @@ class TaskSearcher {
     std::vector<double> mean(d, 0.5), sigma(d, uniform_sigma);
     bool uniform = true;
     int streak = 0;
+    double last_elite_mean = 0;
     while (s.episodes < budget) {
       const int n = std::min(config_.population, budget - s.episodes);
       const bool from_seed = config_.method == FalsifyMethod::kSeeds;
@@ -420,8 +421,10 @@ class TaskSearcher {
       s.episodes += n;
       ++s.generations;
       if (config_.method == FalsifyMethod::kCem) {
-        const bool elite_crashed = Refit(points, outcomes, uniform, &mean, &sigma);
-        streak = elite_crashed ? streak + 1 : 0;
+        const double elite_mean = Refit(points, outcomes, uniform, &mean, &sigma);
+        // Stalled: the elite got no better (all crashes already, or stuck short of one).
+        streak = !uniform && elite_mean >= last_elite_mean ? streak + 1 : 0;
+        last_elite_mean = elite_mean;
         uniform = false;
         if (streak >= kCemRestartAfter) {
           streak = 0;
@@ -437,9 +440,9 @@ class TaskSearcher {
   }
 
  private:
-  // The elite's mean and deviation, smoothed into *mean, *sigma; true when every elite point
-  // crashed.
-  bool Refit(const std::vector<std::vector<double>>& points, const std::vector<Outcome>& outcomes,
+  // The elite's mean and deviation, smoothed into *mean, *sigma; returns the elite's mean
+  // robustness.
+  double Refit(const std::vector<std::vector<double>>& points, const std::vector<Outcome>& outcomes,
              bool was_uniform, std::vector<double>* mean, std::vector<double>* sigma) const {
     const int n = static_cast<int>(points.size());
     std::vector<int> order(n);
@@ -448,8 +451,8 @@ class TaskSearcher {
       return outcomes[a].run.robustness < outcomes[b].run.robustness;
     });
     const int k = std::clamp(static_cast<int>(std::lround(config_.elite_fraction * n)), 1, n);
-    bool all_crashed = true;
-    for (int i = 0; i < k; ++i) all_crashed = all_crashed && outcomes[order[i]].run.crashed;
+    double elite_mean = 0;
+    for (int i = 0; i < k; ++i) elite_mean += outcomes[order[i]].run.robustness / k;
     const double alpha = was_uniform ? 1.0 : config_.smoothing;
     for (std::size_t j = 0; j < mean->size(); ++j) {
       double m = 0, v = 0;
@@ -460,7 +463,7 @@ class TaskSearcher {
       (*mean)[j] = alpha * m + (1 - alpha) * (*mean)[j];
       (*sigma)[j] = std::max(kCemMinSigma, alpha * sd + (1 - alpha) * (*sigma)[j]);
     }
-    return all_crashed;
+    return elite_mean;
   }
 
   Outcome EvaluateOne(const std::vector<double>& point, std::uint64_t episode_seed,

@@ -26,9 +26,10 @@
 //   cem     the cross-entropy method: the first generation uniform, then points from a
 //           per-dimension normal (reflected into [0, 1]) whose mean and deviation move toward
 //           the generation's elite (the lowest robustness, ties by index) with a smoothing
-//           factor; the deviation never drops below kCemMinSigma. When every elite point of
-//           kCemRestartAfter generations in a row crashed, the region is spent and the search
-//           restarts from uniform points (a crash found again is not a new one).
+//           factor; the deviation never drops below kCemMinSigma. When the elite's mean
+//           robustness has not gone down for kCemRestartAfter generations in a row (its points
+//           all crash already, or the search is stuck short of a crash), the search restarts
+//           from uniform points.
 // Episodes run in `jobs` threads; points are drawn in batches of `population` by the one
 // seeded generator and the results are read in index order, so the result does not depend on
 // the thread count. multi_task splits the budget evenly over the six tasks (the first tasks

@@ -105,6 +105,39 @@ TEST_CASE("the separation is the bumper-to-bumper distance") {
   CHECK(EgoSeparation(far) == Approx(7.0));
 }
 
+TEST_CASE("the time to collision counts only what closes in") {
+  // 12 m centre to centre (7 m gap), the ego 5 m/s faster: 1.4 s. The one alongside never
+  // closes in.
+  const sim::World w = SceneWorld(
+      R"({"scenario": "straight", "config": {"lanes_count": 2}, "vehicles": [
+        {"role": "ego", "lane": ["0", "1", 0], "s": 50, "speed": 25},
+        {"role": "idm", "lane": ["0", "1", 0], "s": 62, "speed": 20},
+        {"role": "idm", "lane": ["0", "1", 1], "s": 50, "speed": 25}]})");
+  CHECK(EgoTimeToCollision(w) == Approx(7.0 / 5.0));
+  const sim::World apart = SceneWorld(
+      R"({"scenario": "straight", "vehicles": [
+        {"role": "ego", "lane": ["0", "1", 0], "s": 50, "speed": 20},
+        {"role": "idm", "lane": ["0", "1", 0], "s": 62, "speed": 25}]})");
+  CHECK(EgoTimeToCollision(apart) == kFarTimeToCollision);
+}
+
+TEST_CASE("the seeds baseline runs the task's own episodes and replays their crashes") {
+  FalsifyConfig c;
+  c.policy = FixedPolicy(static_cast<int>(sim::Action::kFaster), "faster_seeds.bin");
+  c.task = "highway";
+  c.budget = 8;
+  c.population = 4;
+  c.method = FalsifyMethod::kSeeds;
+  const FalsifyResult r = Falsifier(c).Run(nullptr);
+  REQUIRE(!r.crashes.empty());
+  for (const FoundCrash& crash : r.crashes) {
+    CHECK(crash.point.empty());
+    CHECK(crash.replayed);
+    CHECK(crash.scene_text.find("\"seed\": " + std::to_string(crash.episode_seed)) !=
+          std::string::npos);
+  }
+}
+
 TEST_CASE("a crash found by the search replays from its scene to the same final state") {
   FalsifyConfig c;
   c.policy = FixedPolicy(static_cast<int>(sim::Action::kFaster), "faster.bin");
