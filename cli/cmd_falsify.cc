@@ -1,14 +1,72 @@
 // `rbs falsify`: search the scenario space for the crashes a trained, shielded policy still
 // makes (issue 26; loop/falsify.h does the work).
 #include <cstdio>
+#include <fstream>
 #include <map>
 
 #include "cli/args.h"
 #include "cli/commands.h"
+#include "loop/data.h"
 #include "loop/falsify.h"
+#include "loop/falsify_loop.h"
 #include "rl/ppo_config.h"
 
 namespace rbs::cli {
+
+namespace {
+
+int AvoidableCount(const loop::FalsifyResult& r) {
+  int n = 0;
+  for (const loop::FoundCrash& c : r.crashes) {
+    n += c.leak.leak_class == loop::LeakClass::kGap ||
+         c.leak.leak_class == loop::LeakClass::kFallbackResolvable;
+  }
+  return n;
+}
+
+// --analyst: the rounds of loop/falsify_loop.h; DIR/round-N/ per round, DIR/rounds.md.
+int RunLoop(const Options& opts, const loop::FalsifyConfig& search, loop::FalsifyAnalyst analyst,
+            const std::string& out, bool quiet) {
+  loop::FalsifyLoopConfig lc;
+  lc.search = search;
+  lc.analyst = analyst;
+  lc.rounds = static_cast<int>(opts.GetInt("rounds", 1, 1000));
+  lc.incidents_per_round = static_cast<int>(opts.GetInt("incidents", 1, 100000));
+  lc.verify_timeout_ms = static_cast<int>(opts.GetInt("verify-timeout", 1, 100000000));
+  if (analyst == loop::FalsifyAnalyst::kLibrarySynth) {
+    lc.library_path = opts.Has("library") ? opts.Get("library")
+                                          : loop::FindDataFile("rules/highway.rules");
+  }
+  std::vector<loop::FalsifyRound> rounds =
+      loop::RunFalsifyLoop(lc, [&](int round, const loop::FalsifyProgress& p) {
+        if (quiet) return;
+        std::fprintf(stderr, "round %d %-12s %6d/%d episodes  %5d crashes\n", round,
+                     p.task.c_str(), p.episodes, p.budget, p.crashes);
+      });
+  std::string md = "# rbs falsify rounds\n\n| round | episodes | crashes | avoidable | groups | "
+                   "incidents analysed | rules added |\n|---|---|---|---|---|---|---|\n";
+  std::printf("%-6s %9s %8s %10s %7s %10s  %s\n", "round", "episodes", "crashes", "avoidable",
+              "groups", "incidents", "rules added");
+  for (loop::FalsifyRound& r : rounds) {
+    loop::WriteFalsifyReport(search, &r.result, out + "/round-" + std::to_string(r.round));
+    std::string added;
+    for (const std::string& name : r.rules_added) added += (added.empty() ? "" : " ") + name;
+    const std::size_t groups = loop::GroupCrashes(r.result).size();
+    std::printf("%-6d %9d %8zu %10d %7zu %10d  %s\n", r.round, r.result.episodes,
+                r.result.crashes.size(), AvoidableCount(r.result), groups, r.incidents,
+                added.empty() ? "-" : added.c_str());
+    md += "| " + std::to_string(r.round) + " | " + std::to_string(r.result.episodes) + " | " +
+          std::to_string(r.result.crashes.size()) + " | " +
+          std::to_string(AvoidableCount(r.result)) + " | " + std::to_string(groups) + " | " +
+          std::to_string(r.incidents) + " | " + (added.empty() ? "-" : added) + " |\n";
+  }
+  std::ofstream(out + "/rounds.md", std::ios::binary) << md;
+  std::printf("wrote %s/rounds.md and %s/round-1..%zu\n", out.c_str(), out.c_str(),
+              rounds.size());
+  return rounds.back().result.crashes.empty() ? kOk : kNo;
+}
+
+}  // namespace
 
 int RunFalsify(int argc, char** argv) {
   Options opts("rbs falsify",
@@ -36,6 +94,14 @@ int RunFalsify(int argc, char** argv) {
   opts.Flag("fallback-action", "4", "--fallback fixed_action or declared: the action");
   opts.Flag("horizon", "5", "the root-cause search: steps an alternative must stay safe (H)");
   opts.Flag("explain-budget", "2000", "the root-cause search: simulated steps per crash");
+  opts.Flag("analyst", "none",
+            "none | synth | library+synth: close the loop, each round's avoidable crashes to "
+            "this analyst, its verified rules committed to --db, then search again");
+  opts.Flag("rounds", "3", "--analyst: search rounds (the last one only measures)");
+  opts.Flag("incidents", "20", "--analyst: crashes analysed per round (one per group)");
+  opts.Flag("library", "", "--analyst library+synth: the rule library (default: the installed "
+                           "rules/highway.rules)");
+  opts.Flag("verify-timeout", "10000", "--analyst: Z3 time bound per check, ms");
   opts.Switch("quiet", "no progress lines");
   opts.Switch("json", "print report.json's summary to stdout instead of the table");
   opts.Switch("space", "print the scenario space of --task (every dimension and its range) "
@@ -89,9 +155,11 @@ int RunFalsify(int argc, char** argv) {
   c.explain.max_rollout_steps = static_cast<int>(opts.GetInt("explain-budget", 1, 100000000));
   const std::string out = opts.Get("out");
   if (out.empty()) throw UsageError("--out must name a directory, got \"\"");
-  loop::Falsifier falsifier(c);
   const bool quiet = opts.Has("quiet") || opts.Has("json");
   const char* unit = c.objective == loop::FalsifyObjective::kSeparation ? "m" : "s";
+  const std::string analyst = opts.GetChoice("analyst", {"none", "synth", "library+synth"});
+  if (analyst != "none") return RunLoop(opts, c, *loop::ParseFalsifyAnalyst(analyst), out, quiet);
+  loop::Falsifier falsifier(c);
   loop::FalsifyResult result = falsifier.Run([&](const loop::FalsifyProgress& p) {
     if (quiet) return;
     std::fprintf(stderr, "%-12s %6d/%d episodes  %5d crashes  best robustness %.3f %s\n",

@@ -6,6 +6,7 @@ add_library(rbs_loop STATIC
   deadlock_entry.cc
   evaluation.cc
   falsify.cc
+  falsify_loop.cc
   falsify_report.cc
   incident_leaks.cc
   incident_replay.cc
