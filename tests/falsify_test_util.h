@@ -17,9 +17,10 @@ inline std::string TempPath(const std::string& name) {
   return (dir / name).string();
 }
 
-// A highway policy that prefers `action` in every observation (the last layer's weights zero,
-// its bias large for that action), saved to a temp file.
-inline std::string FixedPolicy(int action, const std::string& name) {
+// A highway policy that prefers `action` in every observation, then `second` (when >= 0), then
+// the rest in index order (the last layer's weights zero, its biases 5, 3, 0), saved to a temp
+// file.
+inline std::string FixedPolicy(int action, const std::string& name, int second = -1) {
   rl::PolicySpec spec;
   spec.observation_size = sim::kObservationSize;
   spec.action_count = sim::kActionCount;
@@ -31,7 +32,9 @@ inline std::string FixedPolicy(int action, const std::string& name) {
   p.segment(n - spec.action_count - spec.action_count * last_hidden,
             spec.action_count * last_hidden)
       .setZero();
-  for (int a = 0; a < spec.action_count; ++a) p[n - spec.action_count + a] = a == action ? 5 : 0;
+  for (int a = 0; a < spec.action_count; ++a) {
+    p[n - spec.action_count + a] = a == action ? 5 : a == second ? 3 : 0;
+  }
   const std::string path = TempPath(name);
   REQUIRE(rl::SavePolicy(policy, path, "test policy") == "");
   return path;

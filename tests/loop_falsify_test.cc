@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "loop/falsify.h"
+#include "loop/falsify_loop.h"
 #include "tests/falsify_test_util.h"
 #include "loop/sim_env.h"
 #include "rulebase/store.h"
@@ -217,6 +218,41 @@ TEST_CASE("a falsify config with bad values names every one") {
   CHECK(p[1] == "budget must be >= 1 episode, got 0");
   CHECK(p[2] == "jobs must be in [1, 256], got 0");
   CHECK_THROWS_WITH(Falsifier(c), Catch::Contains("budget must be >= 1 episode, got 0"));
+}
+
+}  // namespace rbs::loop
+
+namespace rbs::loop {
+
+TEST_CASE("the loop adds a rule that removes the crash it analysed") {
+  const std::string db = test::TempPath("loop.db");
+  std::filesystem::remove(db);
+  rulebase::Store::Open(db, HighwaySchema());
+  FalsifyLoopConfig c;
+  c.search.policy = test::FixedPolicy(static_cast<int>(sim::Action::kIdle), "idle_loop.bin",
+                                        static_cast<int>(sim::Action::kSlower));
+  c.search.db = db;
+  c.search.task = "two_way";
+  c.search.budget = 8;
+  c.search.population = 4;
+  c.search.method = FalsifyMethod::kRandom;
+  c.analyst = FalsifyAnalyst::kSynth;
+  c.rounds = 2;
+  c.incidents_per_round = 1;
+  const std::vector<FalsifyRound> rounds = RunFalsifyLoop(c, nullptr);
+  REQUIRE(rounds.size() == 2);
+  REQUIRE(rounds[0].incidents == 1);
+  REQUIRE(!rounds[0].rules_added.empty());
+  CHECK(rounds[1].rules_added.empty());  // the last round only measures
+  // The crash the analyst saw: the policy shielded by the new base no longer crashes there.
+  const FoundCrash& seen = rounds[0].result.crashes[GroupCrashes(rounds[0].result)[0].crashes[0]];
+  const ShieldedPolicy policy(c.search.policy, db);
+  CHECK(policy.rule_count() == static_cast<int>(rounds[0].rules_added.size()));
+  const std::unique_ptr<rl::Shield> shield = policy.MakeShield();
+  const ScenarioEpisode again = policy.Run(SceneWorld(seen.scene_text), shield.get(),
+                                           c.search.fallback, c.search.fallback_action);
+  CHECK(again.actions != seen.run.actions);
+  CHECK_FALSE(again.crashed);
 }
 
 }  // namespace rbs::loop
