@@ -66,6 +66,22 @@ int RunLoop(const Options& opts, const loop::FalsifyConfig& search, loop::Falsif
   return rounds.back().result.crashes.empty() ? kOk : kNo;
 }
 
+// --replay DIR: which saved crashes the current base and policy still make.
+int ReplaySuite(const Options& opts, const loop::FalsifyConfig& c) {
+  const loop::ShieldedPolicy policy(c.policy, c.db);
+  const std::vector<loop::SavedCrashReplay> replays =
+      loop::ReplaySavedCrashes(opts.Get("replay"), policy, c.fallback, c.fallback_action);
+  int still = 0;
+  for (const loop::SavedCrashReplay& r : replays) {
+    still += r.crashed ? 1 : 0;
+    std::printf("%-48s %s%s\n", r.file.c_str(), r.crashed ? "still crashes" : "no crash",
+                r.same_actions ? "" : " (other actions)");
+  }
+  std::printf("%d of %zu saved crashes still crash with %d rules\n", still, replays.size(),
+              policy.rule_count());
+  return still > 0 ? kNo : kOk;
+}
+
 }  // namespace
 
 int RunFalsify(int argc, char** argv) {
@@ -102,6 +118,8 @@ int RunFalsify(int argc, char** argv) {
   opts.Flag("library", "", "--analyst library+synth: the rule library (default: the installed "
                            "rules/highway.rules)");
   opts.Flag("verify-timeout", "10000", "--analyst: Z3 time bound per check, ms");
+  opts.Flag("replay", "", "the regression suite: run every saved crash under this directory "
+                         "again with --policy and --db; exit 1 when one still crashes");
   opts.Switch("quiet", "no progress lines");
   opts.Switch("json", "print report.json's summary to stdout instead of the table");
   opts.Switch("space", "print the scenario space of --task (every dimension and its range) "
@@ -153,6 +171,7 @@ int RunFalsify(int argc, char** argv) {
   c.fallback_action = static_cast<int>(opts.GetInt("fallback-action", 0, 4));
   c.explain.horizon = static_cast<int>(opts.GetInt("horizon", 1, 100));
   c.explain.max_rollout_steps = static_cast<int>(opts.GetInt("explain-budget", 1, 100000000));
+  if (opts.Has("replay")) return ReplaySuite(opts, c);
   const std::string out = opts.Get("out");
   if (out.empty()) throw UsageError("--out must name a directory, got \"\"");
   const bool quiet = opts.Has("quiet") || opts.Has("json");

@@ -212,6 +212,20 @@ std::vector<CrashGroup> GroupCrashes(const FalsifyResult& result);
 void WriteFalsifyReport(const FalsifyConfig& config, FalsifyResult* result,
                         const std::string& dir);
 
+// The regression suite (`rbs falsify --replay DIR`): every saved crash under DIR (its
+// crashes/*.json, and those of DIR/round-*/), run again with `policy` (the current base) from
+// its start: a scene's world, or a -seed.json record's task reset with its seed. In file order.
+struct SavedCrashReplay {
+  std::string file;             // relative to DIR
+  bool crashed = false;         // it still crashes
+  bool same_actions = false;    // the policy chose the recorded actions again
+  int steps = 0;
+};
+// InputError for a DIR without crash files or a file that is neither a scene nor a record.
+std::vector<SavedCrashReplay> ReplaySavedCrashes(const std::string& dir,
+                                                 const ShieldedPolicy& policy,
+                                                 rl::ShieldFallback fallback, int fallback_action);
+
 // The summary as one JSON document (what report.json holds).
 std::string FalsifyReportJson(const FalsifyConfig& config, const FalsifyResult& result);
 

@@ -5,6 +5,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <optional>
 #include <map>
 
 #include "json/json.h"
@@ -12,6 +14,7 @@
 #include "loop/falsify.h"
 #include "loop/versions.h"
 #include "rl/ppo_config.h"
+#include "sim/action.h"
 
 namespace rbs::loop {
 namespace {
@@ -198,6 +201,60 @@ void WriteFalsifyReport(const FalsifyConfig& config, FalsifyResult* result,
         "`rbs sim replay FILE --policy POLICY --db DB` (the policy chooses again). A `-seed`\n"
         "file (--method seeds) is the task, the World::Reset seed and the actions instead.\n";
   WriteText(root / "report.md", md);
+}
+
+std::vector<SavedCrashReplay> ReplaySavedCrashes(const std::string& dir,
+                                                 const ShieldedPolicy& policy,
+                                                 rl::ShieldFallback fallback,
+                                                 int fallback_action) {
+  namespace fs = std::filesystem;
+  std::vector<fs::path> files;
+  std::error_code ec;
+  for (auto it = fs::recursive_directory_iterator(dir, ec);
+       !ec && it != fs::recursive_directory_iterator(); it.increment(ec)) {
+    const fs::path& p = it->path();
+    if (p.extension() == ".json" && p.parent_path().filename() == "crashes") files.push_back(p);
+  }
+  if (ec) throw InputError("--replay " + dir + ": " + ec.message());
+  if (files.empty()) throw InputError("--replay " + dir + ": no crashes/*.json under it");
+  std::sort(files.begin(), files.end());
+  const std::unique_ptr<rl::Shield> shield = policy.MakeShield();
+  std::vector<SavedCrashReplay> out;
+  for (const fs::path& p : files) {
+    std::ifstream in(p, std::ios::binary);
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::string rel = fs::relative(p, dir).string();
+    std::string error;
+    const std::optional<Json> doc = json::Parse(text, &error);
+    if (!doc) throw InputError(rel + ": " + error);
+    std::optional<sim::World> start;
+    std::vector<int> recorded;
+    const Json* actions = json::Find(*doc, "actions");
+    if (actions != nullptr && actions->is_array()) {
+      for (const Json& a : *actions) {
+        const std::optional<sim::Action> act =
+            a.is_string() ? sim::ParseAction(a.get<std::string>()) : std::nullopt;
+        recorded.push_back(act ? static_cast<int>(*act) : -1);
+      }
+    }
+    const Json* task = json::Find(*doc, "task");
+    const Json* seed = json::Find(*doc, "seed");
+    if (task != nullptr && seed != nullptr && task->is_string() && seed->is_number_unsigned()) {
+      const std::optional<sim::TaskId> id = sim::ParseTask(task->get<std::string>());
+      if (!id) throw InputError(rel + ": $.task: unknown task " + json::Quote(task->get<std::string>()));
+      start.emplace(*id, sim::DefaultConfig(*id));
+      start->Reset(seed->get<std::uint64_t>());
+    } else {
+      try {
+        start.emplace(SceneWorld(text));
+      } catch (const InputError& e) {
+        throw InputError(rel + ": " + e.what());
+      }
+    }
+    const ScenarioEpisode run = policy.Run(*start, shield.get(), fallback, fallback_action);
+    out.push_back({rel, run.crashed, run.actions == recorded, run.length});
+  }
+  return out;
 }
 
 }  // namespace rbs::loop

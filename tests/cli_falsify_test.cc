@@ -50,6 +50,11 @@ TEST_CASE("rbs falsify writes replayable crash scenes and a report") {
   CHECK(again.exit_code == 0);
   CHECK(again.out.find("the policy chose the scene's actions") != std::string::npos);
   CHECK(again.out.find(", crashed") != std::string::npos);
+  // The regression suite: the same base and policy crash on every saved scene again.
+  const auto suite = RunRbs("falsify --replay out --policy " + policy + " --db base.db", dir);
+  CHECK(suite.exit_code == 1);
+  CHECK(suite.out.find(std::to_string(crashes) + " of " + std::to_string(crashes) +
+                       " saved crashes still crash with 0 rules") != std::string::npos);
 }
 
 TEST_CASE("rbs falsify rejects bad flags with one line naming the value") {
