@@ -66,6 +66,37 @@ int RunLoop(const Options& opts, const loop::FalsifyConfig& search, loop::Falsif
   return rounds.back().result.crashes.empty() ? kOk : kNo;
 }
 
+// The table of a search: per task, then the crashes by leak class.
+void PrintSummary(const loop::FalsifyConfig& c, const loop::FalsifyResult& result,
+                  const std::string& out, const char* unit) {
+  const std::vector<loop::CrashGroup> groups = loop::GroupCrashes(result);
+  std::printf("falsify %s: %d episodes in %.1f s, %d rules, method %s, objective %s, seed %llu\n",
+              c.task.c_str(), result.episodes, result.seconds, result.rules,
+              loop::FalsifyMethodName(c.method), loop::FalsifyObjectiveName(c.objective),
+              static_cast<unsigned long long>(c.seed));
+  std::printf("\n%-14s %5s %9s %8s %7s %16s\n", "task", "dims", "episodes", "crashes", "groups",
+              "best robustness");
+  for (const loop::TaskSearch& t : result.tasks) {
+    int g = 0;
+    for (const loop::CrashGroup& cg : groups) g += cg.task == t.task ? 1 : 0;
+    std::printf("%-14s %5d %9d %8d %7d %14.3f %s\n", t.task.c_str(), t.dims, t.episodes,
+                t.crashes, g, t.best_robustness, unit);
+  }
+  std::map<std::string, int> classes;
+  int replayed = 0;
+  for (const loop::FoundCrash& f : result.crashes) {
+    ++classes[loop::LeakClassName(f.leak.leak_class)];
+    replayed += f.replayed ? 1 : 0;
+  }
+  std::printf("\n%zu crashes (%.1f per 1000 episodes), %zu groups, %d replayed exactly\n",
+              result.crashes.size(),
+              1000.0 * static_cast<double>(result.crashes.size()) / result.episodes,
+              groups.size(), replayed);
+  for (const auto& [name, n] : classes) std::printf("  %-20s %d\n", name.c_str(), n);
+  std::printf("wrote %s/report.md, %s/report.json and %zu scenes in %s/crashes\n", out.c_str(),
+              out.c_str(), result.crashes.size(), out.c_str());
+}
+
 // --replay DIR: which saved crashes the current base and policy still make.
 int ReplaySuite(const Options& opts, const loop::FalsifyConfig& c) {
   const loop::ShieldedPolicy policy(c.policy, c.db);
@@ -189,32 +220,7 @@ int RunFalsify(int argc, char** argv) {
     std::fputs(loop::FalsifyReportJson(c, result).c_str(), stdout);
     return result.crashes.empty() ? kOk : kNo;
   }
-  const std::vector<loop::CrashGroup> groups = loop::GroupCrashes(result);
-  std::printf("falsify %s: %d episodes in %.1f s, %d rules, method %s, objective %s, seed %llu\n",
-              c.task.c_str(), result.episodes, result.seconds, result.rules,
-              loop::FalsifyMethodName(c.method), loop::FalsifyObjectiveName(c.objective),
-              static_cast<unsigned long long>(c.seed));
-  std::printf("\n%-14s %5s %9s %8s %7s %16s\n", "task", "dims", "episodes", "crashes", "groups",
-              "best robustness");
-  for (const loop::TaskSearch& t : result.tasks) {
-    int g = 0;
-    for (const loop::CrashGroup& cg : groups) g += cg.task == t.task ? 1 : 0;
-    std::printf("%-14s %5d %9d %8d %7d %14.3f %s\n", t.task.c_str(), t.dims, t.episodes,
-                t.crashes, g, t.best_robustness, unit);
-  }
-  std::map<std::string, int> classes;
-  int replayed = 0;
-  for (const loop::FoundCrash& f : result.crashes) {
-    ++classes[loop::LeakClassName(f.leak.leak_class)];
-    replayed += f.replayed ? 1 : 0;
-  }
-  std::printf("\n%zu crashes (%.1f per 1000 episodes), %zu groups, %d replayed exactly\n",
-              result.crashes.size(),
-              1000.0 * static_cast<double>(result.crashes.size()) / result.episodes,
-              groups.size(), replayed);
-  for (const auto& [name, n] : classes) std::printf("  %-20s %d\n", name.c_str(), n);
-  std::printf("wrote %s/report.md, %s/report.json and %zu scenes in %s/crashes\n", out.c_str(),
-              out.c_str(), result.crashes.size(), out.c_str());
+  PrintSummary(c, result, out, unit);
   return result.crashes.empty() ? kOk : kNo;
 }
 

@@ -8,6 +8,7 @@ add_library(rbs_loop STATIC
   falsify.cc
   falsify_loop.cc
   falsify_report.cc
+  falsify_robustness.cc
   incident_leaks.cc
   incident_replay.cc
   interactive_analyst.cc

@@ -241,7 +241,9 @@ std::vector<SavedCrashReplay> ReplaySavedCrashes(const std::string& dir,
     const Json* seed = json::Find(*doc, "seed");
     if (task != nullptr && seed != nullptr && task->is_string() && seed->is_number_unsigned()) {
       const std::optional<sim::TaskId> id = sim::ParseTask(task->get<std::string>());
-      if (!id) throw InputError(rel + ": $.task: unknown task " + json::Quote(task->get<std::string>()));
+      if (!id) {
+        throw InputError(rel + ": $.task: unknown task " + json::Quote(task->get<std::string>()));
+      }
       start.emplace(*id, sim::DefaultConfig(*id));
       start->Reset(seed->get<std::uint64_t>());
     } else {
