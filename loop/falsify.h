@@ -6,7 +6,7 @@
 //   FalsifyConfig config{.policy = "runs/p/policy.bin", .db = "runs/p/rbs.db", .budget = 600};
 //   Falsifier falsifier(config);                 // InputError for a bad policy or base
 //   FalsifyResult result = falsifier.Run(nullptr);
-//   WriteFalsifyReport(config, result, "falsify");   // crash scenes, report.json, report.md
+//   WriteFalsifyReport(config, &result, "falsify");  // crash scenes, report.json, report.md
 //
 // The objective is the robustness of "no collision" over the episode, -1 when the ego crashes,
 // else (FalsifyObjective) the smallest over every simulation frame of
