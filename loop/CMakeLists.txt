@@ -5,6 +5,10 @@ add_library(rbs_loop STATIC
   data.cc
   deadlock_entry.cc
   evaluation.cc
+  falsify.cc
+  falsify_loop.cc
+  falsify_report.cc
+  falsify_robustness.cc
   incident_leaks.cc
   incident_replay.cc
   interactive_analyst.cc
@@ -12,6 +16,7 @@ add_library(rbs_loop STATIC
   library_mae.cc
   rule_shield.cc
   rule_verification.cc
+  scenario_space.cc
   sim_env.cc
   store_commands.cc
   synth_mae.cc
