@@ -151,11 +151,22 @@ std::string NextStep(const std::string& why) {
            "--timeout-ms; the watchdog bounds each check";
   }
   if (check == "duplicate") return "nothing to add: the active rule says the same";
-  if (check == "stratified") return "break the cycle: a rule may not test an action whose rules test its own";
-  if (check == "vacuous") return "the condition never holds in the schema's ranges: check constants and units";
-  if (check == "tautology") return "it would forbid its actions everywhere: add the guard that makes it specific";
-  if (check == "incident") return "it does not fire on the incident's state: widen it, or submit it without --incident";
-  if (check == "redundant") return "not needed: the rules named above already forbid it wherever it fires";
+  if (check == "stratified") {
+    return "break the cycle: a rule may not test an action whose rules test its own";
+  }
+  if (check == "vacuous") {
+    return "the condition never holds in the schema's ranges: check constants and units";
+  }
+  if (check == "tautology") {
+    return "it would forbid its actions everywhere: add the guard that makes it specific";
+  }
+  if (check == "incident") {
+    return "it does not fire on the incident's state: widen it, or submit it without "
+           "--incident";
+  }
+  if (check == "redundant") {
+    return "not needed: the rules named above already forbid it wherever it fires";
+  }
   if (check == "deadlock") {
     return "narrow the rule (a task guard, a tighter threshold), give the rule whose action "
            "should be kept a lower severity, or commit with --force if the deadlock is real";

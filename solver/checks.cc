@@ -436,7 +436,8 @@ void Verifier::Impl::JudgeResolution(const BaseEntry& extra, DeadlockResult* res
   // A concrete unresolved state first (it becomes the witness), then the exact solver.
   for (int effort = 0; effort < 2; ++effort) {
     for (std::size_t k = 0; k < cases.size(); ++k) {
-      const std::uint64_t seed = Salt(extra.rule.name, 300 + k + 10 * static_cast<std::uint64_t>(effort));
+      const std::uint64_t seed =
+          Salt(extra.rule.name, 300 + k + 10 * static_cast<std::uint64_t>(effort));
       if (auto obs = Search(cases[k], seed, effort, &extra.rule)) {
         if (!resolved_at(*obs)) {
           res->witness = WitnessAt(std::move(*obs), &extra);
