@@ -2,7 +2,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <deque>
 #include <map>
 #include <memory>
@@ -189,12 +188,8 @@ int RunEval(int argc, char** argv) {
   if (opts.Has("json")) {
     // One JSON writer (json/json.h): names are escaped, and a value that is not finite (the
     // mean of no episodes) is null, not "nan". Numbers keep the 6 significant digits the
-    // text report had.
-    auto six = [](double v) {
-      char buf[32];
-      std::snprintf(buf, sizeof buf, "%.6g", v);
-      return std::strtod(buf, nullptr);
-    };
+    // output had.
+    auto six = [](double v) { return json::Rounded(v, 6); };
     json::Json out = json::Json::object();
     out["policy"] = path;
     out["env"] = env_name;

@@ -8,6 +8,7 @@
 
 #include "cli/args.h"
 #include "cli/commands.h"
+#include "json/json.h"
 #include "loop/falsify.h"
 #include "sim/benchmark.h"
 #include "sim/render.h"
@@ -102,10 +103,14 @@ int SimRun(int argc, char** argv) {
     }
     const std::string task_name(sim::TaskName(world.task()));
     if (json) {
-      std::printf("{\"episode\": %d, \"seed\": %llu, \"task\": \"%s\", \"return\": %.6f, "
-                  "\"length\": %d, \"crash\": %d}\n",
-                  e, static_cast<unsigned long long>(seed + e), task_name.c_str(), ret,
-                  world.episode_step(), r.crashed ? 1 : 0);
+      // The one JSON writer (json/json.h); the return to 7 significant digits.
+      const json::Json row = {{"episode", e},
+                              {"seed", seed + static_cast<std::uint64_t>(e)},
+                              {"task", task_name},
+                              {"return", json::Rounded(ret, 7)},
+                              {"length", world.episode_step()},
+                              {"crash", r.crashed ? 1 : 0}};
+      std::printf("%s\n", json::Dump(row).c_str());
     } else {
       std::printf("episode %d  seed %llu  task %-12s  return %8.3f  length %4d  crash %d\n", e,
                   static_cast<unsigned long long>(seed + e), task_name.c_str(), ret,
@@ -116,9 +121,11 @@ int SimRun(int argc, char** argv) {
     crashes += r.crashed;
   }
   if (json) {
-    std::printf("{\"episodes\": %d, \"mean_return\": %.6f, \"mean_length\": %.3f, "
-                "\"crash_rate\": %.4f}\n",
-                episodes, sum_return / episodes, sum_length / episodes, double(crashes) / episodes);
+    const json::Json summary = {{"episodes", episodes},
+                                {"mean_return", json::Rounded(sum_return / episodes, 7)},
+                                {"mean_length", json::Rounded(sum_length / episodes, 6)},
+                                {"crash_rate", json::Rounded(double(crashes) / episodes, 4)}};
+    std::printf("%s\n", json::Dump(summary).c_str());
   } else {
     std::printf("summary: %d episodes  mean return %.3f  mean length %.2f  crashes %d (%.1f%%)\n",
                 episodes, sum_return / episodes, sum_length / episodes, crashes,

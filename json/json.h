@@ -55,6 +55,11 @@ std::string Quote(std::string_view s);
 std::string Number(double v);
 std::string Number(std::int64_t v);
 
+// `v` rounded to `digits` significant digits (what printf's %.<digits>g shows), for outputs that
+// report a measured value to a sensible precision; non-finite values pass through (and Dump
+// writes them as null).
+double Rounded(double v, int digits);
+
 // "null", "a boolean", "a number", "a string", "an array" or "an object", for messages.
 std::string_view TypeName(const Json& value);
 

@@ -52,6 +52,19 @@ TEST_CASE("rbs sim run prints episodes and a summary, deterministically") {
   const auto j = RunRbs("sim run --task multi_task --episodes 2 --json --render " + dir + "/e.svg");
   CHECK(j.exit_code == 0);
   CHECK(j.out.find("\"crash_rate\"") != std::string::npos);
+  // One JSON document per line (two episodes and the summary), written by the one JSON writer.
+  std::istringstream lines(j.out);
+  std::string line;
+  int documents = 0;
+  while (std::getline(lines, line)) {
+    std::string error;
+    INFO(line);
+    const auto doc = rbs::json::Parse(line, &error);
+    REQUIRE(doc.has_value());
+    ++documents;
+    if (documents <= 2) CHECK((*doc)["episode"].get<int>() == documents - 1);
+  }
+  CHECK(documents == 3);
   CHECK(Slurp(dir + "/e.svg").rfind("<svg", 0) == 0);
   const auto bad = RunRbs("sim run --task moon");
   CHECK(bad.exit_code == 2);

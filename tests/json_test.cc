@@ -1,6 +1,7 @@
 // The JSON layer over nlohmann-json: our error messages, the nesting limit, repeated keys,
 // the one-line layout and number text.
 #include <catch2/catch.hpp>
+#include <cmath>
 
 #include <string>
 
@@ -111,4 +112,12 @@ TEST_CASE("JSON numbers: shortest text that reads back, integral values without 
   }
   CHECK(Quote("a\"b\\\n\t\x01") == "\"a\\\"b\\\\\\n\\t\\u0001\"");
   CHECK(Dump(Json{{"k", {1, 2.5, "s", nullptr, true}}}) == "{\"k\": [1, 2.5, \"s\", null, true]}");
+}
+
+TEST_CASE("Rounded keeps the significant digits printf's %g shows, and passes non-finite values") {
+  CHECK(rbs::json::Rounded(0.123456789, 6) == 0.123457);
+  CHECK(rbs::json::Number(rbs::json::Rounded(12.3456789, 4)) == "12.35");
+  CHECK(rbs::json::Rounded(-1e-7, 3) == -1e-7);
+  CHECK(std::isnan(rbs::json::Rounded(std::nan(""), 6)));
+  CHECK(rbs::json::Dump(rbs::json::Json(rbs::json::Rounded(std::nan(""), 6))) == "null");
 }
