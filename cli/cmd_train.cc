@@ -89,7 +89,7 @@ int RunTrain(int argc, char** argv) {
   o.seed_chosen = opts.Has("seed");
   o.envs_chosen = opts.Has("envs");
   o.db = opts.Get("db");
-  o.mae = opts.GetChoice("mae", {"library", "synth", "library+synth", "human", "none"});
+  o.mae = opts.GetChoice("mae", loop::AnalystNames());
   o.synth_horizon = static_cast<int>(opts.GetInt("synth-horizon", 1, 100));
   o.synth_budget = static_cast<int>(opts.GetInt("synth-budget", 1, 100000000));
   o.synth_max_rules = static_cast<int>(opts.GetInt("synth-max-rules", 0, 100000));
@@ -108,7 +108,10 @@ int RunTrain(int argc, char** argv) {
   }
   o.review = opts.GetChoice("review", {"force", "skip"});
   o.verify_timeout_ms = static_cast<unsigned>(opts.GetInt("verify-timeout", 100, 600000));
-  if (o.algo == "ppo-rs" && (o.mae == "library" || o.mae == "library+synth")) {
+  // Parsed once: GetChoice checked both names against the lists they come from.
+  const loop::Algorithm algo = *loop::ParseAlgorithm(o.algo);
+  const loop::Analyst analyst = *loop::ParseAnalyst(o.mae);
+  if (algo == loop::Algorithm::kPpoRs && loop::ReadsLibrary(analyst)) {
     o.library_file = FindLibrary(opts.Get("library"));
     if (o.library_file.empty()) {
       throw UsageError("--mae " + o.mae +
@@ -117,7 +120,7 @@ int RunTrain(int argc, char** argv) {
   }
   const bool quiet = opts.Has("quiet");
   if (!quiet) o.on_progress = ProgressLine();
-  if (o.algo == "ppo-rs" && o.mae == "human") {
+  if (algo == loop::Algorithm::kPpoRs && analyst == loop::Analyst::kHuman) {
     o.make_analyst = MakeHumanMae;
   }
   o.agents = static_cast<int>(opts.GetInt("agents", 1, 256));

@@ -150,7 +150,7 @@ std::string FormatSummary(const TrainSummary& s) {
   row("mean return", f("%.2f (first fifth %.2f, last fifth %.2f, last 100 episodes %.2f)",
                        s.mean_return, s.first_fifth_return, s.last_fifth_return,
                        s.last100_return));
-  if (s.algo == "ppo-rs") {
+  if (s.algorithm == loop::Algorithm::kPpoRs) {
     row("rules", f("%d active; %d accepted (%d of them forced past a review verdict), "
                    "%d not accepted", s.active_rules, s.rules_accepted, s.rules_forced,
                    s.rules_rejected));

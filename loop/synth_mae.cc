@@ -442,7 +442,7 @@ std::unique_ptr<MistakeAnalyst> MakeSynthMae(const TrainOptions& o,
   so.deadlock_entry = o.deadlock_entry;
   so.review = o.review == "skip" ? ReviewPolicy::kSkip : ReviewPolicy::kForce;
   so.verifier.timeout_ms = o.verify_timeout_ms;
-  if (o.mae == "library+synth") {
+  if (ParseAnalyst(o.mae) == Analyst::kLibrarySynth) {
     if (o.library_file.empty()) {
       throw InputError("--mae library+synth needs the rule library (--library)");
     }

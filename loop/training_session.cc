@@ -645,11 +645,12 @@ class AgentRun {
   TrainSummary Finish() {
     TrainSummary sum;
     sum.algo = o_.algo;
+    sum.algorithm = ParseAlgorithm(o_.algo).value_or(Algorithm::kPpo);
     sum.env = o_.env;
     sum.seed = o_.seed;
     sum.out_dir = o_.out;
-    sum.mae_log = o_.algo == "ppo-rs" &&
-                  (o_.mae == "library" || o_.mae == "synth" || o_.mae == "library+synth");
+    const std::optional<Analyst> analyst = ParseAnalyst(o_.mae);
+    sum.mae_log = o_.algo == "ppo-rs" && analyst && WritesMaeLog(*analyst);
     Summarize(trainer_->stats(), progress_->episodes(), trainer_->stats().steps, &sum);
     sum.stopped = progress_->stopped();
     if (parts_.shield != nullptr) {
@@ -719,24 +720,52 @@ class AgentRun {
 };
 
 void CheckAlgo(const TrainOptions& o) {
-  const auto& all = Algorithms();
-  if (std::find(all.begin(), all.end(), o.algo) == all.end()) {
+  if (!ParseAlgorithm(o.algo)) {
     std::string names;
-    for (const std::string& a : all) names += (names.empty() ? "" : ", ") + a;
+    for (const std::string& a : Algorithms()) names += (names.empty() ? "" : ", ") + a;
     throw InputError("--algo must be one of " + names + "; got \"" + o.algo + "\"");
   }
   if (!o.preset.empty() && o.preset != "authors") {
     throw InputError("--preset must be none or authors; got \"" + o.preset + "\"");
   }
   // An analyst name that is not one of these would leave a ppo-rs run without any analyst.
-  if (o.algo == "ppo-rs" && !o.make_analyst && o.mae != "library" && o.mae != "synth" &&
-      o.mae != "library+synth" && o.mae != "human" && o.mae != "none") {
-    throw InputError("--mae must be one of library, synth, library+synth, human, none; got \"" +
-                     o.mae + "\"");
+  if (o.algo == "ppo-rs" && !o.make_analyst && !ParseAnalyst(o.mae)) {
+    std::string names;
+    for (const std::string& a : AnalystNames()) names += (names.empty() ? "" : ", ") + a;
+    throw InputError("--mae must be one of " + names + "; got \"" + o.mae + "\"");
   }
 }
 
 }  // namespace
+
+std::optional<Algorithm> ParseAlgorithm(const std::string& name) {
+  const auto& all = Algorithms();
+  const auto it = std::find(all.begin(), all.end(), name);
+  if (it == all.end()) return std::nullopt;
+  return static_cast<Algorithm>(it - all.begin());
+}
+
+const std::vector<std::string>& AnalystNames() {
+  static const std::vector<std::string> kAll = {"library", "synth", "library+synth", "human",
+                                                "none"};
+  return kAll;
+}
+
+std::optional<Analyst> ParseAnalyst(const std::string& name) {
+  const auto& all = AnalystNames();
+  const auto it = std::find(all.begin(), all.end(), name);
+  if (it == all.end()) return std::nullopt;
+  return static_cast<Analyst>(it - all.begin());
+}
+
+bool ReadsLibrary(Analyst analyst) {
+  return analyst == Analyst::kLibrary || analyst == Analyst::kLibrarySynth;
+}
+
+bool WritesMaeLog(Analyst analyst) {
+  return analyst == Analyst::kLibrary || analyst == Analyst::kSynth ||
+         analyst == Analyst::kLibrarySynth;
+}
 
 const std::vector<std::string>& Algorithms() {
   static const std::vector<std::string> kAll = {"ppo",     "ppo-rs", "ppo-car",

@@ -96,6 +96,22 @@ struct AnalystSetup {
 // ReLU policies for ppo-lag and cpo) is not reproduced.
 const std::vector<std::string>& Algorithms();
 
+// The algorithms as a type, in the order of Algorithms(); ParseAlgorithm gives nullopt for a
+// name that is not one of them.
+enum class Algorithm { kPpo, kPpoRs, kPpoCar, kPpoLag, kCpo, kShieldPpoTabular, kShieldPpo };
+std::optional<Algorithm> ParseAlgorithm(const std::string& name);
+
+// The mistake analyst of a ppo-rs run (TrainOptions::mae), parsed once from its name:
+// AnalystNames() is the one list, "library", "synth", "library+synth", "human", "none", in the
+// order of the enum; ParseAnalyst gives nullopt for any other text.
+enum class Analyst { kLibrary, kSynth, kLibrarySynth, kHuman, kNone };
+const std::vector<std::string>& AnalystNames();
+std::optional<Analyst> ParseAnalyst(const std::string& name);
+// library and library+synth read the expert library; library, synth and library+synth write
+// mae.log.
+bool ReadsLibrary(Analyst analyst);
+bool WritesMaeLog(Analyst analyst);
+
 // The "key = value" lines `preset = authors` applies for `algo` (empty for ppo and ppo-rs).
 std::string AuthorsPresetText(const std::string& algo);
 
@@ -165,6 +181,7 @@ struct TrainOptions {
 
 struct TrainSummary {
   std::string algo, env;
+  Algorithm algorithm = Algorithm::kPpo;  // `algo`, parsed
   std::uint64_t seed = 0;
   std::int64_t steps = 0, episodes = 0, catastrophes = 0;
   double seconds = 0, steps_per_second = 0;

@@ -143,3 +143,23 @@ TEST_CASE("OpenLiveRuleShield: a crash is stored and analysed, its rules mask at
 }
 
 }  // namespace
+
+TEST_CASE("algorithm and analyst names parse once into their enums, from one list each") {
+  using rbs::loop::Algorithm;
+  using rbs::loop::Analyst;
+  CHECK(rbs::loop::ParseAlgorithm("ppo") == Algorithm::kPpo);
+  CHECK(rbs::loop::ParseAlgorithm("ppo-rs") == Algorithm::kPpoRs);
+  CHECK(rbs::loop::ParseAlgorithm("shield-ppo") == Algorithm::kShieldPpo);
+  CHECK_FALSE(rbs::loop::ParseAlgorithm("PPO-RS").has_value());
+  for (std::size_t i = 0; i < rbs::loop::Algorithms().size(); ++i) {
+    CHECK(rbs::loop::ParseAlgorithm(rbs::loop::Algorithms()[i]) == static_cast<Algorithm>(i));
+  }
+  CHECK(rbs::loop::ParseAnalyst("library+synth") == Analyst::kLibrarySynth);
+  CHECK(rbs::loop::ParseAnalyst("none") == Analyst::kNone);
+  CHECK_FALSE(rbs::loop::ParseAnalyst("library + synth").has_value());
+  CHECK(rbs::loop::AnalystNames().size() == 5);
+  CHECK(rbs::loop::ReadsLibrary(Analyst::kLibrarySynth));
+  CHECK_FALSE(rbs::loop::ReadsLibrary(Analyst::kSynth));
+  CHECK(rbs::loop::WritesMaeLog(Analyst::kSynth));
+  CHECK_FALSE(rbs::loop::WritesMaeLog(Analyst::kHuman));
+}
