@@ -84,13 +84,18 @@ int IncidentList(int argc, char** argv) {
     auto it = leaks.classes.find(id);
     return it == leaks.classes.end() ? "undecided" : loop::LeakClassName(it->second);
   };
+  // The episode's own task (a multi_task run stores it in the note), else the scenario.
+  const auto task_of = [](const rulebase::IncidentRecord& i) {
+    const std::string task = loop::IncidentTask(i);
+    return task.empty() ? i.scenario : task;
+  };
   if (opts.Has("json")) {
     json::Json out = json::Json::array();
     for (const auto& i : incidents) {
       out.push_back({{"id", i.id},
                      {"run", i.run_id},
                      {"scenario", i.scenario},
-                     {"task", loop::IncidentTask(i).empty() ? i.scenario : loop::IncidentTask(i)},
+                     {"task", task_of(i)},
                      {"episode", i.episode},
                      {"step", i.step},
                      {"root_cause_step", i.root_cause_step},
@@ -113,9 +118,8 @@ int IncidentList(int argc, char** argv) {
       std::printf("  %-6s %-13s %8s %6s %10s  %-20s %s\n", "id", "task", "episode", "step",
                   "root_cause", "leak", "class");
     }
-    const std::string task = loop::IncidentTask(i);
     std::printf("  %-6lld %-13s %8lld %6lld %10s  %-20s %s\n", static_cast<long long>(i.id),
-                (task.empty() ? i.scenario : task).c_str(), static_cast<long long>(i.episode),
+                task_of(i).c_str(), static_cast<long long>(i.episode),
                 static_cast<long long>(i.step),
                 i.root_cause_step >= 0 ? std::to_string(i.root_cause_step).c_str() : "-",
                 leak_of(i.id), i.mistake_class.empty() ? "(unexplained)" : i.mistake_class.c_str());

@@ -385,50 +385,51 @@ void Verifier::Impl::JudgeResolution(const BaseEntry& extra, DeadlockResult* res
   // more (then s is too). Each case, per own action, is a conjunction of rule literals.
   const int s = extra.rule.severity;
   const int actions = schema.action_count();
-  std::vector<std::vector<Clause>> cases;
-  std::vector<std::vector<std::vector<const BaseEntry*>>> positive;  // [case][clause] rules
-  std::vector<std::vector<const BaseEntry*>> negative;               // [case] rules not firing
+  // A case: some rule of each `any` fires, no rule of `none` does.
+  struct Case {
+    std::vector<std::vector<const BaseEntry*>> any;
+    std::vector<const BaseEntry*> none;
+  };
+  std::vector<Case> cases;
   for (int own : extra.rule.actions) {
     for (int kind = 0; kind < 2; ++kind) {
       if (kind == 1 && s < rulebase::kUnresolvedSeverity) continue;
-      std::vector<Clause> goal{{{&extra.rule, true}}};
-      std::vector<std::vector<const BaseEntry*>> pos{{&extra}};
-      std::vector<const BaseEntry*> neg;
-      for (int i : Members(own)) {
-        goal.push_back({{&base[static_cast<std::size_t>(i)].rule, false}});
-        neg.push_back(&base[static_cast<std::size_t>(i)]);
-      }
+      Case c;
+      c.any.push_back({&extra});
+      for (int i : Members(own)) c.none.push_back(&base[static_cast<std::size_t>(i)]);
       bool possible = true;
       for (int a = 0; a < actions && possible; ++a) {
         if (HasAction(extra.rule, a)) continue;  // the new rule (severity s) forbids it
-        Clause c;
         std::vector<const BaseEntry*> p;
         for (int i : Members(a)) {
           const BaseEntry& e = base[static_cast<std::size_t>(i)];
           const bool counts = kind == 0 ? e.rule.severity == s
                                         : e.rule.severity >= rulebase::kUnresolvedSeverity;
-          if (!counts) continue;
-          c.push_back({&e.rule, true});
-          p.push_back(&e);
+          if (counts) p.push_back(&e);
         }
-        possible = !c.empty();
-        goal.push_back(std::move(c));
-        pos.push_back(std::move(p));
+        possible = !p.empty();
+        c.any.push_back(std::move(p));
       }
       if (!possible) continue;
       if (kind == 0) {
         for (const BaseEntry& e : base) {
-          if (e.rule.severity > s) {
-            goal.push_back({{&e.rule, false}});
-            neg.push_back(&e);
-          }
+          if (e.rule.severity > s) c.none.push_back(&e);
         }
       }
-      cases.push_back(std::move(goal));
-      positive.push_back(std::move(pos));
-      negative.push_back(std::move(neg));
+      cases.push_back(std::move(c));
     }
   }
+  // The search's goal of a case: one clause per `any`, one negative literal per `none`.
+  auto goal_of = [](const Case& c) {
+    std::vector<Clause> goal;
+    for (const auto& any : c.any) {
+      Clause clause;
+      for (const BaseEntry* e : any) clause.push_back({&e->rule, true});
+      goal.push_back(std::move(clause));
+    }
+    for (const BaseEntry* e : c.none) goal.push_back({{&e->rule, false}});
+    return goal;
+  };
   if (cases.empty()) {
     res->resolution = Result::kPass;
     return;
@@ -438,7 +439,7 @@ void Verifier::Impl::JudgeResolution(const BaseEntry& extra, DeadlockResult* res
     for (std::size_t k = 0; k < cases.size(); ++k) {
       const std::uint64_t seed =
           Salt(extra.rule.name, 300 + k + 10 * static_cast<std::uint64_t>(effort));
-      if (auto obs = Search(cases[k], seed, effort, &extra.rule)) {
+      if (auto obs = Search(goal_of(cases[k]), seed, effort, &extra.rule)) {
         if (!resolved_at(*obs)) {
           res->witness = WitnessAt(std::move(*obs), &extra);
           res->resolution = Result::kFail;
@@ -469,12 +470,12 @@ void Verifier::Impl::JudgeResolution(const BaseEntry& extra, DeadlockResult* res
   bool undecided = false;
   for (std::size_t k = 0; k < cases.size(); ++k) {
     std::vector<z3::expr> fs;
-    for (const auto& clause : positive[k]) {
+    for (const auto& clause : cases[k].any) {
       z3::expr_vector any(ctx);
       for (const BaseEntry* e : clause) any.push_back(enc.Condition(*e->rule.when, world));
       fs.push_back(z3::mk_or(any));
     }
-    for (const BaseEntry* e : negative[k]) fs.push_back(!enc.Condition(*e->rule.when, world));
+    for (const BaseEntry* e : cases[k].none) fs.push_back(!enc.Condition(*e->rule.when, world));
     CheckResult scratch;
     std::optional<z3::model> model;
     const z3::check_result r = Fresh(fs, nonlinear, world, !full, &scratch, &model);
